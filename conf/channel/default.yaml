@@ -1,0 +1,22 @@
+# Paper Table 1 channel; alpha_ol, the LoS pair and the weights are SPEC 2 defaults.
+defaults:
+  - schema
+  - _self_
+
+carrier_ghz: 2.0
+bandwidth_mhz: 20.0
+path_loss_exponent: 2.5
+los: urban            # Al-Hourani urban a=9.61, b=0.16; suburban|dense_urban|highrise|custom
+chi_los_db: 0.0
+chi_nlos_db: 20.0
+p_max_dbm: 20.0
+p0_dbm: -90.0
+alpha_ol: 0.9
+n_rb: 100
+noise_dbm: -90.0
+sinr_th_db: -15.0
+fading: rayleigh      # none = mean channel
+association: average  # instantaneous = argmax of the faded gain
+interference: inter_cell  # all = the paper's literal sum over every other user
+w_pr: 4.0
+w_nr: 1.0

@@ -1,0 +1,40 @@
+"""One error type for bad user input, so every entry point can print it as one line."""
+
+
+class ConfigError(ValueError):
+    """A configuration value outside its allowed range.
+
+    The message always starts with the dotted field name, e.g.
+    ``scenario.priority_ratio must be in [0, 1], got 1.5``.
+    """
+
+    def __init__(self, field: str, requirement: str, got=None):
+        self.field = field
+        msg = f"{field} {requirement}"
+        if got is not None:
+            msg += f", got {got!r}"
+        super().__init__(msg)
+
+
+def check_range(field: str, value, lo=None, hi=None, *, lo_open=False, hi_open=False):
+    """Raise ConfigError unless lo <= value <= hi (open ends where asked)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(field, "must be a number", value)
+    bad = (lo is not None and (value <= lo if lo_open else value < lo)) or (
+        hi is not None and (value >= hi if hi_open else value > hi)
+    )
+    if bad:
+        left = "(" if lo_open else "["
+        right = ")" if hi_open else "]"
+        lo_s = "-inf" if lo is None else _num(lo)
+        hi_s = "inf" if hi is None else _num(hi)
+        raise ConfigError(field, f"must be in {left}{lo_s}, {hi_s}{right}", value)
+
+
+def check_choice(field: str, value, choices):
+    if value not in choices:
+        raise ConfigError(field, f"must be one of {', '.join(map(str, choices))}", value)
+
+
+def _num(x) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"

@@ -1,0 +1,35 @@
+"""``python -m rl_uav.evaluate``: metrics of one given deployment, as one JSON object.
+
+    python -m rl_uav.evaluate scenario.layout=csv scenario.users_csv=users.csv \
+        channel.fading=none 'positions=[[250,250],[750,250],[500,750]]'
+"""
+
+from __future__ import annotations
+
+import json
+
+import hydra
+from omegaconf import DictConfig, OmegaConf
+
+from rl_uav.experiment.cli import one_line_errors, typed
+from rl_uav.experiment.configs import register
+from rl_uav.experiment.evaluation import check_positions, evaluate_deployment
+from rl_uav.physics import make_scenario
+from rl_uav.physics.metrics import to_jsonable
+
+register()
+
+
+@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
+@one_line_errors
+def main(cfg: DictConfig) -> None:
+    scenario = make_scenario(typed(cfg.scenario, "scenario"))
+    channel = typed(cfg.channel, "channel")
+    ev = typed(cfg.eval, "eval")
+    xy = check_positions(OmegaConf.to_container(cfg.positions), scenario)
+    metrics = evaluate_deployment(xy, scenario, channel, ev.fading_draws, cfg.seed)
+    print(json.dumps(to_jsonable(metrics)))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,30 @@
+"""Pure physics: channel, scenarios and metrics. Imports no RL."""
+
+from rl_uav.physics.channel import (
+    CandidateGainTable,
+    ChannelConfig,
+    Uplink,
+    path_loss_db,
+    rayleigh_fading,
+    tier_weights,
+    uplink_from_gains,
+    uplink_rates,
+)
+from rl_uav.physics.metrics import METRIC_KEYS, uplink_metrics
+from rl_uav.physics.scenario import Scenario, ScenarioConfig, make_scenario
+
+__all__ = [
+    "CandidateGainTable",
+    "ChannelConfig",
+    "METRIC_KEYS",
+    "Scenario",
+    "ScenarioConfig",
+    "Uplink",
+    "make_scenario",
+    "path_loss_db",
+    "rayleigh_fading",
+    "tier_weights",
+    "uplink_from_gains",
+    "uplink_metrics",
+    "uplink_rates",
+]

@@ -1,0 +1,276 @@
+"""Uplink air-to-ground channel of the RA-QAGC paper (Section II; SPEC section 2).
+
+Pure physics: torch only, no RL. Every function works on a leading batch of
+deployments. Internally links are laid out ``[..., N, K]`` (UAV before user) so the
+reductions over users run along the contiguous axis; per-user outputs are ``[..., K]``.
+
+Two ways in:
+* :func:`path_loss_db` from free UAV positions ``[..., N, 2]`` and users ``[..., K, 2]``;
+* :class:`CandidateGainTable`, which precomputes the mean gain from a fixed set of
+  candidate points to every user once and then evaluates index deployments
+  ``[..., N]`` by a gather (stage 1, the exhaustive search and the environment).
+Both end in :func:`uplink_from_gains`, the single implementation of association,
+power control, interference, SINR and rates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import torch
+
+from rl_uav.errors import ConfigError, check_choice, check_range
+
+SPEED_OF_LIGHT = 299_792_458.0
+
+# Al-Hourani et al. (2014) sigmoid parameters (a, b) of the LoS probability.
+LOS_PRESETS: dict[str, tuple[float, float]] = {
+    "suburban": (4.88, 0.43),
+    "urban": (9.61, 0.16),
+    "dense_urban": (12.08, 0.11),
+    "highrise": (27.23, 0.08),
+}
+
+
+@dataclass
+class ChannelConfig:
+    """Channel and utility parameters (paper Table 1; defaults fixed by SPEC 2)."""
+
+    carrier_ghz: float = 2.0
+    bandwidth_mhz: float = 20.0
+    path_loss_exponent: float = 2.5
+    los: str = "urban"  # a LOS_PRESETS key, or "custom" with los_a / los_b
+    los_a: float | None = None  # overrides the preset's a when set
+    los_b: float | None = None  # overrides the preset's b when set
+    chi_los_db: float = 0.0
+    chi_nlos_db: float = 20.0
+    p_max_dbm: float = 20.0
+    p0_dbm: float = -90.0
+    alpha_ol: float = 0.9
+    n_rb: int = 100
+    noise_dbm: float = -90.0
+    sinr_th_db: float = -15.0
+    fading: str = "rayleigh"  # rayleigh | none (mean channel)
+    association: str = "average"  # average (large-scale gain) | instantaneous (faded)
+    interference: str = "inter_cell"  # inter_cell | all (the paper's literal sum)
+    w_pr: float = 4.0
+    w_nr: float = 1.0
+
+    def validate(self, prefix: str = "channel") -> "ChannelConfig":
+        check_range(f"{prefix}.carrier_ghz", self.carrier_ghz, 0, 300, lo_open=True)
+        check_range(f"{prefix}.bandwidth_mhz", self.bandwidth_mhz, 0, None, lo_open=True)
+        check_range(f"{prefix}.path_loss_exponent", self.path_loss_exponent, 1.5, 6)
+        check_choice(f"{prefix}.los", self.los, [*LOS_PRESETS, "custom"])
+        if self.los == "custom" and (self.los_a is None or self.los_b is None):
+            raise ConfigError(f"{prefix}.los", "is custom, so los_a and los_b must both be set")
+        if self.los_a is not None:
+            check_range(f"{prefix}.los_a", self.los_a, 0, None, lo_open=True)
+        if self.los_b is not None:
+            check_range(f"{prefix}.los_b", self.los_b, 0, None, lo_open=True)
+        check_range(f"{prefix}.chi_los_db", self.chi_los_db, 0, 100)
+        check_range(f"{prefix}.chi_nlos_db", self.chi_nlos_db, 0, 100)
+        check_range(f"{prefix}.p_max_dbm", self.p_max_dbm, -50, 50)
+        check_range(f"{prefix}.p0_dbm", self.p0_dbm, -150, 0)
+        check_range(f"{prefix}.alpha_ol", self.alpha_ol, 0, 1)
+        check_range(f"{prefix}.n_rb", self.n_rb, 1, 10_000)
+        check_range(f"{prefix}.noise_dbm", self.noise_dbm, -200, 0)
+        check_range(f"{prefix}.sinr_th_db", self.sinr_th_db, -100, 100)
+        check_choice(f"{prefix}.fading", self.fading, ["rayleigh", "none"])
+        check_choice(f"{prefix}.association", self.association, ["average", "instantaneous"])
+        check_choice(f"{prefix}.interference", self.interference, ["inter_cell", "all"])
+        check_range(f"{prefix}.w_pr", self.w_pr, 0, None)
+        check_range(f"{prefix}.w_nr", self.w_nr, 0, None)
+        return self
+
+    @property
+    def los_ab(self) -> tuple[float, float]:
+        a, b = LOS_PRESETS.get(self.los, (math.nan, math.nan))
+        return (self.los_a if self.los_a is not None else a, self.los_b if self.los_b is not None else b)
+
+
+def dbm_to_watt(dbm):
+    return 10.0 ** ((dbm - 30.0) / 10.0)
+
+
+def free_space_k0_db(carrier_hz: float) -> float:
+    """K0 = 20 log10(4 pi f_c / c): free-space loss at 1 m."""
+    return 20.0 * math.log10(4.0 * math.pi * carrier_hz / SPEED_OF_LIGHT)
+
+
+def los_probability(elevation_deg: torch.Tensor, a: float, b: float) -> torch.Tensor:
+    """Al-Hourani sigmoid P_LoS = 1 / (1 + a exp(-b (theta - a))), theta in degrees."""
+    return 1.0 / (1.0 + a * torch.exp(-b * (elevation_deg - a)))
+
+
+def horizontal_sq_distance(uav_xy: torch.Tensor, users_xy: torch.Tensor) -> torch.Tensor:
+    """Squared horizontal UAV-user distances ``[..., N, K]``.
+
+    ``uav_xy`` ``[..., N, 2]``; ``users_xy`` ``[K, 2]`` or ``[..., K, 2]`` (broadcast).
+    Per coordinate, so no ``[..., N, K, 2]`` intermediate is built.
+    """
+    dx = uav_xy[..., :, 0:1] - users_xy[..., None, :, 0]
+    dy = uav_xy[..., :, 1:2] - users_xy[..., None, :, 1]
+    return dx * dx + dy * dy
+
+
+def path_loss_db(uav_xy: torch.Tensor, users_xy: torch.Tensor, altitude_m: float, cfg: ChannelConfig) -> torch.Tensor:
+    """Effective large-scale path loss L_eff [dB], shape ``[..., N, K]``."""
+    return path_loss_from_sq_distance(horizontal_sq_distance(uav_xy, users_xy), altitude_m, cfg)
+
+
+def path_loss_from_sq_distance(horizontal_sq_m2: torch.Tensor, altitude_m: float, cfg: ChannelConfig) -> torch.Tensor:
+    """L_eff = K0 + 10 alpha log10(d) + chi_LoS P_LoS + chi_NLoS (1 - P_LoS)."""
+    d_sq = horizontal_sq_m2 + altitude_m**2
+    elevation_deg = torch.rad2deg(torch.asin(altitude_m * torch.rsqrt(d_sq)))
+    a, b = cfg.los_ab
+    p_los = los_probability(elevation_deg, a, b)
+    k0 = free_space_k0_db(cfg.carrier_ghz * 1e9)
+    # 10 alpha log10(d) = 5 alpha log10(d^2): no square root needed
+    return (
+        (k0 + cfg.chi_nlos_db)
+        + 5.0 * cfg.path_loss_exponent * torch.log10(d_sq)
+        + (cfg.chi_los_db - cfg.chi_nlos_db) * p_los
+    )
+
+
+def rayleigh_fading(shape, generator: torch.Generator | None, dtype=torch.float32, device=None) -> torch.Tensor:
+    """|f|^2 ~ Exp(1), drawn from the caller's generator (reproducible)."""
+    u = torch.rand(shape, generator=generator, dtype=dtype, device=device)
+    # -log(1-u) keeps u=0 finite; u < 1 always, so the result is finite and >= 0
+    return -torch.log1p(-u)
+
+
+class Uplink(NamedTuple):
+    """Per-user uplink state of a batch of deployments; all ``[..., K]``."""
+
+    rate_bps: torch.Tensor  # equal-share Shannon rate, 0 in outage
+    sinr: torch.Tensor  # linear
+    interference_w: torch.Tensor  # interference at the serving UAV [W]
+    serving: torch.Tensor  # index of the serving UAV (long)
+    outage: torch.Tensor  # bool: sinr < gamma_th
+    tx_power_w: torch.Tensor
+
+
+def first_argmax(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(max, index of the first max) along the UAV axis -2 of ``[..., N, K]``.
+
+    ``torch.argmax`` over a non-innermost axis is ~20x slower than ``amax`` on CPU;
+    ranking the maxima keeps argmax's tie rule (lowest index, e.g. for co-located
+    UAVs) at the cost of three cheap passes.
+    """
+    n = x.shape[-2]
+    top = x.amax(-2, keepdim=True)
+    rank = torch.arange(n, 0, -1, dtype=x.dtype, device=x.device).unsqueeze(-1)  # n .. 1
+    first = n - ((x == top) * rank).amax(-2)
+    return top.squeeze(-2), first.long()
+
+
+def uplink_from_gains(
+    mean_gain: torch.Tensor,
+    cfg: ChannelConfig,
+    fading: torch.Tensor | None = None,
+) -> Uplink:
+    """Association, power control, interference, SINR and rates from link gains.
+
+    ``mean_gain`` is the linear large-scale gain 10^(-L_eff/10), ``[..., N, K]``;
+    ``fading`` (same shape, or None for the mean channel) multiplies it.
+    Only three passes touch the ``[..., N, K]`` links (association, the fading
+    product and the received-power sum per UAV); the rest is per user or per UAV.
+    """
+    gain = mean_gain if fading is None else mean_gain * fading
+    n = mean_gain.shape[-2]
+    # A user's own power is the same towards every UAV, so the argmax of received
+    # power is the argmax of gain: association does not depend on power control.
+    if cfg.association == "instantaneous":
+        serving_gain, serving = first_argmax(gain)
+        serving_mean_gain = _pick(mean_gain, serving)
+    else:
+        serving_mean_gain, serving = first_argmax(mean_gain)
+        serving_gain = serving_mean_gain if fading is None else _pick(gain, serving)
+
+    # Open-loop fractional power control on the serving link's mean path loss,
+    # P = min(P_max, P0 + alpha L + 10 log10 N_RB) [dBm], done in watts: one pow.
+    p_open_w = dbm_to_watt(cfg.p0_dbm + 10.0 * math.log10(cfg.n_rb))
+    tx_w = torch.clamp(p_open_w * serving_mean_gain.pow(-cfg.alpha_ol), max=dbm_to_watt(cfg.p_max_dbm))  # [..., K]
+
+    signal = serving_gain * tx_w  # [..., K]
+    total_at_uav = torch.matmul(gain, tx_w.unsqueeze(-1)).squeeze(-1)  # [..., N]
+    zeros = signal.new_zeros(*signal.shape[:-1], n)
+    if cfg.interference == "inter_cell":
+        # users of the same UAV share its band orthogonally: only other cells interfere
+        in_cell = zeros.scatter_add(-1, serving, signal)
+        interference = (total_at_uav - in_cell).gather(-1, serving)
+    else:  # "all": the paper's literal sum over every j != k
+        interference = total_at_uav.gather(-1, serving) - signal
+    interference = interference.clamp_min(0.0)  # round-off of the subtractions
+
+    noise_w = dbm_to_watt(cfg.noise_dbm)
+    sinr = signal / (noise_w + interference)
+    users_per_uav = zeros.scatter_add(-1, serving, torch.ones_like(signal))  # [..., N]
+    share = cfg.bandwidth_mhz * 1e6 / users_per_uav.gather(-1, serving)  # >= 1 user: k itself
+    outage = sinr < 10.0 ** (cfg.sinr_th_db / 10.0)
+    rate = (share * torch.log2(1.0 + sinr)).masked_fill_(outage, 0.0)
+    return Uplink(rate, sinr, interference, serving, outage, tx_w)
+
+
+def _pick(links: torch.Tensor, serving: torch.Tensor) -> torch.Tensor:
+    """``links[..., serving[k], k]``: each user's value on its serving link, ``[..., K]``."""
+    return links.gather(-2, serving.unsqueeze(-2)).squeeze(-2)
+
+
+def uplink_rates(
+    uav_xy: torch.Tensor,
+    users_xy: torch.Tensor,
+    altitude_m: float,
+    cfg: ChannelConfig,
+    fading: torch.Tensor | None = None,
+) -> Uplink:
+    """Uplink of free UAV positions ``[..., N, 2]`` to users ``[K, 2]``."""
+    loss = path_loss_db(uav_xy, users_xy, altitude_m, cfg)
+    return uplink_from_gains(10.0 ** (-loss / 10.0), cfg, fading)
+
+
+def tier_weights(priority: torch.Tensor, cfg: ChannelConfig, dtype=torch.float32) -> torch.Tensor:
+    """w_pr for priority users, w_nr for the rest, ``[K]``."""
+    return torch.where(priority, torch.tensor(cfg.w_pr, dtype=dtype), torch.tensor(cfg.w_nr, dtype=dtype))
+
+
+def weighted_utility_mbps(rate_bps: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+    """T = w_pr sum_pri R + w_nr sum_nr R, in Mbps, ``[...]``."""
+    return (rate_bps * weights).sum(-1) * 1e-6
+
+
+class CandidateGainTable:
+    """Mean gains from a fixed set of candidate points to every user, for fast lookup.
+
+    ``candidates`` ``[C, 2]``; ``users`` ``[K, 2]`` or ``[S, K, 2]`` (S user snapshots,
+    e.g. one mobility cycle). ``gain`` is ``[S, C, K]``. :meth:`uplink` evaluates
+    deployments given as candidate indices ``[..., N]`` against snapshot ``s``.
+    """
+
+    def __init__(self, candidates: torch.Tensor, users: torch.Tensor, altitude_m: float, cfg: ChannelConfig):
+        if users.dim() == 2:
+            users = users.unsqueeze(0)
+        self.cfg = cfg
+        self.candidates = candidates
+        self.loss_db = path_loss_db(candidates.unsqueeze(0), users, altitude_m, cfg)
+        self.gain = 10.0 ** (-self.loss_db / 10.0)  # [S, C, K]
+
+    @property
+    def num_snapshots(self) -> int:
+        return self.gain.shape[0]
+
+    def gains(self, idx: torch.Tensor, snapshot: int | torch.Tensor = 0) -> torch.Tensor:
+        """Mean gains ``[..., N, K]`` of index deployments ``[..., N]``.
+
+        ``snapshot`` is one int, or a long tensor broadcastable to ``idx.shape[:-1]``.
+        """
+        if isinstance(snapshot, int):
+            # index_select on the flat ids is ~2x faster than advanced indexing
+            return self.gain[snapshot].index_select(0, idx.reshape(-1)).view(*idx.shape, -1)
+        return self.gain[snapshot.unsqueeze(-1), idx]
+
+    def uplink(self, idx: torch.Tensor, snapshot: int | torch.Tensor = 0, fading: torch.Tensor | None = None) -> Uplink:
+        return uplink_from_gains(self.gains(idx, snapshot), self.cfg, fading)

@@ -1,0 +1,183 @@
+"""Ground users: layouts, the priority tier and mobility (SPEC section 1).
+
+A scenario is made from its own seed (``scenario.seed``), separate from the
+learning seed, so every algorithm in a comparison sees the same users.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from rl_uav.errors import ConfigError, check_choice, check_range
+
+LAYOUTS = ("hotspots", "uniform", "csv")
+MOBILITY = ("static", "random_waypoint", "hotspot_cycle")
+
+
+@dataclass
+class ScenarioConfig:
+    """Area, fleet and users. Defaults are the paper's Table 1 (the ``paper`` preset)."""
+
+    name: str = "paper"
+    area_m: float = 1000.0
+    num_uavs: int = 3
+    altitude_m: float = 100.0
+    num_users: int = 100
+    priority_ratio: float = 0.3
+    layout: str = "hotspots"
+    num_hotspots: int = 3
+    hotspot_fraction: float = 0.7
+    hotspot_sigma_m: float = 80.0
+    users_csv: str | None = None  # rows x,y,priority (metres, 0/1); layout=csv
+    mobility: str = "static"
+    user_speed_mps: float = 1.5  # random_waypoint walking speed
+    cycle_radius_m: float = 150.0  # hotspot_cycle: radius of each centre's loop
+    v_max_mps: float = 30.0
+    slot_s: float = 5.0
+    horizon: int = 50
+    seed: int = 0
+
+    def validate(self, prefix: str = "scenario") -> "ScenarioConfig":
+        check_range(f"{prefix}.area_m", self.area_m, 0, None, lo_open=True)
+        check_range(f"{prefix}.num_uavs", self.num_uavs, 1, 1000)
+        check_range(f"{prefix}.altitude_m", self.altitude_m, 0, 10_000, lo_open=True)
+        check_range(f"{prefix}.num_users", self.num_users, 1, 1_000_000)
+        check_range(f"{prefix}.priority_ratio", self.priority_ratio, 0, 1)
+        check_choice(f"{prefix}.layout", self.layout, LAYOUTS)
+        check_range(f"{prefix}.num_hotspots", self.num_hotspots, 1, 1000)
+        check_range(f"{prefix}.hotspot_fraction", self.hotspot_fraction, 0, 1)
+        check_range(f"{prefix}.hotspot_sigma_m", self.hotspot_sigma_m, 0, None, lo_open=True)
+        if self.layout == "csv" and not self.users_csv:
+            raise ConfigError(f"{prefix}.users_csv", "must name a CSV file of x,y,priority rows when layout=csv")
+        check_choice(f"{prefix}.mobility", self.mobility, MOBILITY)
+        check_range(f"{prefix}.user_speed_mps", self.user_speed_mps, 0, 100)
+        check_range(f"{prefix}.cycle_radius_m", self.cycle_radius_m, 0, self.area_m / 2)
+        check_range(f"{prefix}.v_max_mps", self.v_max_mps, 0, 1000, lo_open=True)
+        check_range(f"{prefix}.slot_s", self.slot_s, 0, 3600, lo_open=True)
+        check_range(f"{prefix}.horizon", self.horizon, 1, 100_000)
+        check_range(f"{prefix}.seed", self.seed, 0, 2**63 - 1)
+        return self
+
+    @property
+    def hop_m(self) -> float:
+        """Largest distance a UAV covers in one slot: v_max * dt."""
+        return self.v_max_mps * self.slot_s
+
+
+@dataclass
+class Scenario:
+    """Users of one scenario.
+
+    ``users`` is ``[S, K, 2]``: S = 1 for static users, S = horizon when they move
+    (snapshot t is slot t of one mobility cycle). ``priority`` is ``[K]`` bool.
+    """
+
+    cfg: ScenarioConfig
+    users: torch.Tensor
+    priority: torch.Tensor
+
+    @property
+    def num_users(self) -> int:
+        return self.users.shape[-2]
+
+    @property
+    def num_snapshots(self) -> int:
+        return self.users.shape[0]
+
+    def snapshot_index(self, slot: torch.Tensor | int):
+        """Snapshot of slot t (slot index modulo the cycle; 0 for static users)."""
+        return slot % self.num_snapshots
+
+
+def read_users_csv(path: str | Path, area_m: float, field: str = "scenario.users_csv"):
+    """Read ``x,y,priority`` rows (header required); returns positions [K, 2], priority [K]."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(field, "must be an existing file", str(path))
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        header = [h.strip() for h in (reader.fieldnames or [])]
+        missing = [c for c in ("x", "y", "priority") if c not in header]
+        if missing:
+            raise ConfigError(field, f"must have columns x,y,priority; missing {','.join(missing)} in {path}")
+        xs, ys, prio = [], [], []
+        for i, row in enumerate(reader, start=2):
+            row = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
+            try:
+                x, y, p = float(row["x"]), float(row["y"]), int(float(row["priority"]))
+            except ValueError:
+                raise ConfigError(field, f"line {i} must hold numbers x,y and priority 0/1", row) from None
+            if not (0 <= x <= area_m and 0 <= y <= area_m):
+                raise ConfigError(field, f"line {i}: x and y must be in [0, {area_m:g}] m", (x, y))
+            if p not in (0, 1):
+                raise ConfigError(field, f"line {i}: priority must be 0 or 1", p)
+            xs.append(x), ys.append(y), prio.append(bool(p))
+    if not xs:
+        raise ConfigError(field, "must hold at least one user row", str(path))
+    return torch.tensor([xs, ys], dtype=torch.float32).T.contiguous(), torch.tensor(prio)
+
+
+def _hotspot_centres(cfg: ScenarioConfig, g: torch.Generator) -> torch.Tensor:
+    margin = min(2 * cfg.hotspot_sigma_m + cfg.cycle_radius_m, cfg.area_m / 4)
+    return margin + torch.rand(cfg.num_hotspots, 2, generator=g) * (cfg.area_m - 2 * margin)
+
+
+def make_scenario(cfg: ScenarioConfig) -> Scenario:
+    """Generate (or load) the users of ``cfg``, reproducibly from ``cfg.seed``."""
+    cfg.validate()
+    g = torch.Generator().manual_seed(int(cfg.seed))
+    k = cfg.num_users
+    hotspot_of = torch.full((k,), -1, dtype=torch.long)  # which hotspot a user belongs to
+    centres = _hotspot_centres(cfg, g)
+    if cfg.layout == "csv":
+        xy, priority = read_users_csv(cfg.users_csv, cfg.area_m)
+        k = xy.shape[0]
+    else:
+        xy = torch.rand(k, 2, generator=g) * cfg.area_m
+        if cfg.layout == "hotspots":
+            n_hot = round(cfg.hotspot_fraction * k)
+            hotspot_of[:n_hot] = torch.randint(cfg.num_hotspots, (n_hot,), generator=g)
+            offsets = torch.randn(n_hot, 2, generator=g) * cfg.hotspot_sigma_m
+            xy[:n_hot] = (centres[hotspot_of[:n_hot]] + offsets).clamp(0, cfg.area_m)
+        priority = torch.zeros(k, dtype=torch.bool)
+        priority[torch.randperm(k, generator=g)[: round(cfg.priority_ratio * k)]] = True
+
+    users = _move(cfg, xy, hotspot_of, centres, g)
+    return Scenario(cfg, users, priority)
+
+
+def _move(cfg, xy, hotspot_of, centres, g) -> torch.Tensor:
+    """User snapshots ``[S, K, 2]`` over one mobility cycle (S = horizon)."""
+    if cfg.mobility == "static":
+        return xy.unsqueeze(0)
+    t_steps = cfg.horizon
+    if cfg.mobility == "hotspot_cycle":
+        # each hotspot centre runs a circle of radius R once per horizon; its users
+        # keep their offset from it; users outside hotspots stay put
+        phase0 = torch.rand(cfg.num_hotspots, generator=g) * 2 * math.pi
+        angle = phase0 + 2 * math.pi * torch.arange(t_steps).unsqueeze(-1) / t_steps  # [T, H]
+        ring = cfg.cycle_radius_m * torch.stack([torch.cos(angle) - torch.cos(phase0), torch.sin(angle) - torch.sin(phase0)], -1)
+        shift = torch.zeros(t_steps, xy.shape[0], 2)
+        in_hot = hotspot_of >= 0
+        shift[:, in_hot] = ring[:, hotspot_of[in_hot]]
+        return (xy.unsqueeze(0) + shift).clamp(0, cfg.area_m)
+    # random_waypoint: walk at user_speed towards a random destination, pick a new
+    # one on arrival (no pause). Vectorised over users; the loop is over slots.
+    step = cfg.user_speed_mps * cfg.slot_s
+    pos = xy.clone()
+    dest = torch.rand(xy.shape, generator=g) * cfg.area_m
+    out = torch.empty(t_steps, *xy.shape)
+    for t in range(t_steps):
+        out[t] = pos
+        delta = dest - pos
+        dist = delta.norm(dim=-1, keepdim=True)
+        arrive = dist <= step
+        pos = torch.where(arrive, dest, pos + delta / dist.clamp_min(1e-9) * step)
+        fresh = torch.rand(xy.shape, generator=g) * cfg.area_m
+        dest = torch.where(arrive, fresh, dest)
+    return out

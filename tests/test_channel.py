@@ -1,0 +1,136 @@
+"""Channel model: hand-computed values and properties over random geometry."""
+
+import math
+
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rl_uav.physics import CandidateGainTable, ChannelConfig, uplink_rates
+from rl_uav.physics.channel import free_space_k0_db, los_probability, path_loss_db
+
+MEAN = ChannelConfig(fading="none")
+
+
+def test_k0_at_2ghz():
+    # 20 log10(4 pi 2e9 / c) = 38.4684 dB: the "38.46 dB" quoted for 2 GHz
+    assert free_space_k0_db(2e9) == pytest.approx(38.4684, abs=1e-4)
+
+
+def test_los_probability_at_zenith_urban():
+    a, b = 9.61, 0.16
+    expected = 1.0 / (1.0 + a * math.exp(-b * (90.0 - a)))  # = 0.999975
+    got = los_probability(torch.tensor(90.0, dtype=torch.float64), *ChannelConfig().los_ab)
+    assert float(got) == pytest.approx(expected, rel=1e-12)
+    assert float(got) == pytest.approx(0.999975, abs=1e-6)
+
+
+def test_los_presets_and_direct_ab():
+    assert ChannelConfig(los="suburban").los_ab == (4.88, 0.43)
+    assert ChannelConfig(los="custom", los_a=5.0, los_b=0.3).los_ab == (5.0, 0.3)
+    assert ChannelConfig(los="urban", los_b=0.2).los_ab == (9.61, 0.2)
+
+
+def _hand_loss_db(horizontal, h=100.0):
+    d = math.hypot(horizontal, h)
+    theta = math.degrees(math.asin(h / d))
+    p = 1 / (1 + 9.61 * math.exp(-0.16 * (theta - 9.61)))
+    return 20 * math.log10(4 * math.pi * 2e9 / 299_792_458) + 25 * math.log10(d) + 0 * p + 20 * (1 - p)
+
+
+def test_two_uav_three_user_sinr_and_rate_by_hand():
+    # UAV 0 at (0,0), UAV 1 at (1000,0); users at (0,0), (100,0), (1000,0).
+    uavs = torch.tensor([[0.0, 0.0], [1000.0, 0.0]], dtype=torch.float64)
+    users = torch.tensor([[0.0, 0.0], [100.0, 0.0], [1000.0, 0.0]], dtype=torch.float64)
+    up = uplink_rates(uavs, users, 100.0, MEAN)
+
+    dist = [[0, 100, 1000], [1000, 900, 0]]  # horizontal UAV n -> user k
+    loss = [[_hand_loss_db(x) for x in row] for row in dist]
+    gain = [[10 ** (-l / 10) for l in row] for row in loss]
+    serving = [0, 0, 1]  # nearest UAV has the lowest loss
+    # power control: min(20, -90 + 0.9 L_serving + 10 log10(100)) dBm
+    p_dbm = [min(20.0, -90 + 0.9 * loss[serving[k]][k] + 20) for k in range(3)]
+    assert p_dbm[0] < 20 and p_dbm[1] < 20  # the cap is not what is being tested here
+    p = [10 ** ((x - 30) / 10) for x in p_dbm]
+    noise = 10 ** ((-90 - 30) / 10)
+    # inter-cell interference: users 0 and 1 (UAV 0) see user 2; user 2 sees 0 and 1
+    i0 = p[2] * gain[0][2]
+    i2 = p[0] * gain[1][0] + p[1] * gain[1][1]
+    sinr = [p[0] * gain[0][0] / (noise + i0), p[1] * gain[0][1] / (noise + i0), p[2] * gain[1][2] / (noise + i2)]
+    rate = [20e6 / 2 * math.log2(1 + sinr[0]), 20e6 / 2 * math.log2(1 + sinr[1]), 20e6 / 1 * math.log2(1 + sinr[2])]
+
+    assert up.serving.tolist() == serving
+    assert up.tx_power_w.tolist() == pytest.approx(p, rel=1e-9)
+    assert up.interference_w.tolist() == pytest.approx([i0, i0, i2], rel=1e-9)
+    assert up.sinr.tolist() == pytest.approx(sinr, rel=1e-9)
+    assert up.rate_bps.tolist() == pytest.approx(rate, rel=1e-9)
+    assert not up.outage.any()
+
+
+coord = st.floats(0, 1000, allow_nan=False, width=32)
+geometry = st.tuples(
+    st.lists(st.tuples(coord, coord), min_size=1, max_size=5),
+    st.lists(st.tuples(coord, coord), min_size=1, max_size=20),
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(geometry, st.sampled_from(["inter_cell", "all"]), st.integers(0, 2**31))
+def test_rates_finite_nonnegative_and_outage_is_zero(geom, interference, seed):
+    uavs, users = (torch.tensor(x, dtype=torch.float64) for x in geom)
+    cfg = ChannelConfig(interference=interference)
+    fading = torch.empty(len(uavs), len(users), dtype=torch.float64).exponential_(generator=torch.Generator().manual_seed(seed))
+    up = uplink_rates(uavs, users, 100.0, cfg, fading)
+    assert torch.isfinite(up.rate_bps).all() and (up.rate_bps >= 0).all()
+    assert (up.rate_bps[up.outage] == 0).all()
+    assert (up.rate_bps[~up.outage] > 0).all()
+    assert torch.equal(up.outage, up.sinr < 10 ** (-1.5))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.tuples(coord, coord), st.tuples(coord, coord), st.floats(0.05, 0.95))
+def test_snr_rises_as_the_uav_comes_closer(user, uav, frac):
+    user_t = torch.tensor([user], dtype=torch.float64)
+    far = torch.tensor([uav], dtype=torch.float64)
+    if torch.dist(far, user_t) < 1.0:
+        return
+    near = far + frac * (user_t - far)  # same direction, strictly closer
+    snr_far = uplink_rates(far, user_t, 100.0, MEAN).sinr
+    snr_near = uplink_rates(near, user_t, 100.0, MEAN).sinr
+    assert float(snr_near) > float(snr_far)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 30), st.integers(1, 16), st.integers(0, 2**31))
+def test_batched_equals_one_at_a_time(n, k, batch, seed):
+    g = torch.Generator().manual_seed(seed)
+    uavs = torch.rand(batch, n, 2, generator=g, dtype=torch.float64) * 1000
+    users = torch.rand(k, 2, generator=g, dtype=torch.float64) * 1000
+    fading = torch.empty(batch, n, k, dtype=torch.float64).exponential_(generator=g)
+    together = uplink_rates(uavs, users, 100.0, ChannelConfig(), fading).rate_bps
+    alone = torch.stack([uplink_rates(uavs[b], users, 100.0, ChannelConfig(), fading[b]).rate_bps for b in range(batch)])
+    torch.testing.assert_close(together, alone)
+
+
+@settings(max_examples=60, deadline=None)
+@given(geometry)
+def test_literal_interference_never_beats_inter_cell(geom):
+    uavs, users = (torch.tensor(x, dtype=torch.float64) for x in geom)
+    inter = uplink_rates(uavs, users, 100.0, ChannelConfig(fading="none", interference="inter_cell")).rate_bps
+    literal = uplink_rates(uavs, users, 100.0, ChannelConfig(fading="none", interference="all")).rate_bps
+    assert (literal <= inter * (1 + 1e-9)).all()
+
+
+def test_candidate_table_equals_free_positions():
+    g = torch.Generator().manual_seed(0)
+    cand = torch.rand(50, 2, generator=g, dtype=torch.float64) * 1000
+    users = torch.rand(40, 2, generator=g, dtype=torch.float64) * 1000
+    table = CandidateGainTable(cand, users, 100.0, MEAN)
+    idx = torch.randint(50, (64, 3), generator=g)
+    fading = torch.empty(64, 3, 40, dtype=torch.float64).exponential_(generator=g)
+    fast = table.uplink(idx, fading=fading).rate_bps
+    free = uplink_rates(cand[idx], users, 100.0, MEAN, fading).rate_bps
+    torch.testing.assert_close(fast, free)
+    assert table.loss_db.shape == (1, 50, 40)
+    torch.testing.assert_close(table.loss_db[0], path_loss_db(cand, users, 100.0, MEAN))
