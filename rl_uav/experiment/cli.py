@@ -24,7 +24,8 @@ def one_line_errors(fn):
     return wrapper
 
 
-def typed(node: DictConfig, prefix: str):
-    """The dataclass behind a structured config group, validated."""
+def typed(node: DictConfig, prefix: str, **context):
+    """The dataclass behind a structured config group, validated (``context``: what
+    the check needs from other groups, e.g. ``num_uavs``)."""
     obj = OmegaConf.to_object(node)
-    return obj.validate(prefix) if hasattr(obj, "validate") else obj
+    return obj.validate(prefix=prefix, **context) if hasattr(obj, "validate") else obj

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from hydra.core.config_store import ConfigStore
 
 from rl_uav.errors import check_range
+from rl_uav.condensation import GraphConfig
 from rl_uav.physics import ChannelConfig, ScenarioConfig
 
 
@@ -32,6 +33,7 @@ SCHEMAS: dict[str, type] = {
     "scenario": ScenarioConfig,
     "channel": ChannelConfig,
     "eval": EvalConfig,
+    "graph": GraphConfig,
 }
 
 

@@ -258,6 +258,13 @@ class CandidateGainTable:
         self.loss_db = path_loss_db(candidates.unsqueeze(0), users, altitude_m, cfg)
         self.gain = 10.0 ** (-self.loss_db / 10.0)  # [S, C, K]
 
+    def subset(self, ids: torch.Tensor) -> "CandidateGainTable":
+        """The table restricted to candidates ``ids`` (no recomputation)."""
+        sub = object.__new__(CandidateGainTable)
+        sub.cfg, sub.candidates = self.cfg, self.candidates[ids]
+        sub.loss_db, sub.gain = self.loss_db[:, ids], self.gain[:, ids]
+        return sub
+
     @property
     def num_snapshots(self) -> int:
         return self.gain.shape[0]

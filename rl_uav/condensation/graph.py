@@ -1,0 +1,204 @@
+"""The one result type of every condenser: waypoints, their hop graph, a deployment.
+
+The graph has an edge m -> m' iff ||c_m - c_m'|| <= v_max * dt (self-loops = hover).
+It is stored as a neighbour table padded to the largest degree with a mask, the
+layout the environment's action space needs. Files hold tensors only
+(safetensors) plus the JSON of the config that made them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+from safetensors.torch import load_file, save_file
+
+from rl_uav.errors import ConfigError
+
+
+@dataclass
+class WaypointGraph:
+    waypoints: torch.Tensor  # [M, 2] metres
+    neighbours: torch.Tensor  # [M, D] long; padded entries repeat the node itself
+    mask: torch.Tensor  # [M, D] bool, True where neighbours[m, d] is a real move
+    hop_m: float
+    deployment: torch.Tensor | None = None  # [N] waypoint ids of the condenser's static deployment
+    diagnostics: dict[str, torch.Tensor] = field(default_factory=dict)  # traces and counts
+    meta: dict = field(default_factory=dict)  # JSON-able: condenser name, config, scalars
+
+    @property
+    def num_waypoints(self) -> int:
+        return self.waypoints.shape[0]
+
+    @property
+    def max_degree(self) -> int:
+        return self.neighbours.shape[1]
+
+    @property
+    def num_edges(self) -> int:
+        """Directed edges, self-loops included."""
+        return int(self.mask.sum())
+
+    def save(self, path: str | Path) -> None:
+        """Atomic write: a crash never leaves a half-written graph file behind."""
+        tensors = {"waypoints": self.waypoints, "neighbours": self.neighbours, "mask": self.mask}
+        if self.deployment is not None:
+            tensors["deployment"] = self.deployment
+        tensors.update({f"diag.{k}": v.contiguous() for k, v in self.diagnostics.items()})
+        meta = {"hop_m": json.dumps(self.hop_m), "meta": json.dumps(self.meta)}
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        os.close(fd)
+        try:
+            save_file({k: v.contiguous() for k, v in tensors.items()}, tmp, metadata=meta)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "WaypointGraph":
+        from safetensors import safe_open
+
+        with safe_open(str(path), framework="pt") as f:
+            md = f.metadata()
+        t = load_file(str(path))
+        diags = {k[5:]: v for k, v in t.items() if k.startswith("diag.")}
+        return cls(
+            t["waypoints"], t["neighbours"], t["mask"], json.loads(md["hop_m"]), t.get("deployment"), diags, json.loads(md["meta"])
+        )
+
+
+def adjacency(points: torch.Tensor, hop_m: float) -> torch.Tensor:
+    """Boolean [M, M] hop adjacency (self-loops included)."""
+    d2 = (points.unsqueeze(1) - points.unsqueeze(0)).square().sum(-1)
+    return d2 <= hop_m * hop_m * (1 + 1e-9)
+
+
+def component_labels(adj: torch.Tensor) -> torch.Tensor:
+    """Connected-component label of each node (the smallest node id in its component).
+
+    Label propagation by repeated neighbour-min: converges in diameter-many rounds.
+    The graph is undirected, so connected means strongly connected.
+    """
+    m = adj.shape[0]
+    labels = torch.arange(m)
+    big = torch.full((m, m), m, dtype=torch.long)
+    while True:
+        new = torch.where(adj, labels.unsqueeze(0).expand(m, m), big).amin(1)
+        if torch.equal(new, labels):
+            return labels
+        labels = new
+
+
+def num_components(points: torch.Tensor, hop_m: float) -> int:
+    return int(component_labels(adjacency(points, hop_m)).unique().numel())
+
+
+def connect(points: torch.Tensor, pool: torch.Tensor, hop_m: float) -> tuple[torch.Tensor, int]:
+    """Add bridging points from ``pool`` until the hop graph of ``points`` is connected.
+
+    Greedy: repeatedly join the largest component to the component nearest to it
+    in hops through pool points (a breadth-first search over points + pool), adding
+    the pool points on that path. If the pool cannot bridge a gap, points are laid
+    on the straight segment at hop spacing. Returns (points, number added).
+    """
+    added = 0
+    while True:
+        labels = component_labels(adjacency(points, hop_m))
+        comps, counts = labels.unique(return_counts=True)
+        if comps.numel() == 1:
+            return points, added
+        main = comps[counts.argmax()]
+        nodes = torch.cat([points, pool])
+        adj = adjacency(nodes, hop_m)
+        m = points.shape[0]
+        is_main = torch.zeros(nodes.shape[0], dtype=torch.bool)
+        is_main[:m] = labels == main
+        other = torch.zeros_like(is_main)
+        other[:m] = labels != main
+        # pool nodes may be walked through; nodes of other components end the search
+        parent = torch.full((nodes.shape[0],), -1, dtype=torch.long)
+        seen = is_main.clone()
+        frontier = is_main.clone()
+        hit = None
+        while frontier.any() and hit is None:
+            reach = adj[frontier].any(0) & ~seen
+            if not reach.any():
+                break
+            # parent of each newly reached node: any frontier node adjacent to it
+            src = torch.nonzero(frontier).squeeze(1)
+            new = torch.nonzero(reach).squeeze(1)
+            parent[new] = src[adj[src][:, new].float().argmax(0)]
+            seen |= reach
+            hits = torch.nonzero(reach & other).squeeze(1)
+            if hits.numel():
+                hit = int(hits[0])
+            frontier = reach & ~other  # only pool nodes extend the search
+        if hit is not None:
+            path = []
+            node = int(parent[hit])
+            while node >= m:  # walk back through pool nodes until the main component
+                path.append(node)
+                node = int(parent[node])
+            bridge = nodes[path] if path else points.new_zeros(0, 2)
+        else:  # straight segment between the closest main / other pair
+            a_pts, b_pts = points[labels == main], points[labels != main]
+            d = torch.cdist(a_pts, b_pts)
+            i, j = divmod(int(d.argmin()), d.shape[1])
+            a, b = a_pts[i], b_pts[j]
+            steps = int(torch.ceil(torch.dist(a, b) / (hop_m * 0.999)))
+            frac = torch.arange(1, steps).unsqueeze(1) / steps
+            bridge = a + frac * (b - a)
+        points = torch.cat([points, bridge])
+        added += bridge.shape[0]
+
+
+def neighbour_table(points: torch.Tensor, hop_m: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Neighbours of every waypoint, padded to the largest degree: ([M, D] ids, [M, D] mask).
+
+    Each row lists the node itself first (hover), then the others by id; padding
+    repeats the node itself and is masked out.
+    """
+    adj = adjacency(points, hop_m)
+    m = points.shape[0]
+    deg = adj.sum(1)
+    d = int(deg.max())
+    ids = torch.arange(m)
+    # sort key: self first, then neighbours by id, then non-neighbours
+    key = torch.where(adj, ids.unsqueeze(0).expand(m, m), m + ids.unsqueeze(0).expand(m, m))
+    key[ids, ids] = -1
+    order = key.argsort(1)[:, :d]
+    mask = torch.arange(d).unsqueeze(0) < deg.unsqueeze(1)
+    neighbours = torch.where(mask, order, ids.unsqueeze(1))
+    return neighbours, mask
+
+
+def build_graph(
+    points: torch.Tensor,
+    hop_m: float,
+    pool: torch.Tensor,
+    deployment: torch.Tensor | None = None,
+    diagnostics: dict | None = None,
+    meta: dict | None = None,
+) -> WaypointGraph:
+    """Repair connectivity, build the neighbour table, check every node can move."""
+    # a waypoint with nothing (waypoint or pool point) within one hop cannot be bridged
+    d = torch.cdist(points, torch.cat([points, pool]))
+    isolated = ((d <= hop_m) & (d > 0)).sum(1) == 0
+    if points.shape[0] > 1 and bool(isolated.any()):
+        raise ConfigError(
+            "scenario.v_max_mps",
+            f"x scenario.slot_s = {hop_m:g} m (the hop radius) leaves waypoint {int(isolated.nonzero()[0])} with no neighbour but itself",
+        )
+    components_before = num_components(points, hop_m)
+    points, added = connect(points, pool, hop_m)
+    neighbours, mask = neighbour_table(points, hop_m)
+    meta = dict(meta or {})
+    meta.update(components_before_repair=components_before, bridging_added=added, components=num_components(points, hop_m))
+    return WaypointGraph(points, neighbours, mask, hop_m, deployment, dict(diagnostics or {}), meta)

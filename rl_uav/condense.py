@@ -1,0 +1,47 @@
+"""``python -m rl_uav.condense graph=ra_qagc``: stage 1 alone.
+
+Writes into Hydra's output dir: ``graph.safetensors``, ``summary.json`` and
+``deployment.png`` (the Fig. 2-style map).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from rl_uav.condensation import condense
+from rl_uav.experiment.cli import one_line_errors, typed
+from rl_uav.experiment.configs import register
+from rl_uav.experiment.stage1 import save_map, summarise
+from rl_uav.physics import make_scenario
+
+register()
+log = logging.getLogger("rl_uav.condense")
+
+
+@hydra.main(config_path="../conf", config_name="condense", version_base="1.3")
+@one_line_errors
+def main(cfg: DictConfig) -> None:
+    scenario = make_scenario(typed(cfg.scenario, "scenario"))
+    channel = typed(cfg.channel, "channel")
+    graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
+    ev = typed(cfg.eval, "eval")
+    out = Path(HydraConfig.get().runtime.output_dir)
+    graph, ctx = condense(scenario, channel, graph_cfg)
+    graph.save(out / "graph.safetensors")
+    summary = summarise(graph, ctx, scenario, channel, ev, cfg.seed)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    save_map(graph, scenario, out / "deployment.png", f"{graph_cfg.name}: M={graph.num_waypoints}")
+    log.info("%s: M=%d, edges=%d, bridging=%d, J=%s, J_opt=%s, gap=%s%%", graph_cfg.name, summary["M"], summary["num_edges"],
+             summary["bridging_added"], summary["energy"], summary["optimal_energy"], summary["gap_percent"])
+    print(json.dumps({k: summary[k] for k in ("M", "energy", "optimal_energy", "gap_percent")}))
+    print(f"written to {out}")
+
+
+if __name__ == "__main__":
+    main()
