@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from hydra.core.config_store import ConfigStore
 
-from rl_uav.errors import check_range
+from rl_uav.errors import check_choice, check_range
 from rl_uav.condensation import GraphConfig
 from rl_uav.physics import ChannelConfig, ScenarioConfig
 
@@ -29,16 +29,50 @@ class EvalConfig:
         return self
 
 
+@dataclass
+class TrainConfig:
+    """The training budget and its bookkeeping (algorithm-independent)."""
+
+    episodes: int = 5000  # rounded up to a multiple of num_envs
+    num_envs: int = 16  # parallel episodes per batch (B)
+    checkpoint_every: int = 1000  # episodes
+    resume: str | None = None  # a checkpoint file, or a run dir holding checkpoints/last.pt
+    progress: bool = True  # tqdm bar
+
+    def validate(self, prefix: str = "train") -> "TrainConfig":
+        check_range(f"{prefix}.episodes", self.episodes, 0, 10**9)
+        check_range(f"{prefix}.num_envs", self.num_envs, 1, 1_000_000)
+        check_range(f"{prefix}.checkpoint_every", self.checkpoint_every, 1, 10**9)
+        return self
+
+
+@dataclass
+class LoggerConfig:
+    backend: str = "tensorboard"
+    exp_name: str = "tb"  # events go to <run dir>/<exp_name>
+    figures: bool = True
+
+    def validate(self, prefix: str = "logger") -> "LoggerConfig":
+        check_choice(f"{prefix}.backend", self.backend, ["tensorboard"])
+        return self
+
+
 SCHEMAS: dict[str, type] = {
     "scenario": ScenarioConfig,
     "channel": ChannelConfig,
     "eval": EvalConfig,
     "graph": GraphConfig,
+    "train": TrainConfig,
+    "logger": LoggerConfig,
 }
 
 
-def register(extra: dict[str, type] | None = None) -> None:
-    """Store every group schema under the name ``schema`` (idempotent)."""
+def register() -> None:
+    """Store every group schema as ``<group>/schema``, each algorithm's as ``algo/<name>_schema``."""
+    from rl_uav.learners import LEARNERS
+
     cs = ConfigStore.instance()
-    for group, node in {**SCHEMAS, **(extra or {})}.items():
+    for group, node in SCHEMAS.items():
         cs.store(group=group, name="schema", node=node)
+    for name, learner in LEARNERS.items():
+        cs.store(group="algo", name=f"{name}_schema", node=learner.config_class)

@@ -1,0 +1,7 @@
+defaults:
+  - schema
+  - _self_
+
+backend: tensorboard
+exp_name: tb
+figures: true

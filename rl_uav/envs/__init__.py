@@ -1,0 +1,5 @@
+"""Stage 2 environments (TorchRL)."""
+
+from rl_uav.envs.graph_env import GraphEnv
+
+__all__ = ["GraphEnv"]

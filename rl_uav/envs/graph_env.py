@@ -1,0 +1,166 @@
+"""``GraphEnv``: N UAVs moving on a waypoint graph, as a batched multi-agent TorchRL env.
+
+SPEC 4: agent n's state is its waypoint; its action is an index into the padded
+neighbour list of that waypoint (masked); the next waypoint is the chosen
+neighbour; every agent gets the same global reward, the weighted utility T[t]
+in Mbps at the new positions. An episode is ``horizon`` slots and ends there.
+
+Keys (batch ``[B]``, group ``"agents"`` with shape ``[B, N]``):
+    ("agents", "waypoint")      long [B, N]     current waypoint ids
+    ("agents", "position")      float [B, N, 2] position / area, in [0, 1]
+    ("agents", "slot")          long [B, N, 1]  slot index t (same for all agents)
+    ("agents", "neighbours")    long [B, N, D]  waypoint id behind each action
+    ("agents", "action_mask")   bool [B, N, D]  legal actions
+    ("agents", "action")        long [B, N]     chosen neighbour index
+    ("agents", "reward")        float [B, N, 1] the shared reward
+    "total_mbps", "priority_mbps", "outage_fraction", "utility"   float [B, 1]
+    "per_user_mbps"             float [B, K]
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from rl_uav.condensation import WaypointGraph
+from rl_uav.physics import (
+    CandidateGainTable,
+    ChannelConfig,
+    Scenario,
+    rayleigh_fading,
+    tier_weights,
+    uplink_from_gains,
+    uplink_metrics,
+)
+
+INFO_KEYS = ("total_mbps", "priority_mbps", "outage_fraction", "utility")
+
+
+class GraphEnv(EnvBase):
+    batch_locked = True
+
+    def __init__(
+        self,
+        graph: WaypointGraph,
+        scenario: Scenario,
+        channel: ChannelConfig,
+        batch_size: int = 1,
+        seed: int = 0,
+        fixed_start: torch.Tensor | None = None,
+    ):
+        super().__init__(batch_size=torch.Size([batch_size]), device="cpu")
+        self.graph, self.scenario, self.channel = graph, scenario, channel
+        self.num_agents = scenario.cfg.num_uavs
+        self.horizon = scenario.cfg.horizon
+        self.fixed_start = fixed_start
+        m, d = graph.neighbours.shape
+        k = scenario.num_users
+        # mean gains of every waypoint to every user, per user snapshot: a step is a gather
+        self.table = CandidateGainTable(graph.waypoints, scenario.users, scenario.cfg.altitude_m, channel)
+        self.weights = tier_weights(scenario.priority, channel)
+        self.norm_xy = graph.waypoints / scenario.cfg.area_m
+        self._agent_ids = torch.arange(self.num_agents)
+        self._set_seed(seed)
+
+        b, n = batch_size, self.num_agents
+        agents = (b, n)
+        self.observation_spec = Composite(
+            agents=Composite(
+                waypoint=Categorical(m, shape=agents, dtype=torch.long),
+                position=Bounded(0.0, 1.0, shape=(*agents, 2)),
+                slot=Bounded(0, self.horizon, shape=(*agents, 1), dtype=torch.long),
+                neighbours=Bounded(0, m - 1, shape=(*agents, d), dtype=torch.long),
+                action_mask=Categorical(2, shape=(*agents, d), dtype=torch.bool),
+                shape=agents,
+            ),
+            **{key: Unbounded(shape=(b, 1)) for key in INFO_KEYS},
+            per_user_mbps=Unbounded(shape=(b, k)),
+            shape=(b,),
+        )
+        self.action_spec = Composite(
+            agents=Composite(action=Categorical(d, shape=agents, dtype=torch.long, mask=torch.ones(*agents, d, dtype=torch.bool)), shape=agents),
+            shape=(b,),
+        )
+        self.reward_spec = Composite(agents=Composite(reward=Unbounded(shape=(*agents, 1)), shape=agents), shape=(b,))
+        self.done_spec = Composite(
+            done=Categorical(2, shape=(b, 1), dtype=torch.bool),
+            terminated=Categorical(2, shape=(b, 1), dtype=torch.bool),
+            truncated=Categorical(2, shape=(b, 1), dtype=torch.bool),
+            shape=(b,),
+        )
+        self._waypoint = torch.zeros(b, n, dtype=torch.long)
+        self._slot = torch.zeros(b, dtype=torch.long)
+
+    # -- TorchRL hooks -------------------------------------------------------------
+    def _set_seed(self, seed: int | None):
+        self.rng = torch.Generator().manual_seed(int(seed if seed is not None else 0))
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        b = self.batch_size[0]
+        which = torch.ones(b, dtype=torch.bool)
+        if tensordict is not None and "_reset" in tensordict.keys():
+            which = tensordict.get("_reset").reshape(b)
+        starts = self.start_waypoints(int(which.sum()))
+        self._waypoint[which] = starts
+        self._slot[which] = 0
+        zeros = torch.zeros(b, 1)
+        info = {key: zeros for key in INFO_KEYS}
+        info["per_user_mbps"] = torch.zeros(b, self.scenario.num_users)
+        return self._observation(info)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        action = tensordict.get(("agents", "action"))
+        legal = self.graph.mask[self._waypoint].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        if not bool(legal.all()):
+            raise ValueError("GraphEnv: an action outside ('agents', 'action_mask') was taken")
+        self._waypoint = self.graph.neighbours[self._waypoint].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        self._slot = self._slot + 1
+        metrics = self.slot_metrics(self._waypoint, self._slot)
+        info = {key: metrics[key].unsqueeze(-1) for key in INFO_KEYS}
+        info["per_user_mbps"] = metrics["per_user_mbps"]
+        out = self._observation(info)
+        reward = metrics["utility"].view(-1, 1, 1).expand(-1, self.num_agents, 1)
+        out.set(("agents", "reward"), reward.clone())
+        done = (self._slot >= self.horizon).unsqueeze(-1)
+        out.set("done", done)
+        out.set("terminated", done.clone())  # the mission ends at T: no bootstrap past it
+        out.set("truncated", torch.zeros_like(done))
+        return out
+
+    # -- pieces --------------------------------------------------------------------
+    def start_waypoints(self, count: int) -> torch.Tensor:
+        """Fixed start if set, else N distinct random waypoints per episode (seeded)."""
+        if self.fixed_start is not None:
+            return self.fixed_start.expand(count, self.num_agents)
+        m = self.graph.num_waypoints
+        return torch.rand(count, m, generator=self.rng).argsort(-1)[:, : self.num_agents]
+
+    def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Metrics of UAVs at ``waypoint`` ``[B, N]`` during ``slot`` ``[B]``, fading drawn here."""
+        snapshot = self.scenario.snapshot_index(slot)
+        gains = self.table.gains(waypoint, snapshot if self.table.num_snapshots > 1 else 0)
+        fading = None
+        if self.channel.fading != "none":
+            fading = rayleigh_fading(gains.shape, self.rng)
+        up = uplink_from_gains(gains, self.channel, fading)
+        return uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights)
+
+    def _observation(self, info: dict) -> TensorDict:
+        b, n = self._waypoint.shape
+        wp = self._waypoint
+        mask = self.graph.mask[wp]
+        # keep the action spec's mask current, so rand_action() only draws legal moves
+        self.action_spec["agents", "action"].update_mask(mask)
+        agents = TensorDict(
+            {
+                "waypoint": wp.clone(),
+                "position": self.norm_xy[wp],
+                "slot": self._slot.view(b, 1, 1).expand(b, n, 1).clone(),
+                "neighbours": self.graph.neighbours[wp],
+                "action_mask": mask,
+            },
+            batch_size=(b, n),
+        )
+        return TensorDict({"agents": agents, **info}, batch_size=(b,))

@@ -1,0 +1,9 @@
+"""Stage-2 learners, by the name ``+algo=<name>`` selects."""
+
+from rl_uav.learners.base import EnvInfo, Learner
+from rl_uav.learners.iql import IQL, IQLConfig
+from rl_uav.learners.static import Static, StaticConfig
+
+LEARNERS: dict[str, type[Learner]] = {"iql": IQL, "static": Static}
+
+__all__ = ["EnvInfo", "IQL", "IQLConfig", "LEARNERS", "Learner", "Static", "StaticConfig"]

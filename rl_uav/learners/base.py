@@ -1,0 +1,93 @@
+"""The small interface every stage-2 learner implements (IQL, static; later DQN, GNN-AC).
+
+The experiment loop is algorithm-agnostic: it collects rollouts with
+``policy(td, explore=True)``, hands each batch ``[B, T]`` to ``update``, calls
+``set_progress`` with the episodes done (for schedules), checkpoints
+``state_dict`` and evaluates with ``policy(td, explore=False)`` from
+``eval_start()`` (or the experiment's fixed start when that is None).
+A learner sees only the environment's observations and specs, never the channel.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+
+@dataclass
+class EnvInfo:
+    """What a learner may know about its environment."""
+
+    num_agents: int
+    num_waypoints: int
+    max_degree: int
+    horizon: int
+    deployment: torch.Tensor | None  # the condenser's static deployment, if any
+
+
+class Learner(ABC):
+    #: the dataclass of this learner's config (registered as ``algo/<name>_schema``)
+    config_class: type
+
+    def __init__(self, cfg, info: EnvInfo, seed: int):
+        self.cfg, self.info = cfg, info
+        self.rng = torch.Generator().manual_seed(int(seed))
+
+    @abstractmethod
+    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        """Write ``("agents", "action")`` into ``td`` (legal moves only) and return it."""
+
+    def update(self, rollout: TensorDictBase) -> dict[str, float]:
+        """Learn from a batch of transitions ``[B, T]``; returns scalars to log."""
+        return {}
+
+    def set_progress(self, episodes_done: int) -> dict[str, float]:
+        """Advance schedules (e.g. epsilon); returns scalars to log."""
+        return {}
+
+    def eval_start(self) -> torch.Tensor | None:
+        """Waypoints ``[N]`` that evaluation starts from, or None for the experiment's."""
+        return None
+
+    @property
+    def trains(self) -> bool:
+        return True
+
+    def as_module(self, explore: bool) -> "LearnerPolicy":
+        """This learner's policy as a TensorDict module (for ``env.rollout`` and collectors)."""
+        return LearnerPolicy(self, explore)
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return {"rng": self.rng.get_state()}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        self.rng.set_state(state["rng"])
+
+
+def masked_greedy(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Argmax over legal actions (the first of equal maxima)."""
+    return values.masked_fill(~mask, float("-inf")).argmax(-1)
+
+
+def random_legal(mask: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
+    """A uniformly random legal action per row of ``mask`` ``[..., D]``."""
+    flat = mask.reshape(-1, mask.shape[-1]).float()
+    return torch.multinomial(flat, 1, generator=generator).view(mask.shape[:-1])
+
+
+class LearnerPolicy(TensorDictModuleBase):
+    """Adapts ``Learner.policy`` to TorchRL's policy protocol."""
+
+    in_keys = [("agents", "waypoint"), ("agents", "slot"), ("agents", "action_mask")]
+    out_keys = [("agents", "action")]
+
+    def __init__(self, learner: Learner, explore: bool):
+        super().__init__()
+        self.learner, self.explore = learner, explore
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self.learner.policy(tensordict, self.explore)

@@ -1,0 +1,121 @@
+"""Tabular Independent Q-Learning on the waypoint graph (paper Eq. 9, Algorithm 1).
+
+One Q-table per UAV, ``Q[n, s, a]`` with s the waypoint (``state: waypoint``) or
+(waypoint, slot) (``state: waypoint_time``, which moving users need), a the index
+into the waypoint's neighbour list. Every agent learns from the one global reward:
+
+    Q_n(s, a) <- Q_n(s, a) + alpha [ r + gamma max_{a' legal in s'} Q_n(s', a') - Q_n(s, a) ]
+
+with no bootstrap past the horizon (the mission ends at T).
+
+Batches. The experiment hands over B parallel episodes ``[B, T]``. Updates are
+applied slot by slot, t = 0..T-1, so a slot's target sees the updates of the
+slots before it, as in one sequential episode. Within a slot, several of the B
+episodes may update the same (n, s, a): those colliding updates are merged into
+one, with the mean of their TD targets (so with B = 1 this is exactly Eq. 9, and
+the merged step never moves Q further than a single update with alpha would).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+
+from rl_uav.errors import check_choice, check_range
+from rl_uav.learners.base import EnvInfo, Learner, masked_greedy, random_legal
+
+
+@dataclass
+class IQLConfig:
+    name: str = "iql"
+    alpha: float = 0.25
+    gamma: float = 0.95
+    eps_start: float = 1.0
+    eps_end: float = 0.05
+    eps_decay_episodes: int = 5000  # linear decay from eps_start to eps_end
+    state: str = "waypoint"  # waypoint | waypoint_time
+    q_init: float = 0.0
+
+    def validate(self, prefix: str = "algo") -> "IQLConfig":
+        check_range(f"{prefix}.alpha", self.alpha, 0, 1, lo_open=True)
+        check_range(f"{prefix}.gamma", self.gamma, 0, 1)
+        check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)
+        check_range(f"{prefix}.eps_end", self.eps_end, 0, self.eps_start)
+        check_range(f"{prefix}.eps_decay_episodes", self.eps_decay_episodes, 1, 10**9)
+        check_choice(f"{prefix}.state", self.state, ["waypoint", "waypoint_time"])
+        return self
+
+
+class IQL(Learner):
+    config_class = IQLConfig
+
+    def __init__(self, cfg: IQLConfig, info: EnvInfo, seed: int):
+        super().__init__(cfg, info, seed)
+        states = info.num_waypoints * (info.horizon + 1 if cfg.state == "waypoint_time" else 1)
+        self.q = torch.full((info.num_agents, states, info.max_degree), float(cfg.q_init))
+        self.epsilon = cfg.eps_start
+        self._agents = torch.arange(info.num_agents)
+
+    def state_index(self, agents_td: TensorDictBase) -> torch.Tensor:
+        """Row of the Q-table of each agent, ``[..., N]``."""
+        s = agents_td.get("waypoint")
+        if self.cfg.state == "waypoint_time":
+            s = agents_td.get("slot").squeeze(-1) * self.info.num_waypoints + s
+        return s
+
+    def q_values(self, agents_td: TensorDictBase) -> torch.Tensor:
+        """``Q_n(s_n, .)`` of each agent, ``[..., N, D]``."""
+        return self.q[self._agents, self.state_index(agents_td)]
+
+    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        agents = td.get("agents")
+        mask = agents.get("action_mask")
+        action = masked_greedy(self.q_values(agents), mask)
+        if explore and self.epsilon > 0:
+            explore_now = torch.rand(action.shape, generator=self.rng) < self.epsilon
+            action = torch.where(explore_now, random_legal(mask, self.rng), action)
+        td.set(("agents", "action"), action)
+        return td
+
+    def set_progress(self, episodes_done: int) -> dict[str, float]:
+        c = self.cfg
+        frac = min(1.0, episodes_done / c.eps_decay_episodes)
+        self.epsilon = c.eps_start + frac * (c.eps_end - c.eps_start)
+        return {"epsilon": self.epsilon}
+
+    def update(self, rollout: TensorDictBase) -> dict[str, float]:
+        td_abs = []
+        for t in range(rollout.shape[1]):  # slots in order; agents and episodes batched
+            step = rollout[:, t]
+            td_abs.append(self.td_update(step))
+        return {"td_error": float(torch.cat(td_abs).abs().mean())}
+
+    def td_update(self, step: TensorDictBase) -> torch.Tensor:
+        """Eq. 9 for one slot of B episodes; returns the TD errors ``[B * N]``."""
+        nxt = step.get("next")
+        s = self.state_index(step.get("agents"))  # [B, N]
+        a = step.get(("agents", "action"))
+        r = nxt.get(("agents", "reward")).squeeze(-1)  # [B, N] (the same for every agent)
+        q_next = self.q_values(nxt.get("agents")).masked_fill(~nxt.get(("agents", "action_mask")), float("-inf")).amax(-1)
+        alive = ~nxt.get("terminated").expand_as(r)
+        target = r + self.cfg.gamma * torch.where(alive, q_next, torch.zeros_like(q_next))
+        n_states, d = self.q.shape[1:]
+        flat = ((self._agents * n_states + s) * d + a).reshape(-1)  # [B * N] cells of Q
+        q_flat = self.q.view(-1)
+        # colliding updates of one cell: one step towards the mean target
+        sums = torch.zeros_like(q_flat).index_add_(0, flat, target.reshape(-1))
+        counts = torch.zeros_like(q_flat).index_add_(0, flat, torch.ones_like(flat, dtype=q_flat.dtype))
+        cells = counts.nonzero().squeeze(-1)
+        error = target.reshape(-1) - q_flat[flat]
+        q_flat[cells] += self.cfg.alpha * (sums[cells] / counts[cells] - q_flat[cells])
+        return error
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        return {**super().state_dict(), "q": self.q.clone(), "epsilon": torch.tensor(self.epsilon, dtype=torch.float64)}
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        super().load_state_dict(state)
+        self.q.copy_(state["q"])
+        self.epsilon = float(state["epsilon"])

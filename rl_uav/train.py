@@ -1,0 +1,57 @@
+"""``python -m rl_uav.train +algo=iql``: stage 1 (cached), training, greedy evaluation.
+
+Writes into Hydra's output dir: TensorBoard events (``tb/``), ``results.json``,
+``checkpoints/last.pt`` and ``figures/*.png``.
+
+    python -m rl_uav.train +algo=iql
+    python -m rl_uav.train +algo=static graph=optimal
+    python -m rl_uav.train -m +algo=iql,static graph=ra_qagc,kmeans,snr seed=0,1,2
+    python -m rl_uav.train +algo=iql train.resume=outputs/<date>/<time>
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import DictConfig
+
+from rl_uav.errors import ConfigError
+from rl_uav.experiment.cli import one_line_errors, typed
+from rl_uav.experiment.configs import register
+from rl_uav.experiment.stage1 import graph_for
+from rl_uav.experiment.training import Task, train_and_evaluate
+from rl_uav.learners import LEARNERS
+from rl_uav.physics import make_scenario
+
+register()
+log = logging.getLogger("rl_uav.train")
+
+
+@hydra.main(config_path="../conf", config_name="train", version_base="1.3")
+@one_line_errors
+def main(cfg: DictConfig) -> None:
+    if "algo" not in cfg:
+        raise ConfigError("algo", f"is required: add +algo=<{'|'.join(LEARNERS)}>")
+    scenario = make_scenario(typed(cfg.scenario, "scenario"))
+    channel = typed(cfg.channel, "channel")
+    graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
+    algo_cfg = typed(cfg.algo, "algo")
+    out = Path(HydraConfig.get().runtime.output_dir)
+    graph = graph_for(scenario, channel, graph_cfg, log=log.info)
+    task = Task(scenario, channel, graph)
+    learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), int(cfg.seed))
+    results = train_and_evaluate(cfg, task, learner, out, log=log.info)
+    ta, fi = results["time_avg"], results["final"]
+    log.info(
+        "%s on %s: time-avg total %.2f / priority %.2f Mbps; final total %.2f / priority %.2f Mbps; %.1f s training",
+        results["algo"], results["graph"], ta["total_mbps"], ta["priority_mbps"], fi["total_mbps"], fi["priority_mbps"], results["train_seconds"],
+    )
+    print(json.dumps({"time_avg_total_mbps": ta["total_mbps"], "final_total_mbps": fi["total_mbps"], "final_priority_mbps": fi["priority_mbps"], "train_seconds": results["train_seconds"], "dir": str(out)}))
+
+
+if __name__ == "__main__":
+    main()

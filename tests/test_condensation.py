@@ -1,0 +1,187 @@
+"""Stage 1: acceptance rule, exhaustive search, graph invariants, seeding, errors."""
+
+import itertools
+import json
+import math
+
+import pytest
+import torch
+
+from rl_uav.condensation import CONDENSERS, GraphConfig, WaypointGraph, condense
+from rl_uav.condensation.annealing import acceptance_probability, anneal, temperature_after
+from rl_uav.condensation.energy import DeploymentEnergy
+from rl_uav.condensation.exhaustive import exhaustive_best, unrank_combinations
+from rl_uav.condensation.graph import adjacency, component_labels
+from rl_uav.errors import ConfigError
+from rl_uav.physics import CandidateGainTable, ChannelConfig, ScenarioConfig, make_scenario
+
+SMALL = ScenarioConfig(num_users=30, seed=1)
+FAST = dict(n0=300, n_cand=40, m=20, i_max=300, chains=8)
+
+
+def test_downhill_always_accepted():
+    p = acceptance_probability(torch.tensor([-5.0, -1e-6, 0.0]), 0.3, 1.0, 0.05)
+    assert torch.equal(p, torch.ones(3))
+
+
+def test_uphill_accepted_with_the_computed_probability():
+    t, dj = 0.5, 0.4
+    expected = math.exp(-dj / t)  # 0.449 > p_tunnel * T / T0 = 0.025
+    p = acceptance_probability(torch.full((200_000,), dj), t, 1.0, 0.05)
+    assert float(p[0]) == pytest.approx(expected)
+    g = torch.Generator().manual_seed(0)
+    rate = (torch.rand(200_000, generator=g) < p).float().mean()
+    # binomial standard error ~ 0.0011; 5 sigma
+    assert float(rate) == pytest.approx(expected, abs=0.0056)
+
+
+def test_tunnelling_floor_applies_when_metropolis_is_smaller():
+    t, t0, pt = 0.2, 1.0, 0.05
+    p = acceptance_probability(torch.tensor([10.0]), t, t0, pt)  # exp(-50) ~ 2e-22
+    assert float(p) == pytest.approx(pt * t / t0)
+
+
+def test_temperature_after_i_max_steps():
+    g = torch.Generator().manual_seed(0)
+    table = CandidateGainTable(torch.rand(12, 2, generator=g) * 1000, torch.rand(10, 2, generator=g) * 1000, 100.0, ChannelConfig())
+    energy = DeploymentEnergy(table, torch.zeros(10, dtype=torch.bool), ChannelConfig())
+    res = anneal(energy, 12, 2, g, chains=2, i_max=500, rho=0.99)
+    assert res.final_temperature == pytest.approx(temperature_after(500, 1.0, 0.99), rel=1e-9)
+    assert res.final_temperature == pytest.approx(0.99**500, rel=1e-9)
+    assert float(res.temperature_trace[0]) == 1.0
+    assert res.tunnelled <= res.uphill_accepted <= res.accepted
+
+
+def test_paper_schedule_final_temperature():
+    assert temperature_after(3000, 1.0, 0.9985) == pytest.approx(0.011072, rel=1e-4)
+
+
+def _tiny_energy():
+    g = torch.Generator().manual_seed(3)
+    table = CandidateGainTable(torch.rand(12, 2, generator=g) * 1000, torch.rand(25, 2, generator=g) * 1000, 100.0, ChannelConfig())
+    prio = torch.arange(25) % 4 == 0
+    return DeploymentEnergy(table, prio, ChannelConfig())
+
+
+def test_exhaustive_equals_brute_force_in_python():
+    energy = _tiny_energy()
+    brute = min(itertools.combinations(range(12), 2), key=lambda c: float(energy(torch.tensor([c]))))
+    ids, j, count = exhaustive_best(energy, 12, 2, chunk=7)
+    assert count == math.comb(12, 2) == 66
+    assert sorted(ids.tolist()) == list(brute)
+    assert j == pytest.approx(float(energy(torch.tensor([brute]))), rel=1e-5)  # float32, batch-size rounding
+
+
+def test_chunked_exhaustive_equals_unchunked():
+    energy = _tiny_energy()
+    a = exhaustive_best(energy, 12, 3, chunk=5)
+    b = exhaustive_best(energy, 12, 3, chunk=10_000)
+    assert torch.equal(a[0], b[0]) and a[1] == b[1] and a[2] == b[2] == 220
+
+
+def test_unrank_enumerates_every_combination_once():
+    combos = unrank_combinations(torch.arange(math.comb(9, 4)), 9, 4)
+    assert {tuple(c) for c in combos.tolist()} == set(itertools.combinations(range(9), 4))
+
+
+def test_annealing_finds_the_tiny_optimum():
+    energy = _tiny_energy()
+    _, j_opt, _ = exhaustive_best(energy, 12, 2)
+    res = anneal(energy, 12, 2, torch.Generator().manual_seed(0), chains=4, i_max=400)
+    assert res.best_energy == pytest.approx(j_opt)
+    assert len(set(res.best_state.tolist())) == 2
+
+
+@pytest.fixture(scope="module")
+def small_scenario():
+    return make_scenario(SMALL)
+
+
+@pytest.mark.parametrize("name", list(CONDENSERS))
+def test_every_condenser_graph_is_connected_short_and_holds_its_deployment(name, small_scenario):
+    graph, _ = condense(small_scenario, ChannelConfig(), GraphConfig(name=name, **FAST))
+    hop = SMALL.hop_m
+    labels = component_labels(adjacency(graph.waypoints, hop))
+    assert labels.unique().numel() == 1 and graph.meta["components"] == 1
+    src = torch.arange(graph.num_waypoints).unsqueeze(1).expand_as(graph.neighbours)
+    length = (graph.waypoints[src] - graph.waypoints[graph.neighbours]).norm(dim=-1)
+    assert (length[graph.mask] <= hop + 1e-3).all()
+    assert (graph.neighbours[:, 0] == torch.arange(graph.num_waypoints)).all() and graph.mask[:, 0].all()  # hover
+    # the table lists every edge of the hop graph exactly once
+    assert graph.num_edges == int(adjacency(graph.waypoints, hop).sum())
+    if name != "grid":
+        assert graph.deployment is not None and graph.deployment.numel() == SMALL.num_uavs
+        assert int(graph.deployment.max()) < graph.num_waypoints
+        assert graph.deployment.unique().numel() == SMALL.num_uavs
+
+
+def test_ra_qagc_deployment_is_at_least_as_good_as_its_chains_and_m_is_respected(small_scenario):
+    graph, ctx = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", **FAST))
+    assert graph.num_waypoints == FAST["m"] + graph.meta["bridging_added"]
+    j = ctx.screened_energy(torch.arange(SMALL.num_uavs).unsqueeze(0))  # sanity: energy callable
+    assert torch.isfinite(j).all()
+    assert graph.meta["energy"] == pytest.approx(float(graph.diagnostics["chain_best_energy"].min()))
+    _, j_opt, _ = ctx.optimum()
+    assert graph.meta["energy"] >= j_opt - 1e-4
+
+
+def test_same_seed_same_waypoints_different_seed_different_candidates(small_scenario):
+    a, ca = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", seed=5, **FAST))
+    b, _ = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", seed=5, **FAST))
+    c, cc = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", seed=6, **FAST))
+    assert torch.equal(a.waypoints, b.waypoints) and torch.equal(a.deployment, b.deployment)
+    assert not torch.equal(ca.pool, cc.pool)
+    assert not torch.equal(a.waypoints, c.waypoints)
+
+
+def test_graph_save_load_roundtrip(tmp_path, small_scenario):
+    graph, _ = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", **FAST))
+    graph.save(tmp_path / "g.safetensors")
+    back = WaypointGraph.load(tmp_path / "g.safetensors")
+    for k in ("waypoints", "neighbours", "mask", "deployment"):
+        assert torch.equal(getattr(graph, k), getattr(back, k))
+    assert torch.equal(graph.diagnostics["energy_trace"], back.diagnostics["energy_trace"])
+    assert back.meta == json.loads(json.dumps(graph.meta)) and back.hop_m == graph.hop_m
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(m=50, n_cand=40), "graph.m must be <= graph.n_cand=40"),
+        (dict(n_cand=400, n0=300), "graph.n_cand must be"),
+        (dict(m=2), "scenario.num_uavs must be <= graph.m=2"),
+        (dict(prescreen="best"), "graph.prescreen must be one of"),
+        (dict(name="voronoi"), "graph.name must be one of"),
+    ],
+)
+def test_graph_config_errors(kwargs, field):
+    with pytest.raises(ConfigError) as e:
+        GraphConfig(**{**FAST, **kwargs}).validate(num_uavs=3)
+    assert str(e.value).startswith(field)
+
+
+def test_hop_radius_too_small_is_a_one_line_error(small_scenario):
+    tiny = make_scenario(ScenarioConfig(num_users=30, seed=1, v_max_mps=0.1, slot_s=1.0))
+    with pytest.raises(ConfigError, match=r"^scenario.v_max_mps x scenario.slot_s = 0.1 m \(the hop radius\) leaves waypoint \d+ with no neighbour but itself"):
+        condense(tiny, ChannelConfig(), GraphConfig(name="ra_qagc", **FAST))
+
+
+def test_condense_command_writes_summary_graph_and_map(tmp_path, run):
+    r = run(
+        "rl_uav.condense", "graph=ra_qagc", "scenario.num_users=30", "graph.n0=300", "graph.n_cand=30", "graph.m=20",
+        "graph.i_max=200", "graph.chains=4", "eval.fading_draws=4", f"hydra.run.dir={tmp_path}", cwd=tmp_path,
+    )
+    assert r.returncode == 0, r.stderr[-2000:]
+    s = json.loads((tmp_path / "summary.json").read_text())
+    for k in ("M", "num_edges", "components", "bridging_added", "deployment", "positions", "metrics", "energy", "optimal_energy", "gap_percent"):
+        assert k in s
+    assert s["components"] == 1 and len(s["deployment"]) == 3 and len(s["positions"]) == 3
+    assert set(s["metrics"]) == {"total_mbps", "priority_mbps", "per_user_mbps", "outage_fraction", "jain", "utility"}
+    assert s["energy"] >= s["optimal_energy"] - 1e-4
+    assert s["gap_percent"] == pytest.approx(100 * (s["energy"] - s["optimal_energy"]) / abs(s["optimal_energy"]))
+    assert (tmp_path / "graph.safetensors").is_file() and (tmp_path / "deployment.png").stat().st_size > 10_000
+
+
+def test_condense_command_m_above_n_cand_is_one_line(tmp_path, run):
+    r = run("rl_uav.condense", "graph.m=300", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip() == "error: graph.m must be <= graph.n_cand=200, got 300"
