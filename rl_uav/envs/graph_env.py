@@ -125,8 +125,10 @@ class GraphEnv(EnvBase):
         out.set(("agents", "reward"), reward.clone())
         done = (self._slot >= self.horizon).unsqueeze(-1)
         out.set("done", done)
-        out.set("terminated", done.clone())  # the mission ends at T: no bootstrap past it
-        out.set("truncated", torch.zeros_like(done))
+        # the horizon is a time limit, not a terminal state: an observation without
+        # the slot cannot tell how close it is, so learners bootstrap past it
+        out.set("terminated", torch.zeros_like(done))
+        out.set("truncated", done.clone())
         return out
 
     # -- pieces --------------------------------------------------------------------

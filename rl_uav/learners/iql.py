@@ -6,14 +6,21 @@ into the waypoint's neighbour list. Every agent learns from the one global rewar
 
     Q_n(s, a) <- Q_n(s, a) + alpha [ r + gamma max_{a' legal in s'} Q_n(s', a') - Q_n(s, a) ]
 
-with no bootstrap past the horizon (the mission ends at T).
+The horizon T is a time limit (the env reports it as ``truncated``). With
+``state: waypoint`` the agent cannot see the slot, so it bootstraps past T as in
+the infinite-horizon discounted problem (Pardo et al., "Time Limits in RL", 2018);
+with ``state: waypoint_time`` the slot is in the state and T is terminal.
 
 Batches. The experiment hands over B parallel episodes ``[B, T]``. Updates are
 applied slot by slot, t = 0..T-1, so a slot's target sees the updates of the
 slots before it, as in one sequential episode. Within a slot, several of the B
-episodes may update the same (n, s, a): those colliding updates are merged into
-one, with the mean of their TD targets (so with B = 1 this is exactly Eq. 9, and
-the merged step never moves Q further than a single update with alpha would).
+episodes may update the same (n, s, a). Those k colliding updates count as k
+sequential Eq. 9 steps towards their mean target y:
+
+    Q <- Q + (1 - (1 - alpha)^k) (y - Q)
+
+which is exactly what k sequential updates with equal targets give, so B parallel
+episodes teach as much as B sequential ones (with B = 1 it is Eq. 9 itself).
 """
 
 from __future__ import annotations
@@ -99,17 +106,21 @@ class IQL(Learner):
         a = step.get(("agents", "action"))
         r = nxt.get(("agents", "reward")).squeeze(-1)  # [B, N] (the same for every agent)
         q_next = self.q_values(nxt.get("agents")).masked_fill(~nxt.get(("agents", "action_mask")), float("-inf")).amax(-1)
-        alive = ~nxt.get("terminated").expand_as(r)
+        end = nxt.get("terminated")
+        if self.cfg.state == "waypoint_time":
+            end = end | nxt.get("truncated")
+        alive = ~end.expand_as(r)
         target = r + self.cfg.gamma * torch.where(alive, q_next, torch.zeros_like(q_next))
         n_states, d = self.q.shape[1:]
         flat = ((self._agents * n_states + s) * d + a).reshape(-1)  # [B * N] cells of Q
         q_flat = self.q.view(-1)
-        # colliding updates of one cell: one step towards the mean target
+        # k colliding updates of one cell: k sequential steps towards their mean target
         sums = torch.zeros_like(q_flat).index_add_(0, flat, target.reshape(-1))
         counts = torch.zeros_like(q_flat).index_add_(0, flat, torch.ones_like(flat, dtype=q_flat.dtype))
         cells = counts.nonzero().squeeze(-1)
         error = target.reshape(-1) - q_flat[flat]
-        q_flat[cells] += self.cfg.alpha * (sums[cells] / counts[cells] - q_flat[cells])
+        k = counts[cells]
+        q_flat[cells] += (1.0 - (1.0 - self.cfg.alpha) ** k) * (sums[cells] / k - q_flat[cells])
         return error
 
     def state_dict(self) -> dict[str, torch.Tensor]:
