@@ -152,7 +152,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
 
     old_term = signal.signal(signal.SIGTERM, _term)
     policy = learner.as_module(explore=True)
-    bar = tqdm(total=budget, initial=min(episodes, budget), unit="ep", disable=not tc.progress, dynamic_ncols=True)
+    bar = tqdm(total=budget, initial=min(episodes, budget), unit="ep", disable=not tc.progress or budget == 0, dynamic_ncols=True)
     try:
         while episodes < budget:
             learner.set_progress(episodes)

@@ -1,0 +1,100 @@
+"""GraphEnv: specs, masks, transitions, seeding."""
+
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from rl_uav.condensation import CONDENSERS, GraphConfig, condense
+from rl_uav.condensation.graph import adjacency
+from rl_uav.envs import GraphEnv
+from rl_uav.learners import IQL, IQLConfig
+from rl_uav.experiment.training import Task
+from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+
+SMALL = dict(n0=300, n_cand=40, m=20, i_max=100, chains=4, cache_dir=None)
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return make_scenario(ScenarioConfig(num_users=30, seed=1, horizon=12))
+
+
+@pytest.fixture(scope="module")
+def graphs(scenario):
+    return {name: condense(scenario, ChannelConfig(), GraphConfig(name=name, **SMALL))[0] for name in CONDENSERS}
+
+
+@pytest.mark.parametrize("batch", [1, 5])
+@pytest.mark.parametrize("name", list(CONDENSERS))
+def test_check_env_specs_every_condenser(name, batch, graphs, scenario):
+    env = GraphEnv(graphs[name], scenario, ChannelConfig(), batch_size=batch, seed=0)
+    check_env_specs(env)
+    td = env.rollout(3)
+    assert td.batch_size == (batch, 3)
+    assert td["agents"].batch_size == (batch, 3, scenario.cfg.num_uavs)
+    assert td["next", "agents", "reward"].shape == (batch, 3, scenario.cfg.num_uavs, 1)
+
+
+def test_random_moves_are_legal_and_follow_edges(graphs, scenario):
+    g = graphs["ra_qagc"]
+    env = GraphEnv(g, scenario, ChannelConfig(), batch_size=100, seed=0)
+    torch.manual_seed(0)
+    td = env.rollout(100, break_when_any_done=False)  # 10^4 env steps with random legal actions
+    before, after = td["agents", "waypoint"], td["next", "agents", "waypoint"]
+    action, mask = td["agents", "action"], td["agents", "action_mask"]
+    assert mask.gather(-1, action.unsqueeze(-1)).all()  # no illegal move taken
+    adj = adjacency(g.waypoints, g.hop_m)
+    assert adj[before, after].all()  # the next waypoint is always a neighbour of the last
+    # within an episode the next state is the next observation's state
+    same_episode = ~td["next", "done"].squeeze(-1)[:, :-1]
+    assert torch.equal(after[:, :-1][same_episode], before[:, 1:][same_episode])
+
+
+def test_illegal_action_is_refused(graphs, scenario):
+    g = graphs["random"]
+    env = GraphEnv(g, scenario, ChannelConfig(), batch_size=1, seed=0)
+    td = env.reset()
+    bad = (~td["agents", "action_mask"]).float().argmax(-1)
+    if not (~td["agents", "action_mask"]).any():
+        pytest.skip("every waypoint of this graph has full degree")
+    td["agents", "action"] = bad
+    with pytest.raises(ValueError, match="action_mask"):
+        env.step(td)
+
+
+def test_reward_is_the_shared_weighted_utility_and_done_at_horizon(graphs, scenario):
+    env = GraphEnv(graphs["ra_qagc"], scenario, ChannelConfig(), batch_size=2, seed=3)
+    td = env.rollout(scenario.cfg.horizon, break_when_any_done=False)
+    reward = td["next", "agents", "reward"]
+    assert torch.equal(reward, reward[..., :1, :].expand_as(reward))  # one global reward
+    torch.testing.assert_close(reward[..., 0, 0], td["next", "utility"].squeeze(-1))
+    done = td["next", "done"].squeeze(-1)
+    assert done[:, -1].all() and not done[:, :-1].any()
+    assert (td["next", "truncated"] == td["next", "done"]).all()
+    assert td["next", "per_user_mbps"].shape == (2, scenario.cfg.horizon, scenario.num_users)
+
+
+def test_seeded_rollouts_are_reproducible(graphs, scenario):
+    task = Task(scenario, ChannelConfig(), graphs["ra_qagc"])
+
+    def roll(seed):
+        learner = IQL(IQLConfig(), task.env_info(), seed)
+        return task.env(4, seed).rollout(10, policy=learner.as_module(explore=True), break_when_any_done=False)
+
+    a, b, c = roll(7), roll(7), roll(8)
+    assert torch.equal(a["next", "utility"], b["next", "utility"])
+    assert torch.equal(a["agents", "waypoint"], b["agents", "waypoint"])
+    assert not torch.equal(a["next", "utility"], c["next", "utility"])
+
+
+def test_moving_users_change_the_reward_per_slot():
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=1, horizon=10, mobility="hotspot_cycle"))
+    g, _ = condense(sc, ChannelConfig(), GraphConfig(name="random", **SMALL))
+    env = GraphEnv(g, sc, ChannelConfig(fading="none"), batch_size=1, seed=0, fixed_start=g.deployment)
+    from rl_uav.learners import Static, StaticConfig
+
+    learner = Static(StaticConfig(), Task(sc, ChannelConfig(), g).env_info(), 0)
+    td = env.rollout(10, policy=learner.as_module(False))
+    assert (td["agents", "waypoint"] == g.deployment).all()  # hovering
+    u = td["next", "utility"].squeeze()
+    assert u.unique().numel() > 1  # same positions, users moved
