@@ -20,4 +20,4 @@ hydra:
   job:
     config:
       override_dirname:
-        exclude_keys: [train.resume]
+        exclude_keys: [train.resume, train.progress]
