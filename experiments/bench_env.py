@@ -18,8 +18,8 @@ import time
 import torch
 
 from rl_uav.condensation import GraphConfig
-from rl_uav.experiment.training import Task
 from rl_uav.experiment.stage1 import graph_for
+from rl_uav.experiment.training import Task
 from rl_uav.learners import Static, StaticConfig
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
 

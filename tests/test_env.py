@@ -7,8 +7,8 @@ from torchrl.envs.utils import check_env_specs
 from rl_uav.condensation import CONDENSERS, GraphConfig, condense
 from rl_uav.condensation.graph import adjacency
 from rl_uav.envs import GraphEnv
-from rl_uav.learners import IQL, IQLConfig
 from rl_uav.experiment.training import Task
+from rl_uav.learners import IQL, IQLConfig
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
 
 SMALL = dict(n0=300, n_cand=40, m=20, i_max=100, chains=4, cache_dir=None)

@@ -4,7 +4,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from rl_uav.condensation import GraphConfig, WaypointGraph, condense
+from rl_uav.condensation import GraphConfig, condense
 from rl_uav.condensation.exhaustive import exhaustive_best
 from rl_uav.condensation.graph import neighbour_table
 from rl_uav.experiment.configs import EvalConfig

@@ -8,10 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-import pytest
 import torch
-
-from tests.conftest import ROOT
 
 TINY = [
     "scenario.num_users=30", "scenario.horizon=10", "graph.n0=300", "graph.n_cand=30", "graph.m=20",

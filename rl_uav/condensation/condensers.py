@@ -47,7 +47,7 @@ class GraphConfig:
     seed: int = 0  # candidate pool and annealing
     cache_dir: str | None = ".rl_uav_cache"  # reuse graphs made with the same config; null: never
 
-    def validate(self, num_uavs: int, prefix: str = "graph") -> "GraphConfig":
+    def validate(self, num_uavs: int, prefix: str = "graph") -> GraphConfig:
         check_choice(f"{prefix}.name", self.name, list(CONDENSERS))
         check_range(f"{prefix}.n0", self.n0, 1, 1_000_000)
         check_range(f"{prefix}.n_cand", self.n_cand, 1, self.n0)

@@ -62,7 +62,7 @@ class WaypointGraph:
                 os.remove(tmp)
 
     @classmethod
-    def load(cls, path: str | Path) -> "WaypointGraph":
+    def load(cls, path: str | Path) -> WaypointGraph:
         from safetensors import safe_open
 
         with safe_open(str(path), framework="pt") as f:

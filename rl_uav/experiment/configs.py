@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 from hydra.core.config_store import ConfigStore
 
-from rl_uav.errors import check_choice, check_range
 from rl_uav.condensation import GraphConfig
+from rl_uav.errors import check_choice, check_range
 from rl_uav.physics import ChannelConfig, ScenarioConfig
 
 
@@ -23,7 +23,7 @@ class EvalConfig:
     fading_draws: int = 32
     start_seed: int = 2024  # the fixed start waypoints of evaluation rollouts
 
-    def validate(self, prefix: str = "eval") -> "EvalConfig":
+    def validate(self, prefix: str = "eval") -> EvalConfig:
         check_range(f"{prefix}.fading_draws", self.fading_draws, 1, 100_000)
         check_range(f"{prefix}.start_seed", self.start_seed, 0, 2**63 - 1)
         return self
@@ -39,7 +39,7 @@ class TrainConfig:
     resume: str | None = None  # a checkpoint file, or a run dir holding checkpoints/last.pt
     progress: bool = True  # tqdm bar
 
-    def validate(self, prefix: str = "train") -> "TrainConfig":
+    def validate(self, prefix: str = "train") -> TrainConfig:
         check_range(f"{prefix}.episodes", self.episodes, 0, 10**9)
         check_range(f"{prefix}.num_envs", self.num_envs, 1, 1_000_000)
         check_range(f"{prefix}.checkpoint_every", self.checkpoint_every, 1, 10**9)
@@ -52,7 +52,7 @@ class LoggerConfig:
     exp_name: str = "tb"  # events go to <run dir>/<exp_name>
     figures: bool = True
 
-    def validate(self, prefix: str = "logger") -> "LoggerConfig":
+    def validate(self, prefix: str = "logger") -> LoggerConfig:
         check_choice(f"{prefix}.backend", self.backend, ["tensorboard"])
         return self
 

@@ -8,7 +8,6 @@ import math
 from dataclasses import asdict
 from pathlib import Path
 
-
 from rl_uav.condensation import GraphConfig, WaypointGraph, condense
 from rl_uav.condensation.condensers import CondenseContext
 from rl_uav.experiment.configs import EvalConfig
@@ -85,7 +84,6 @@ def save_map(graph: WaypointGraph, scenario: Scenario, path, title: str) -> None
         scenario.users[0], scenario.priority, graph.waypoints, graph.neighbours, graph.mask, dep, scenario.cfg.area_m, title
     )
     figures.save(fig, path)
-    return None
 
 
 

@@ -155,7 +155,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     bar = tqdm(total=budget, initial=min(episodes, budget), unit="ep", disable=not tc.progress or budget == 0, dynamic_ncols=True)
     try:
         while episodes < budget:
-            learner.set_progress(episodes)
+            schedule = learner.set_progress(episodes)
             t0 = time.perf_counter()
             rollout = env.rollout(env.horizon, policy=policy, break_when_any_done=False)
             stats = learner.update(rollout)
@@ -168,7 +168,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
                 "train/total_mbps": float(nxt.get("total_mbps").mean()),
                 "train/priority_mbps": float(nxt.get("priority_mbps").mean()),
                 "train/episode_seconds": dt / tc.num_envs,
-                **{f"train/{k}": v for k, v in {**stats, **learner.set_progress(episodes)}.items()},
+                **{f"train/{k}": v for k, v in {**stats, **schedule}.items()},
             }
             for k, v in scalars.items():
                 logger.log_scalar(k, v, step=episodes)

@@ -6,4 +6,4 @@ from rl_uav.learners.static import Static, StaticConfig
 
 LEARNERS: dict[str, type[Learner]] = {"iql": IQL, "static": Static}
 
-__all__ = ["EnvInfo", "IQL", "IQLConfig", "LEARNERS", "Learner", "Static", "StaticConfig"]
+__all__ = ["IQL", "LEARNERS", "EnvInfo", "IQLConfig", "Learner", "Static", "StaticConfig"]

@@ -57,7 +57,7 @@ class Learner(ABC):
     def trains(self) -> bool:
         return True
 
-    def as_module(self, explore: bool) -> "LearnerPolicy":
+    def as_module(self, explore: bool) -> LearnerPolicy:
         """This learner's policy as a TensorDict module (for ``env.rollout`` and collectors)."""
         return LearnerPolicy(self, explore)
 

@@ -45,7 +45,7 @@ class IQLConfig:
     state: str = "waypoint"  # waypoint | waypoint_time
     q_init: float = 0.0
 
-    def validate(self, prefix: str = "algo") -> "IQLConfig":
+    def validate(self, prefix: str = "algo") -> IQLConfig:
         check_range(f"{prefix}.alpha", self.alpha, 0, 1, lo_open=True)
         check_range(f"{prefix}.gamma", self.gamma, 0, 1)
         check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)

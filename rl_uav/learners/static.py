@@ -15,7 +15,7 @@ from rl_uav.learners.base import EnvInfo, Learner
 class StaticConfig:
     name: str = "static"
 
-    def validate(self, prefix: str = "algo") -> "StaticConfig":
+    def validate(self, prefix: str = "algo") -> StaticConfig:
         return self
 
 

@@ -14,9 +14,9 @@ from rl_uav.physics.metrics import METRIC_KEYS, uplink_metrics
 from rl_uav.physics.scenario import Scenario, ScenarioConfig, make_scenario
 
 __all__ = [
+    "METRIC_KEYS",
     "CandidateGainTable",
     "ChannelConfig",
-    "METRIC_KEYS",
     "Scenario",
     "ScenarioConfig",
     "Uplink",

@@ -58,7 +58,7 @@ class ChannelConfig:
     w_pr: float = 4.0
     w_nr: float = 1.0
 
-    def validate(self, prefix: str = "channel") -> "ChannelConfig":
+    def validate(self, prefix: str = "channel") -> ChannelConfig:
         check_range(f"{prefix}.carrier_ghz", self.carrier_ghz, 0, 300, lo_open=True)
         check_range(f"{prefix}.bandwidth_mhz", self.bandwidth_mhz, 0, None, lo_open=True)
         check_range(f"{prefix}.path_loss_exponent", self.path_loss_exponent, 1.5, 6)
@@ -258,7 +258,7 @@ class CandidateGainTable:
         self.loss_db = path_loss_db(candidates.unsqueeze(0), users, altitude_m, cfg)
         self.gain = 10.0 ** (-self.loss_db / 10.0)  # [S, C, K]
 
-    def subset(self, ids: torch.Tensor) -> "CandidateGainTable":
+    def subset(self, ids: torch.Tensor) -> CandidateGainTable:
         """The table restricted to candidates ``ids`` (no recomputation)."""
         sub = object.__new__(CandidateGainTable)
         sub.cfg, sub.candidates = self.cfg, self.candidates[ids]

@@ -42,7 +42,7 @@ class ScenarioConfig:
     horizon: int = 50
     seed: int = 0
 
-    def validate(self, prefix: str = "scenario") -> "ScenarioConfig":
+    def validate(self, prefix: str = "scenario") -> ScenarioConfig:
         check_range(f"{prefix}.area_m", self.area_m, 0, None, lo_open=True)
         check_range(f"{prefix}.num_uavs", self.num_uavs, 1, 1000)
         check_range(f"{prefix}.altitude_m", self.altitude_m, 0, 10_000, lo_open=True)

@@ -8,8 +8,8 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use("Agg")  # figures are files, never windows
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 
 def deployment_map(users, priority, waypoints, neighbours, mask, deployment_xy=None, area_m=1000.0, title="Deployment"):
