@@ -75,7 +75,7 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run):
 
 
 def test_sigkill_at_any_point_then_resume_equals_uninterrupted(tmp_path, run):
-    args = ["+algo=iql", *TINY, "train.episodes=400", "train.checkpoint_every=8", "train.progress=false"]
+    args = ["+algo=iql", *TINY, "train.episodes=1200", "train.checkpoint_every=8", "train.progress=false"]
     ref = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'ref'}", cwd=tmp_path)
     assert ref.returncode == 0, ref.stderr[-3000:]
     env = dict(os.environ, PYTHONWARNINGS="ignore")
@@ -89,7 +89,7 @@ def test_sigkill_at_any_point_then_resume_equals_uninterrupted(tmp_path, run):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     state = torch.load(ckpt, weights_only=True)  # the checkpoint survived the kill intact
-    assert 0 < state["episodes"] <= 400
+    assert 0 < state["episodes"] < 1200  # killed mid-run
     res = run("rl_uav.train", *args, f"train.resume={ckpt}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
@@ -111,3 +111,27 @@ def test_multirun_sweep_writes_results_per_job(tmp_path, run):
     assert len(found) == 8
     seen = {(json.loads(p.read_text())["algo"], json.loads(p.read_text())["graph"], json.loads(p.read_text())["seed"]) for p in found}
     assert seen == {(a, g, s) for a in ("iql", "static") for g in ("ra_qagc", "kmeans") for s in (0, 1)}
+
+
+def test_ctrl_c_stops_between_batches_and_resume_equals_uninterrupted(tmp_path, run):
+    args = ["+algo=iql", *TINY, "train.episodes=3000", "train.checkpoint_every=100000", "train.progress=false"]
+    ref = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'ref'}", cwd=tmp_path)
+    assert ref.returncode == 0, ref.stderr[-3000:]
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    proc = subprocess.Popen([sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'int'}"], cwd=tmp_path, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    events = tmp_path / "int" / "tb"
+    deadline = time.time() + 120
+    while not (events.exists() and any(events.iterdir())) and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)  # training is under way; the only checkpoint would be the final one
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out[-2000:]
+    assert "continue with train.resume=" in out
+    state = torch.load(tmp_path / "int" / "checkpoints" / "last.pt", weights_only=True)
+    assert 0 < state["episodes"] < 3000  # written on the interrupt, not at the end
+    res = run("rl_uav.train", *args, f"train.resume={tmp_path / 'int'}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
+    assert res.returncode == 0, res.stderr[-3000:]
+    a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
+    assert a["time_avg"] == b["time_avg"] and a["final"] == b["final"]

@@ -119,8 +119,35 @@ def greedy_evaluation(task: Task, learner: Learner, ev: EvalConfig, seed: int) -
 
 
 # -- the loop ---------------------------------------------------------------------------
-class _Stop(Exception):
-    pass
+class StopRequest:
+    """Ctrl-C / SIGTERM (cluster pre-emption) ask the loop to stop after the current batch.
+
+    Stopping between batches keeps the checkpoint consistent (a batch is either fully
+    learned from or not at all), so the resumed run is the uninterrupted one. A second
+    Ctrl-C leaves at once; the checkpoint on disk is then the previous one, intact.
+    """
+
+    def __init__(self):
+        self.requested = False
+        self._old = {}
+
+    def _handler(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not the main thread: leave signals alone
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
 
 
 def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path, log=print) -> dict:
@@ -146,14 +173,9 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     ckpt = out / CHECKPOINT
     last_ckpt = episodes // tc.checkpoint_every
 
-    # SIGTERM (cluster pre-emption) is handled like Ctrl-C: checkpoint, then stop
-    def _term(signum, frame):
-        raise _Stop()
-
-    old_term = signal.signal(signal.SIGTERM, _term)
     policy = learner.as_module(explore=True)
     bar = tqdm(total=budget, initial=min(episodes, budget), unit="ep", disable=not tc.progress or budget == 0, dynamic_ncols=True)
-    try:
+    with StopRequest() as stop, bar:
         while episodes < budget:
             schedule = learner.set_progress(episodes)
             t0 = time.perf_counter()
@@ -174,17 +196,14 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
                 logger.log_scalar(k, v, step=episodes)
             bar.update(tc.num_envs)
             bar.set_postfix(reward=f"{scalars['train/reward']:.1f}", total=f"{scalars['train/total_mbps']:.1f}")
-            if episodes // tc.checkpoint_every > last_ckpt or episodes >= budget:
+            if episodes // tc.checkpoint_every > last_ckpt or episodes >= budget or stop.requested:
                 last_ckpt = episodes // tc.checkpoint_every
                 save_checkpoint(ckpt, learner, env, episodes, train_seconds, print_)
-    except (KeyboardInterrupt, _Stop):
-        bar.close()
-        save_checkpoint(ckpt, learner, env, episodes, train_seconds, print_)
-        log(f"interrupted at episode {episodes}: checkpoint {ckpt}; continue with train.resume={ckpt}")
-        raise SystemExit(130)
-    finally:
-        signal.signal(signal.SIGTERM, old_term)
-        bar.close()
+            if stop.requested:
+                bar.close()
+                logger.experiment.flush()
+                log(f"stopped at episode {episodes}: checkpoint {ckpt}; continue with train.resume={ckpt}")
+                raise SystemExit(130)
     if budget == 0:
         save_checkpoint(ckpt, learner, env, episodes, train_seconds, print_)
 
