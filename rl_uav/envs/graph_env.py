@@ -147,7 +147,7 @@ class GraphEnv(EnvBase):
         if self.channel.fading != "none":
             fading = rayleigh_fading(gains.shape, self.rng)
         up = uplink_from_gains(gains, self.channel, fading)
-        return uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights)
+        return uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights, with_jain=False)
 
     def _observation(self, info: dict) -> TensorDict:
         b, n = self._waypoint.shape

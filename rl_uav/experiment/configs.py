@@ -34,7 +34,7 @@ class TrainConfig:
     """The training budget and its bookkeeping (algorithm-independent)."""
 
     episodes: int = 5000  # rounded up to a multiple of num_envs
-    num_envs: int = 16  # parallel episodes per batch (B)
+    num_envs: int = 20  # parallel episodes per batch (B); 5000 episodes = 250 batches
     checkpoint_every: int = 1000  # episodes
     resume: str | None = None  # a checkpoint file, or a run dir holding checkpoints/last.pt
     progress: bool = True  # tqdm bar

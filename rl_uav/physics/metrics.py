@@ -19,17 +19,24 @@ def jain_fairness(rate: torch.Tensor) -> torch.Tensor:
     return torch.where(den > 0, num / den.clamp_min(1e-30), torch.zeros_like(num))
 
 
-def uplink_metrics(rate_bps: torch.Tensor, outage: torch.Tensor, priority: torch.Tensor, weights: torch.Tensor) -> dict[str, torch.Tensor]:
-    """Metrics of ``[..., K]`` rates: totals in Mbps, outage fraction, Jain, weighted utility."""
+def uplink_metrics(
+    rate_bps: torch.Tensor, outage: torch.Tensor, priority: torch.Tensor, weights: torch.Tensor, with_jain: bool = True
+) -> dict[str, torch.Tensor]:
+    """Metrics of ``[..., K]`` rates: totals in Mbps, outage fraction, Jain, weighted utility.
+
+    ``with_jain=False`` skips the fairness index (the environment's per-step hot path).
+    """
     mbps = rate_bps * 1e-6
-    return {
+    out = {
         "total_mbps": mbps.sum(-1),
         "priority_mbps": (mbps * priority).sum(-1),
         "per_user_mbps": mbps,
         "outage_fraction": outage.float().mean(-1),
-        "jain": jain_fairness(mbps),
         "utility": (mbps * weights).sum(-1),
     }
+    if with_jain:
+        out["jain"] = jain_fairness(mbps)
+    return out
 
 
 def mean_over(metrics: dict[str, torch.Tensor], dims) -> dict[str, torch.Tensor]:
