@@ -111,6 +111,13 @@ def test_multirun_sweep_writes_results_per_job(tmp_path, run):
     assert len(found) == 8
     seen = {(json.loads(p.read_text())["algo"], json.loads(p.read_text())["graph"], json.loads(p.read_text())["seed"]) for p in found}
     assert seen == {(a, g, s) for a in ("iql", "static") for g in ("ra_qagc", "kmeans") for s in (0, 1)}
+    table = run("rl_uav.report", str(tmp_path / "sweep"))
+    assert table.returncode == 0, table.stderr
+    for algo in ("iql", "static"):
+        for graph in ("ra_qagc", "kmeans"):
+            assert f"| {algo} | {graph} | 2 |" in table.stdout
+    empty = run("rl_uav.report", str(tmp_path / "nothing-here"))
+    assert empty.returncode == 2 and empty.stderr.startswith("error: no results.json under")
 
 
 def test_ctrl_c_stops_between_batches_and_resume_equals_uninterrupted(tmp_path, run):

@@ -34,7 +34,9 @@ def summary_rows(runs: list[dict]) -> list[dict]:
         row = {"algo": algo, "graph": graph, "runs": len(rs)}
         for part in ("time_avg", "final"):
             for k in ("total_mbps", "priority_mbps", "utility", "outage_fraction", "jain"):
-                row[f"{part}.{k}"] = statistics.fmean(r[part][k] for r in rs)
+                values = [r[part][k] for r in rs]
+                row[f"{part}.{k}"] = statistics.fmean(values)
+                row[f"{part}.{k}.std"] = statistics.stdev(values) if len(values) > 1 else 0.0
         row["train_seconds"] = statistics.fmean(r["train_seconds"] for r in rs)
         rows.append(row)
     return rows
@@ -44,6 +46,13 @@ def markdown(rows: list[dict]) -> str:
     cols = ["algo", "graph", "runs", "time_avg.total_mbps", "time_avg.priority_mbps", "final.total_mbps", "final.priority_mbps",
             "final.utility", "final.outage_fraction", "final.jain", "train_seconds"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+
+    def cell(r, c):
+        if not isinstance(r[c], float):
+            return str(r[c])
+        spread = r.get(f"{c}.std", 0.0)
+        return f"{r[c]:.2f} ± {spread:.2f}" if r["runs"] > 1 and c.endswith("_mbps") else f"{r[c]:.2f}"
+
     for r in rows:
-        lines.append("| " + " | ".join(f"{r[c]:.2f}" if isinstance(r[c], float) else str(r[c]) for c in cols) + " |")
-    return "\n".join(lines)
+        lines.append("| " + " | ".join(cell(r, c) for c in cols) + " |")
+    return "\n".join(lines) + "\n(mean ± sample standard deviation over runs)"
