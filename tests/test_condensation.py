@@ -185,3 +185,16 @@ def test_condense_command_writes_summary_graph_and_map(tmp_path, run):
 def test_condense_command_m_above_n_cand_is_one_line(tmp_path, run):
     r = run("rl_uav.condense", "graph.m=300", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.strip() == "error: graph.m must be <= graph.n_cand=200, got 300"
+
+
+def test_connect_bridges_through_the_pool_or_a_straight_segment():
+    from rl_uav.condensation.graph import connect, num_components
+
+    pts = torch.tensor([[0.0, 0.0], [50.0, 0.0], [900.0, 0.0], [950.0, 0.0]])
+    line_pool = torch.stack([torch.arange(0, 1000, 100.0), torch.zeros(10)], 1)
+    bridged, added = connect(pts, line_pool, 150.0)
+    assert num_components(bridged, 150.0) == 1 and added == 7  # pool points 200 .. 800
+    assert torch.equal(bridged[:4], pts)  # original points first, ids unchanged
+    useless_pool = torch.tensor([[500.0, 900.0]])
+    bridged, added = connect(pts, useless_pool, 150.0)
+    assert num_components(bridged, 150.0) == 1 and added == 5  # 850 m gap at <= 150 m spacing

@@ -104,9 +104,9 @@ def connect(points: torch.Tensor, pool: torch.Tensor, hop_m: float) -> tuple[tor
     """Add bridging points from ``pool`` until the hop graph of ``points`` is connected.
 
     Greedy: repeatedly join the largest component to the component nearest to it
-    in hops through pool points (a breadth-first search over points + pool), adding
-    the pool points on that path. If the pool cannot bridge a gap, points are laid
-    on the straight segment at hop spacing. Returns (points, number added).
+    in hops through pool points, adding the pool points on that path. If the pool
+    cannot bridge a gap, points are laid on the straight segment at hop spacing.
+    Returns (points, number added).
     """
     added = 0
     while True:
@@ -114,49 +114,52 @@ def connect(points: torch.Tensor, pool: torch.Tensor, hop_m: float) -> tuple[tor
         comps, counts = labels.unique(return_counts=True)
         if comps.numel() == 1:
             return points, added
-        main = comps[counts.argmax()]
-        nodes = torch.cat([points, pool])
-        adj = adjacency(nodes, hop_m)
-        m = points.shape[0]
-        is_main = torch.zeros(nodes.shape[0], dtype=torch.bool)
-        is_main[:m] = labels == main
-        other = torch.zeros_like(is_main)
-        other[:m] = labels != main
-        # pool nodes may be walked through; nodes of other components end the search
-        parent = torch.full((nodes.shape[0],), -1, dtype=torch.long)
-        seen = is_main.clone()
-        frontier = is_main.clone()
-        hit = None
-        while frontier.any() and hit is None:
-            reach = adj[frontier].any(0) & ~seen
-            if not reach.any():
-                break
-            # parent of each newly reached node: any frontier node adjacent to it
-            src = torch.nonzero(frontier).squeeze(1)
-            new = torch.nonzero(reach).squeeze(1)
-            parent[new] = src[adj[src][:, new].float().argmax(0)]
-            seen |= reach
-            hits = torch.nonzero(reach & other).squeeze(1)
-            if hits.numel():
-                hit = int(hits[0])
-            frontier = reach & ~other  # only pool nodes extend the search
-        if hit is not None:
-            path = []
-            node = int(parent[hit])
-            while node >= m:  # walk back through pool nodes until the main component
-                path.append(node)
-                node = int(parent[node])
-            bridge = nodes[path] if path else points.new_zeros(0, 2)
-        else:  # straight segment between the closest main / other pair
-            a_pts, b_pts = points[labels == main], points[labels != main]
-            d = torch.cdist(a_pts, b_pts)
-            i, j = divmod(int(d.argmin()), d.shape[1])
-            a, b = a_pts[i], b_pts[j]
-            steps = int(torch.ceil(torch.dist(a, b) / (hop_m * 0.999)))
-            frac = torch.arange(1, steps).unsqueeze(1) / steps
-            bridge = a + frac * (b - a)
+        in_main = labels == comps[counts.argmax()]
+        bridge = _pool_path(points, in_main, pool, hop_m)
+        if bridge is None:
+            bridge = _straight_segment(points[in_main], points[~in_main], hop_m)
         points = torch.cat([points, bridge])
         added += bridge.shape[0]
+
+
+def _pool_path(points: torch.Tensor, in_main: torch.Tensor, pool: torch.Tensor, hop_m: float) -> torch.Tensor | None:
+    """Pool points on a fewest-hop path from the main component to any other one.
+
+    Breadth-first search over points + pool in which only pool nodes extend the
+    search; None when no other component can be reached.
+    """
+    m = points.shape[0]
+    nodes = torch.cat([points, pool])
+    adj = adjacency(nodes, hop_m)
+    other = torch.zeros(nodes.shape[0], dtype=torch.bool)
+    other[:m] = ~in_main
+    parent = torch.full((nodes.shape[0],), -1, dtype=torch.long)
+    frontier = torch.zeros_like(other)
+    frontier[:m] = in_main
+    seen = frontier.clone()
+    while frontier.any():
+        reach = adj[frontier].any(0) & ~seen
+        src, new = torch.nonzero(frontier).squeeze(1), torch.nonzero(reach).squeeze(1)
+        parent[new] = src[adj[src][:, new].float().argmax(0)]  # any frontier node next to it
+        seen |= reach
+        hits = torch.nonzero(reach & other).squeeze(1)
+        if hits.numel():
+            path, node = [], int(parent[hits[0]])
+            while node >= m:  # walk back through pool nodes to the main component
+                path.append(node)
+                node = int(parent[node])
+            return nodes[path]
+        frontier = reach
+    return None
+
+
+def _straight_segment(main: torch.Tensor, rest: torch.Tensor, hop_m: float) -> torch.Tensor:
+    """Points at hop spacing between the closest pair of a main and another point."""
+    d = torch.cdist(main, rest)
+    i, j = divmod(int(d.argmin()), d.shape[1])
+    a, b = main[i], rest[j]
+    steps = int(torch.ceil(torch.dist(a, b) / (hop_m * 0.999)))
+    return a + (torch.arange(1, steps).unsqueeze(1) / steps) * (b - a)
 
 
 def neighbour_table(points: torch.Tensor, hop_m: float) -> tuple[torch.Tensor, torch.Tensor]:
