@@ -65,9 +65,10 @@ def anneal(
     for it in range(i_max):
         # n_swap distinct agents per chain, each given a candidate no agent holds
         agents = torch.rand(chains, n, generator=generator).argsort(1)[:, :n_swap]
-        free = torch.ones(chains, c)
-        free[rows.unsqueeze(1), state] = 0.0
-        new_ids = torch.multinomial(free, n_swap, replacement=False, generator=generator)
+        # top-k of iid uniform keys = a uniform random subset; held ids get key -1
+        keys = torch.rand(chains, c, generator=generator)
+        keys[rows.unsqueeze(1), state] = -1.0
+        new_ids = keys.topk(n_swap, dim=1).indices
         proposal = state.scatter(1, agents, new_ids)
         j_prop = energy(proposal)
         delta = j_prop - j

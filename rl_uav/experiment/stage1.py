@@ -9,7 +9,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from rl_uav.condensation import GraphConfig, WaypointGraph, condense
-from rl_uav.condensation.condensers import CondenseContext
+from rl_uav.condensation.condensers import CONDENSER_VERSION, CondenseContext
 from rl_uav.experiment.configs import EvalConfig
 from rl_uav.experiment.evaluation import evaluate_deployment
 from rl_uav.physics import ChannelConfig, Scenario
@@ -20,7 +20,9 @@ from rl_uav.reporting import figures
 def cache_key(scenario: Scenario, channel: ChannelConfig, cfg: GraphConfig) -> str:
     """Hash of everything a graph depends on (not where it is cached)."""
     g = {k: v for k, v in asdict(cfg).items() if k not in ("cache_dir", "compute_optimum", "exhaustive_chunk")}
-    blob = json.dumps({"scenario": asdict(scenario.cfg), "channel": asdict(channel), "graph": g}, sort_keys=True)
+    blob = json.dumps(
+        {"scenario": asdict(scenario.cfg), "channel": asdict(channel), "graph": g, "version": CONDENSER_VERSION}, sort_keys=True
+    )
     if scenario.cfg.users_csv:  # a CSV's content, not only its name
         blob += hashlib.sha256(Path(scenario.cfg.users_csv).read_bytes()).hexdigest()
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
