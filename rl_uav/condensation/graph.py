@@ -9,14 +9,13 @@ layout the environment's action space needs. Files hold tensors only
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
 from safetensors.torch import load_file, save_file
 
+from rl_uav.atomic import atomic_write
 from rl_uav.errors import ConfigError
 
 
@@ -50,16 +49,7 @@ class WaypointGraph:
             tensors["deployment"] = self.deployment
         tensors.update({f"diag.{k}": v.contiguous() for k, v in self.diagnostics.items()})
         meta = {"hop_m": json.dumps(self.hop_m), "meta": json.dumps(self.meta)}
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        os.close(fd)
-        try:
-            save_file({k: v.contiguous() for k, v in tensors.items()}, tmp, metadata=meta)
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        atomic_write(path, lambda tmp: save_file({k: v.contiguous() for k, v in tensors.items()}, tmp, metadata=meta))
 
     @classmethod
     def load(cls, path: str | Path) -> WaypointGraph:

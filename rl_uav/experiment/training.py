@@ -9,9 +9,7 @@ ends with the same results as an uninterrupted one.
 from __future__ import annotations
 
 import json
-import os
 import signal
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,6 +18,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from rl_uav.atomic import atomic_write
 from rl_uav.condensation import WaypointGraph
 from rl_uav.envs import GraphEnv
 from rl_uav.errors import ConfigError
@@ -57,15 +56,7 @@ def save_checkpoint(path: Path, learner: Learner, env: GraphEnv, episodes: int, 
         "train_seconds": train_seconds,
         "fingerprint": fingerprint,
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    os.close(fd)
-    try:
-        torch.save(state, tmp)
-        os.replace(tmp, path)  # atomic: a crash leaves the previous checkpoint intact
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    atomic_write(path, lambda tmp: torch.save(state, tmp))  # a crash keeps the previous checkpoint
 
 
 def load_checkpoint(resume: str) -> dict:
@@ -230,10 +221,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2)))
 
 
 def flat_config(cfg: DictConfig) -> dict:
