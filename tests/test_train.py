@@ -20,6 +20,15 @@ def results(d):
     return json.loads((Path(d) / "results.json").read_text())
 
 
+def reference_and_background(run, tmp_path, args, name, **popen):
+    """An uninterrupted reference run, then the same run started in the background in ``name``."""
+    ref = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'ref'}", cwd=tmp_path)
+    assert ref.returncode == 0, ref.stderr[-3000:]
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    cmd = [sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / name}"]
+    return subprocess.Popen(cmd, cwd=tmp_path, env=env, **popen)
+
+
 def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path, run):
     r = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=40", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -76,11 +85,7 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run):
 
 def test_sigkill_at_any_point_then_resume_equals_uninterrupted(tmp_path, run):
     args = ["+algo=iql", *TINY, "train.episodes=1200", "train.checkpoint_every=8", "train.progress=false"]
-    ref = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'ref'}", cwd=tmp_path)
-    assert ref.returncode == 0, ref.stderr[-3000:]
-    env = dict(os.environ, PYTHONWARNINGS="ignore")
-    proc = subprocess.Popen([sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'killed'}"], cwd=tmp_path, env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = reference_and_background(run, tmp_path, args, "killed", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "killed" / "checkpoints" / "last.pt"
     deadline = time.time() + 120
     while not ckpt.exists() and time.time() < deadline:
@@ -122,11 +127,7 @@ def test_multirun_sweep_writes_results_per_job(tmp_path, run):
 
 def test_ctrl_c_stops_between_batches_and_resume_equals_uninterrupted(tmp_path, run):
     args = ["+algo=iql", *TINY, "train.episodes=3000", "train.checkpoint_every=100000", "train.progress=false"]
-    ref = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'ref'}", cwd=tmp_path)
-    assert ref.returncode == 0, ref.stderr[-3000:]
-    env = dict(os.environ, PYTHONWARNINGS="ignore")
-    proc = subprocess.Popen([sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'int'}"], cwd=tmp_path, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = reference_and_background(run, tmp_path, args, "int", stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     events = tmp_path / "int" / "tb"
     deadline = time.time() + 120
     while not (events.exists() and any(events.iterdir())) and time.time() < deadline:
