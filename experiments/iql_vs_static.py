@@ -21,6 +21,7 @@ from rl_uav.experiment.configs import EvalConfig
 from rl_uav.experiment.training import Task, fixed_start, greedy_evaluation
 from rl_uav.learners import IQL, IQLConfig
 from rl_uav.physics import CandidateGainTable, ChannelConfig, ScenarioConfig, make_scenario, tier_weights
+from rl_uav.physics.channel import weighted_utility_mbps
 
 
 def main():
@@ -37,7 +38,7 @@ def main():
         graph, _ = condense(sc, ch, GraphConfig(name="ra_qagc", n0=300, n_cand=40, m=20, i_max=300, chains=8, cache_dir=None))
         table = CandidateGainTable(graph.waypoints, sc.users, sc.cfg.altitude_m, ch)
         w = tier_weights(sc.priority, ch)
-        _, neg, _ = exhaustive_best(lambda idx: -(table.uplink(idx).rate_bps * w).sum(-1) * 1e-6, graph.num_waypoints, sc.cfg.num_uavs)
+        _, neg, _ = exhaustive_best(lambda idx: -weighted_utility_mbps(table.uplink(idx).rate_bps, w), graph.num_waypoints, sc.cfg.num_uavs)
         best = -neg
         task = Task(sc, ch, graph)
         learner = IQL(IQLConfig(eps_decay_episodes=args.episodes), task.env_info(), seed=0)

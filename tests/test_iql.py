@@ -11,6 +11,7 @@ from rl_uav.experiment.configs import EvalConfig
 from rl_uav.experiment.training import Task, fixed_start, greedy_evaluation
 from rl_uav.learners import IQL, EnvInfo, IQLConfig
 from rl_uav.physics import CandidateGainTable, ChannelConfig, ScenarioConfig, make_scenario, tier_weights
+from rl_uav.physics.channel import weighted_utility_mbps
 
 # a line of three waypoints, 100 m apart, hop 150 m: 0 - 1 - 2 (plus hovering)
 LINE = torch.tensor([[0.0, 0.0], [100.0, 0.0], [200.0, 0.0]])
@@ -117,7 +118,7 @@ def test_iql_learns_on_a_small_scenario(scenario_seed):
 
     table = CandidateGainTable(graph.waypoints, sc.users, sc.cfg.altitude_m, ch)
     w = tier_weights(sc.priority, ch)
-    _, neg_best, _ = exhaustive_best(lambda idx: -(table.uplink(idx).rate_bps * w).sum(-1) * 1e-6, graph.num_waypoints, 3)
+    _, neg_best, _ = exhaustive_best(lambda idx: -weighted_utility_mbps(table.uplink(idx).rate_bps, w), graph.num_waypoints, 3)
     best_static = -neg_best
 
     assert greedy["time_avg"]["utility"] > 1.15 * float(walked.mean())

@@ -23,7 +23,6 @@ from rl_uav.condensation.prescreen import prescreen
 from rl_uav.errors import ConfigError, check_choice, check_range
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, uplink_from_gains
 
-
 # Bump when any condenser's output for the same config changes: cached graphs made
 # by older code are then not reused.
 CONDENSER_VERSION = 2

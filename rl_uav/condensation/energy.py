@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import torch
 
-from rl_uav.physics import CandidateGainTable, ChannelConfig, tier_weights, uplink_from_gains
+from rl_uav.physics.channel import CandidateGainTable, ChannelConfig, tier_weights, uplink_from_gains, weighted_utility_mbps
 
 
 class DeploymentEnergy:
@@ -46,7 +46,7 @@ class DeploymentEnergy:
             fading = self.fading.expand(-1, -1, idx.shape[0], -1, -1)
             gains = gains.unsqueeze(0).expand(fading.shape)
         up = uplink_from_gains(gains, self.cfg, fading)
-        utility = (up.rate_bps * self.weights).sum(-1) * 1e-6
+        utility = weighted_utility_mbps(up.rate_bps, self.weights)
         interf_db = (10.0 * torch.log10(up.interference_w + 1e-12)).mean(-1)
         lead = tuple(range(utility.dim() - 1))
         return utility.mean(lead), interf_db.mean(lead)

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import torch
 
-from rl_uav.physics import CandidateGainTable, ChannelConfig, tier_weights, uplink_from_gains
+from rl_uav.physics.channel import CandidateGainTable, ChannelConfig, tier_weights, uplink_from_gains, weighted_utility_mbps
 
 
 def single_uav_utility(table: CandidateGainTable, priority: torch.Tensor, channel: ChannelConfig) -> torch.Tensor:
@@ -15,7 +15,7 @@ def single_uav_utility(table: CandidateGainTable, priority: torch.Tensor, channe
     Interference-free (one cell), mean channel, averaged over user snapshots.
     """
     up = uplink_from_gains(table.gain.unsqueeze(-2), replace(channel, fading="none"))  # [S, C, K]
-    return ((up.rate_bps * tier_weights(priority, channel)).sum(-1) * 1e-6).mean(0)
+    return weighted_utility_mbps(up.rate_bps, tier_weights(priority, channel)).mean(0)
 
 
 def prescreen(table: CandidateGainTable, priority: torch.Tensor, channel: ChannelConfig, n_cand: int, mode: str = "nominate") -> torch.Tensor:
