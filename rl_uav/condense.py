@@ -17,7 +17,9 @@ from omegaconf import DictConfig
 from rl_uav.condensation import condense
 from rl_uav.experiment.cli import one_line_errors, typed
 from rl_uav.experiment.configs import register
-from rl_uav.experiment.stage1 import save_map, summarise
+from rl_uav.experiment.results import write_json_atomic
+from rl_uav.experiment.stage1 import summarise
+from rl_uav.reporting import figures
 from rl_uav.physics import make_scenario
 
 register()
@@ -35,8 +37,9 @@ def main(cfg: DictConfig) -> None:
     graph, ctx = condense(scenario, channel, graph_cfg)
     graph.save(out / "graph.safetensors")
     summary = summarise(graph, ctx, scenario, channel, ev, cfg.seed)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    save_map(graph, scenario, out / "deployment.png", f"{graph_cfg.name}: M={graph.num_waypoints}")
+    write_json_atomic(out / "summary.json", summary)
+    dep = None if graph.deployment is None else graph.waypoints[graph.deployment]
+    figures.save(figures.graph_map(graph, scenario, dep, f"{graph_cfg.name}: M={graph.num_waypoints}"), out / "deployment.png")
     log.info("%s: M=%d, edges=%d, bridging=%d, J=%s, J_opt=%s, gap=%s%%", graph_cfg.name, summary["M"], summary["num_edges"],
              summary["bridging_added"], summary["energy"], summary["optimal_energy"], summary["gap_percent"])
     print(json.dumps({k: summary[k] for k in ("M", "energy", "optimal_energy", "gap_percent")}))

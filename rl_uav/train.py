@@ -26,6 +26,7 @@ from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task, train_and_evaluate
 from rl_uav.learners import LEARNERS
 from rl_uav.physics import make_scenario
+from rl_uav.reporting import figures
 
 register()
 log = logging.getLogger("rl_uav.train")
@@ -45,12 +46,25 @@ def main(cfg: DictConfig) -> None:
     task = Task(scenario, channel, graph)
     learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), int(cfg.seed))
     results = train_and_evaluate(cfg, task, learner, out, log=log.info)
+    if cfg.logger.figures:
+        save_figures(task, results, out, cfg.logger.exp_name)
     ta, fi = results["time_avg"], results["final"]
     log.info(
         "%s on %s: time-avg total %.2f / priority %.2f Mbps; final total %.2f / priority %.2f Mbps; %.1f s training",
         results["algo"], results["graph"], ta["total_mbps"], ta["priority_mbps"], fi["total_mbps"], fi["priority_mbps"], results["train_seconds"],
     )
     print(json.dumps({"time_avg_total_mbps": ta["total_mbps"], "final_total_mbps": fi["total_mbps"], "final_priority_mbps": fi["priority_mbps"], "train_seconds": results["train_seconds"], "dir": str(out)}))
+
+
+def save_figures(task, results: dict, out: Path, exp_name: str) -> None:
+    """PNGs under figures/ and the same figures in the run's TensorBoard events."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    made = figures.training_figures(task.scenario, task.graph, results)
+    with SummaryWriter(str(out / exp_name)) as writer:
+        for name, fig in made.items():
+            writer.add_figure(f"figures/{name}", fig, global_step=results["episodes"], close=False)
+            figures.save(fig, out / "figures" / f"{name}.png")
 
 
 if __name__ == "__main__":

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rl_uav.physics import CandidateGainTable, ChannelConfig, uplink_rates
-from rl_uav.physics.channel import free_space_k0_db, los_probability, path_loss_db
+from rl_uav.physics.channel import dbm_to_watt, free_space_k0_db, los_probability, path_loss_db
 
 MEAN = ChannelConfig(fading="none")
 
@@ -76,7 +76,7 @@ geometry = st.tuples(
 
 
 @settings(max_examples=60, deadline=None)
-@given(geometry, st.sampled_from(["inter_cell", "all"]), st.integers(0, 2**31))
+@given(geometry, st.sampled_from(["inter_cell", "co_channel", "all"]), st.integers(0, 2**31))
 def test_rates_finite_nonnegative_and_outage_is_zero(geom, interference, seed):
     uavs, users = (torch.tensor(x, dtype=torch.float64) for x in geom)
     cfg = ChannelConfig(interference=interference)
@@ -114,12 +114,48 @@ def test_batched_equals_one_at_a_time(n, k, batch, seed):
 
 
 @settings(max_examples=60, deadline=None)
-@given(geometry)
-def test_literal_interference_never_beats_inter_cell(geom):
+@given(geometry, st.integers(0, 2**31))
+def test_interference_readings_are_ordered_all_ge_inter_cell_ge_co_channel(geom, seed):
+    # the literal sum includes every other-cell user and the cell's own; co_channel
+    # keeps one (mean) user per other cell: I_all >= I_inter_cell >= I_co_channel,
+    # so rates go the other way. Association does not depend on the reading.
     uavs, users = (torch.tensor(x, dtype=torch.float64) for x in geom)
-    inter = uplink_rates(uavs, users, 100.0, ChannelConfig(fading="none", interference="inter_cell")).rate_bps
-    literal = uplink_rates(uavs, users, 100.0, ChannelConfig(fading="none", interference="all")).rate_bps
-    assert (literal <= inter * (1 + 1e-9)).all()
+    fading = torch.empty(len(uavs), len(users), dtype=torch.float64).exponential_(generator=torch.Generator().manual_seed(seed))
+    up = {m: uplink_rates(uavs, users, 100.0, ChannelConfig(interference=m), fading) for m in ("all", "inter_cell", "co_channel")}
+    tol = 1 + 1e-9
+    assert torch.equal(up["all"].serving, up["co_channel"].serving)
+    assert (up["all"].interference_w * tol >= up["inter_cell"].interference_w).all()
+    assert (up["inter_cell"].interference_w * tol >= up["co_channel"].interference_w).all()
+    assert (up["all"].rate_bps <= up["inter_cell"].rate_bps * tol).all()
+    assert (up["inter_cell"].rate_bps <= up["co_channel"].rate_bps * tol).all()
+    if len(uavs) == 1:  # one cell: nothing from other cells under either reading
+        for m in ("co_channel", "inter_cell"):  # up to the round-off of a subtraction
+            assert (up[m].interference_w <= 1e-9 * up[m].sinr * dbm_to_watt(-90.0)).all()
+
+
+def test_co_channel_two_uav_four_user_by_hand():
+    # UAV 0 at (0,0) serves users 0, 1, 2; UAV 1 at (1000,0) serves user 3.
+    uavs = torch.tensor([[0.0, 0.0], [1000.0, 0.0]], dtype=torch.float64)
+    users = torch.tensor([[0.0, 0.0], [100.0, 0.0], [200.0, 50.0], [1000.0, 0.0]], dtype=torch.float64)
+    up = uplink_rates(uavs, users, 100.0, ChannelConfig(fading="none", interference="co_channel"))
+    dist = [[math.hypot(x - ux, y - uy) for (x, y) in users.tolist()] for (ux, uy) in uavs.tolist()]
+    gain = [[10 ** (-_hand_loss_db(d) / 10) for d in row] for row in dist]
+    serving = [0, 0, 0, 1]
+    p = [10 ** ((min(20.0, -90 + 0.9 * (-10 * math.log10(gain[serving[k]][k])) + 20) - 30) / 10) for k in range(4)]
+    noise = 10 ** ((-90 - 30) / 10)
+    # cell 1 (one user) puts p3 g(0,3) into UAV 0; cell 0 (three users) puts the MEAN
+    # of p_j g(1,j) over its users into UAV 1
+    i_cell0 = p[3] * gain[0][3]
+    i_cell1 = sum(p[j] * gain[1][j] for j in range(3)) / 3
+    interference = [i_cell0, i_cell0, i_cell0, i_cell1]
+    sinr = [p[k] * gain[serving[k]][k] / (noise + interference[k]) for k in range(4)]
+    rate = [20e6 / 3 * math.log2(1 + s) for s in sinr[:3]] + [20e6 * math.log2(1 + sinr[3])]
+    assert up.serving.tolist() == serving
+    assert up.interference_w.tolist() == pytest.approx(interference, rel=1e-9)
+    assert up.rate_bps.tolist() == pytest.approx(rate, rel=1e-9)
+    # inter_cell would have summed cell 0's three users into UAV 1
+    inter = uplink_rates(uavs, users, 100.0, ChannelConfig(fading="none", interference="inter_cell"))
+    assert float(inter.interference_w[3]) == pytest.approx(3 * i_cell1, rel=1e-9)
 
 
 def test_candidate_table_equals_free_positions():

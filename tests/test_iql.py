@@ -8,7 +8,8 @@ from rl_uav.condensation import GraphConfig, condense
 from rl_uav.condensation.exhaustive import exhaustive_best
 from rl_uav.condensation.graph import neighbour_table
 from rl_uav.experiment.configs import EvalConfig
-from rl_uav.experiment.training import Task, fixed_start, greedy_evaluation
+from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+from rl_uav.experiment.training import Task
 from rl_uav.learners import IQL, EnvInfo, IQLConfig
 from rl_uav.physics import CandidateGainTable, ChannelConfig, ScenarioConfig, make_scenario, tier_weights
 from rl_uav.physics.channel import weighted_utility_mbps

@@ -17,6 +17,6 @@ noise_dbm: -90.0
 sinr_th_db: -15.0
 fading: rayleigh      # none = mean channel
 association: average  # instantaneous = argmax of the faded gain
-interference: inter_cell  # all = the paper's literal sum over every other user
+interference: inter_cell  # co_channel = mean power of each other cell; all = the paper's literal sum
 w_pr: 4.0
 w_nr: 1.0

@@ -17,15 +17,15 @@ from sklearn.cluster import KMeans
 
 from rl_uav.condensation.annealing import anneal
 from rl_uav.condensation.energy import DeploymentEnergy
-from rl_uav.condensation.exhaustive import exhaustive_best
+from rl_uav.condensation.exhaustive import best_subset, exhaustive_best
 from rl_uav.condensation.graph import WaypointGraph, build_graph
-from rl_uav.condensation.prescreen import prescreen
+from rl_uav.condensation.prescreen import nominate, prescreen, single_uav_uplink
 from rl_uav.errors import ConfigError, check_choice, check_range
-from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, uplink_from_gains
+from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario
 
 # Bump when any condenser's output for the same config changes: cached graphs made
 # by older code are then not reused.
-CONDENSER_VERSION = 2
+CONDENSER_VERSION = 3
 
 
 @dataclass
@@ -48,6 +48,7 @@ class GraphConfig:
     grid_spacing_m: float | None = None  # grid condenser; default hop / 3 (~400 nodes on 1 km^2)
     compute_optimum: bool = True  # exhaustive optimum for the gap in summary.json
     exhaustive_chunk: int = 65536
+    exhaustive_limit: int = 20_000_000  # the exhaustive optimum refuses larger searches (C(200,3) = 1.3e6)
     seed: int = 0  # candidate pool and annealing
     cache_dir: str | None = ".rl_uav_cache"  # reuse graphs made with the same config; null: never
 
@@ -76,6 +77,7 @@ class GraphConfig:
         if self.grid_spacing_m is not None:
             check_range(f"{prefix}.grid_spacing_m", self.grid_spacing_m, 0, None, lo_open=True)
         check_range(f"{prefix}.exhaustive_chunk", self.exhaustive_chunk, 1, 10_000_000)
+        check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
         check_range(f"{prefix}.seed", self.seed, 0, 2**63 - 1)
         return self
 
@@ -90,6 +92,7 @@ class CondenseContext:
         self.generator = torch.Generator().manual_seed(int(cfg.seed))
         area = scenario.cfg.area_m
         self.pool = torch.rand(cfg.n0, 2, generator=self.generator) * area
+        self._optimum = None
 
     @cached_property
     def table(self) -> CandidateGainTable:
@@ -120,7 +123,11 @@ class CondenseContext:
 
     def optimum(self) -> tuple[torch.Tensor, float, int]:
         """Exhaustive best over all C(N_cand, N) deployments of the pre-screened candidates."""
-        return exhaustive_best(self.screened_energy, self.cfg.n_cand, self.n, self.cfg.exhaustive_chunk)
+        if self._optimum is None:  # computed once per graph (graph=optimal and the summary share it)
+            hint = "use another graph" if self.cfg.name == "optimal" else "set graph.compute_optimum=false"
+            self._optimum = exhaustive_best(self.screened_energy, self.cfg.n_cand, self.n, self.cfg.exhaustive_chunk,
+                                            self.cfg.exhaustive_limit, hint)
+        return self._optimum
 
     def graph(self, points, deployment=None, diagnostics=None, **meta) -> WaypointGraph:
         meta = {"condenser": self.cfg.name, **meta}
@@ -178,11 +185,24 @@ def gc_kmeans(ctx: CondenseContext) -> WaypointGraph:
 
 
 def gc_snr(ctx: CondenseContext) -> WaypointGraph:
-    """GC-SNRP (interference- and tier-blind): the M candidates of best mean SNR [dB]."""
-    up = uplink_from_gains(ctx.table.gain.unsqueeze(-2), ctx.channel)  # one UAV: SINR = SNR
-    snr_db = (10 * torch.log10(up.sinr)).mean(-1).mean(0)  # [C]
-    ids = snr_db.argsort(descending=True)[: ctx.cfg.m]
-    return ctx.graph(ctx.pool[ids], torch.arange(ctx.n))
+    """GC-SNRP (interference- and tier-blind), with RA-QAGC's pre-screen mechanics.
+
+    Every user nominates its best-SNR candidates with one equal vote (the best SNR
+    is the lowest loss: under open-loop power control the received SNR grows with
+    the gain); the M most-nominated pool points are the waypoints. The deployment
+    maximises the interference-free spectral efficiency sum_k log2(1 + max_n SNR_kn)
+    over N of them, so the UAVs spread over the user groups.
+    """
+    snr = single_uav_uplink(ctx.table, ctx.channel).sinr  # [S, C, K]: one UAV, so SINR = SNR
+    spectral = torch.log2(1.0 + snr)
+    ids = nominate(ctx.table.loss_db.mean(0), torch.ones(ctx.scenario.num_users), ctx.cfg.m, spectral.mean(0).sum(-1))
+    chosen = spectral[:, ids]  # [S, M, K]
+
+    def neg_sum_spectral(dep: torch.Tensor) -> torch.Tensor:  # dep [B, N] -> [B]
+        return -chosen[:, dep].amax(-2).sum(-1).mean(0)
+
+    deployment = best_subset(neg_sum_spectral, ctx.cfg.m, ctx.n, ctx.cfg)
+    return ctx.graph(ctx.pool[ids], deployment)
 
 
 def grid(ctx: CondenseContext) -> WaypointGraph:

@@ -2,8 +2,12 @@
 
 SPEC 4: agent n's state is its waypoint; its action is an index into the padded
 neighbour list of that waypoint (masked); the next waypoint is the chosen
-neighbour; every agent gets the same global reward, the weighted utility T[t]
-in Mbps at the new positions. An episode is ``horizon`` slots and ends there.
+neighbour. ``reward="global"`` (the paper): every agent gets the weighted utility
+T[t] in Mbps at the new positions. ``reward="difference"``: agent n gets
+T - T(without UAV n), computed exactly from N+1 deployments that share the slot's
+fading draw; T stays the potential of the game (a unilateral move changes both by
+the same amount) and a UAV co-located with another earns 0. An episode is
+``horizon`` slots and ends there.
 
 Keys (batch ``[B]``, group ``"agents"`` with shape ``[B, N]``):
     ("agents", "waypoint")      long [B, N]     current waypoint ids
@@ -33,9 +37,12 @@ from rl_uav.physics import (
     tier_weights,
     uplink_from_gains,
     uplink_metrics,
+    weighted_utility_mbps,
 )
+from rl_uav.errors import check_choice
 
 INFO_KEYS = ("total_mbps", "priority_mbps", "outage_fraction", "utility")
+REWARDS = ("global", "difference")
 
 
 class GraphEnv(EnvBase):
@@ -49,8 +56,11 @@ class GraphEnv(EnvBase):
         batch_size: int = 1,
         seed: int = 0,
         fixed_start: torch.Tensor | None = None,
+        reward: str = "global",
     ):
+        check_choice("algo.reward", reward, REWARDS)
         super().__init__(batch_size=torch.Size([batch_size]), device="cpu")
+        self.reward_mode = reward
         self.graph, self.scenario, self.channel = graph, scenario, channel
         self.num_agents = scenario.cfg.num_uavs
         self.horizon = scenario.cfg.horizon
@@ -62,6 +72,9 @@ class GraphEnv(EnvBase):
         self.weights = tier_weights(scenario.priority, channel)
         self.norm_xy = graph.waypoints / scenario.cfg.area_m
         self._agent_ids = torch.arange(self.num_agents)
+        n = self.num_agents
+        # row n: the other UAVs' ids, for the deployment "without UAV n" [N, N-1]
+        self._others = torch.arange(n).expand(n, n)[~torch.eye(n, dtype=torch.bool)].view(n, n - 1)
         self._set_seed(seed)
 
         b, n = batch_size, self.num_agents
@@ -117,12 +130,11 @@ class GraphEnv(EnvBase):
             raise ValueError("GraphEnv: an action outside ('agents', 'action_mask') was taken")
         self._waypoint = self.graph.neighbours[self._waypoint].gather(-1, action.unsqueeze(-1)).squeeze(-1)
         self._slot = self._slot + 1
-        metrics = self.slot_metrics(self._waypoint, self._slot)
+        metrics, reward = self.slot_metrics(self._waypoint, self._slot)
         info = {key: metrics[key].unsqueeze(-1) for key in INFO_KEYS}
         info["per_user_mbps"] = metrics["per_user_mbps"]
         out = self._observation(info)
-        reward = metrics["utility"].view(-1, 1, 1).expand(-1, self.num_agents, 1)
-        out.set(("agents", "reward"), reward.clone())
+        out.set(("agents", "reward"), reward.unsqueeze(-1))
         done = (self._slot >= self.horizon).unsqueeze(-1)
         out.set("done", done)
         # the horizon is a time limit, not a terminal state: an observation without
@@ -139,15 +151,29 @@ class GraphEnv(EnvBase):
         m = self.graph.num_waypoints
         return torch.rand(count, m, generator=self.rng).argsort(-1)[:, : self.num_agents]
 
-    def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Metrics of UAVs at ``waypoint`` ``[B, N]`` during ``slot`` ``[B]``, fading drawn here."""
+    def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """(metrics, per-agent reward ``[B, N]``) of UAVs at ``waypoint`` ``[B, N]`` during
+        ``slot`` ``[B]``; the fading is drawn here, once per link."""
         snapshot = self.scenario.snapshot_index(slot)
-        gains = self.table.gains(waypoint, snapshot if self.table.num_snapshots > 1 else 0)
+        gains = self.table.gains(waypoint, snapshot if self.table.num_snapshots > 1 else 0)  # [B, N, K]
         fading = None
         if self.channel.fading != "none":
             fading = rayleigh_fading(gains.shape, self.rng)
         up = uplink_from_gains(gains, self.channel, fading)
-        return uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights, with_jain=False)
+        metrics = uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights, with_jain=False)
+        utility = metrics["utility"]
+        if self.reward_mode == "global":
+            return metrics, utility.unsqueeze(-1).expand(-1, self.num_agents).clone()
+        return metrics, utility.unsqueeze(-1) - self.utility_without_each(gains, fading)
+
+    def utility_without_each(self, gains: torch.Tensor, fading: torch.Tensor | None) -> torch.Tensor:
+        """T of the deployment without UAV n, for every n, ``[B, N]`` (same links, same fading)."""
+        if self.num_agents == 1:  # nobody left to serve anyone
+            return gains.new_zeros(gains.shape[0], 1)
+        others = gains[:, self._others]  # [B, N, N-1, K]
+        fading = None if fading is None else fading[:, self._others]
+        up = uplink_from_gains(others, self.channel, fading)
+        return weighted_utility_mbps(up.rate_bps, self.weights)
 
     def _observation(self, info: dict) -> TensorDict:
         b, n = self._waypoint.shape

@@ -1,4 +1,4 @@
-"""Evaluate fixed deployments on a scenario: the yardstick every scheme shares."""
+"""Evaluation: fixed deployments on a scenario, and greedy rollouts of a learner's policy."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import torch
 
 from rl_uav.errors import ConfigError
 from rl_uav.physics import ChannelConfig, Scenario, rayleigh_fading, tier_weights, uplink_metrics, uplink_rates
-from rl_uav.physics.metrics import mean_over
+from rl_uav.physics.metrics import jain_fairness, mean_over, to_jsonable
 
 
 def check_positions(positions, scenario: Scenario, field: str = "positions") -> torch.Tensor:
@@ -40,3 +40,38 @@ def evaluate_deployment(
     up = uplink_rates(uav, users, scenario.cfg.altitude_m, channel, fading)
     m = uplink_metrics(up.rate_bps, up.outage, scenario.priority, tier_weights(scenario.priority, channel))
     return mean_over(m, (0, 1))
+
+
+def fixed_start(task, learner, ev) -> torch.Tensor:
+    """Where greedy evaluation starts: the learner's choice, else waypoints drawn from ``eval.start_seed``."""
+    start = learner.eval_start()
+    if start is None:
+        g = torch.Generator().manual_seed(int(ev.start_seed))
+        start = torch.rand(task.graph.num_waypoints, generator=g).argsort()[: task.scenario.cfg.num_uavs]
+    return start
+
+
+@torch.no_grad()
+def greedy_evaluation(task, learner, ev, seed: int) -> dict:
+    """Greedy rollouts from the fixed start, one per fading draw: time-averaged and final-slot metrics."""
+    draws = 1 if task.channel.fading == "none" else ev.fading_draws
+    env = task.env(draws, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev))
+    td = env.rollout(env.horizon, policy=learner.as_module(explore=False), break_when_any_done=False)
+    nxt = td.get("next")
+    per_user = nxt.get("per_user_mbps")  # [D, T, K]
+    per_slot = {k: nxt.get(k).squeeze(-1) for k in ("total_mbps", "priority_mbps", "outage_fraction", "utility")}
+    per_slot["jain"] = jain_fairness(per_user)
+    per_slot["per_user_mbps"] = per_user
+
+    def reduce(dims):
+        return to_jsonable({k: v.float().mean(dims) for k, v in per_slot.items()})
+
+    waypoints = torch.cat([td.get(("agents", "waypoint"))[:, :1], nxt.get(("agents", "waypoint"))], 1)  # [D, T+1, N]
+    final = {k: v[:, -1] for k, v in per_slot.items()}
+    return {
+        "time_avg": reduce((0, 1)),
+        "final": to_jsonable({k: v.float().mean(0) for k, v in final.items()}),
+        "per_slot_total_mbps": per_slot["total_mbps"].mean(0).tolist(),
+        "per_slot_utility": per_slot["utility"].mean(0).tolist(),
+        "trajectory": waypoints[0].tolist(),  # waypoint ids of draw 0, [T+1, N]
+    }

@@ -14,7 +14,6 @@ from rl_uav.experiment.configs import EvalConfig
 from rl_uav.experiment.evaluation import evaluate_deployment
 from rl_uav.physics import ChannelConfig, Scenario
 from rl_uav.physics.metrics import to_jsonable
-from rl_uav.reporting import figures
 
 
 def cache_key(scenario: Scenario, channel: ChannelConfig, cfg: GraphConfig) -> str:
@@ -78,14 +77,3 @@ def summarise(graph: WaypointGraph, ctx: CondenseContext | None, scenario: Scena
 def gap_percent(energy: float, optimal: float) -> float:
     """How far J is above the optimum, in % of |J_opt| (J is negative: lower is better)."""
     return 100.0 * (energy - optimal) / abs(optimal) if optimal != 0 else math.nan
-
-
-def save_map(graph: WaypointGraph, scenario: Scenario, path, title: str) -> None:
-    dep = None if graph.deployment is None else graph.waypoints[graph.deployment]
-    fig = figures.deployment_map(
-        scenario.users[0], scenario.priority, graph.waypoints, graph.neighbours, graph.mask, dep, scenario.cfg.area_m, title
-    )
-    figures.save(fig, path)
-
-
-

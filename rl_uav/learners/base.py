@@ -1,9 +1,10 @@
 """The small interface every stage-2 learner implements (IQL, static; later DQN, GNN-AC).
 
-The experiment loop is algorithm-agnostic: it collects rollouts with
-``policy(td, explore=True)``, hands each batch ``[B, T]`` to ``update``, calls
-``set_progress`` with the episodes done (for schedules), checkpoints
-``state_dict`` and evaluates with ``policy(td, explore=False)`` from
+The experiment loop is algorithm-agnostic: a collector steps B parallel episodes
+with ``policy(td, explore=True)``, hands each batch ``[B, slots_per_batch]`` to
+``update`` (so an online learner's next slot acts on the updated policy), calls
+``set_progress`` with the episodes done at every episode boundary (for schedules),
+checkpoints ``state_dict`` and evaluates with ``policy(td, explore=False)`` from
 ``eval_start()`` (or the experiment's fixed start when that is None).
 A learner sees only the environment's observations and specs, never the channel.
 """
@@ -56,6 +57,16 @@ class Learner(ABC):
     @property
     def trains(self) -> bool:
         return True
+
+    def slots_per_batch(self, horizon: int) -> int:
+        """Slots of the B parallel episodes in each batch handed to ``update`` (a divisor of
+        the horizon): 1 for online learners, ``horizon`` for whole-episode learners."""
+        return horizon
+
+    @property
+    def env_reward(self) -> str:
+        """The reward the environment computes for this learner (``GraphEnv`` ``reward``)."""
+        return getattr(self.cfg, "reward", "global")
 
     def as_module(self, explore: bool) -> LearnerPolicy:
         """This learner's policy as a TensorDict module (for ``env.rollout`` and collectors)."""

@@ -11,16 +11,25 @@ The horizon T is a time limit (the env reports it as ``truncated``). With
 the infinite-horizon discounted problem (Pardo et al., "Time Limits in RL", 2018);
 with ``state: waypoint_time`` the slot is in the state and T is terminal.
 
-Batches. The experiment hands over B parallel episodes ``[B, T]``. Updates are
-applied slot by slot, t = 0..T-1, so a slot's target sees the updates of the
-slots before it, as in one sequential episode. Within a slot, several of the B
-episodes may update the same (n, s, a). Those k colliding updates count as k
-sequential Eq. 9 steps towards their mean target y:
+Online, as Algorithm 1 (``update: slot``, the default). B parallel episodes step
+one slot, Q is updated from that slot's B x N transitions, and the next slot acts
+on the updated table. Within a slot several of the B episodes may update the same
+(n, s, a); those k colliding updates count as k sequential Eq. 9 steps towards
+their mean target y:
 
     Q <- Q + (1 - (1 - alpha)^k) (y - Q)
 
-which is exactly what k sequential updates with equal targets give, so B parallel
-episodes teach as much as B sequential ones (with B = 1 it is Eq. 9 itself).
+which is what k sequential updates give when their targets are equal (exact when
+k = 1; with B = 1 it is Eq. 9 itself). ``update: episode`` is the batch variant:
+the policy is frozen while B whole episodes are collected, then their slots are
+applied in order t = 0..T-1 with the same rule.
+
+Beyond the paper (``reward``, ``explore``): ``reward: difference`` learns from
+T - T(without UAV n) instead of T (the environment computes it exactly), which
+keeps T the potential of the game while removing the other agents' noise from
+each agent's signal. ``explore: round_robin`` lets one agent at a time explore
+(agent n for ``explore_block`` episodes, then agent n+1) while the others act greedily, so an agent
+improves against a fixed team instead of a moving one.
 """
 
 from __future__ import annotations
@@ -44,6 +53,10 @@ class IQLConfig:
     eps_decay_episodes: int = 5000  # linear decay from eps_start to eps_end
     state: str = "waypoint"  # waypoint | waypoint_time
     q_init: float = 0.0
+    update: str = "slot"  # slot (online, Algorithm 1) | episode (policy frozen per batch of episodes)
+    reward: str = "global"  # global (the paper: T) | difference (T - T without the agent)
+    explore: str = "independent"  # independent (every agent) | round_robin (one agent at a time)
+    explore_block: int = 20  # round_robin: episodes per agent's turn
 
     def validate(self, prefix: str = "algo") -> IQLConfig:
         check_range(f"{prefix}.alpha", self.alpha, 0, 1, lo_open=True)
@@ -52,6 +65,11 @@ class IQLConfig:
         check_range(f"{prefix}.eps_end", self.eps_end, 0, self.eps_start)
         check_range(f"{prefix}.eps_decay_episodes", self.eps_decay_episodes, 1, 10**9)
         check_choice(f"{prefix}.state", self.state, ["waypoint", "waypoint_time"])
+        check_range(f"{prefix}.q_init", self.q_init, -1e9, 1e9)
+        check_choice(f"{prefix}.update", self.update, ["slot", "episode"])
+        check_choice(f"{prefix}.reward", self.reward, ["global", "difference"])
+        check_choice(f"{prefix}.explore", self.explore, ["independent", "round_robin"])
+        check_range(f"{prefix}.explore_block", self.explore_block, 1, 10**9)
         return self
 
 
@@ -64,6 +82,10 @@ class IQL(Learner):
         self.q = torch.full((info.num_agents, states, info.max_degree), float(cfg.q_init))
         self.epsilon = cfg.eps_start
         self._agents = torch.arange(info.num_agents)
+        self.explorer = None  # round_robin: the one agent that explores now
+
+    def slots_per_batch(self, horizon: int) -> int:
+        return 1 if self.cfg.update == "slot" else horizon
 
     def state_index(self, agents_td: TensorDictBase) -> torch.Tensor:
         """Row of the Q-table of each agent, ``[..., N]``."""
@@ -82,6 +104,8 @@ class IQL(Learner):
         action = masked_greedy(self.q_values(agents), mask)
         if explore and self.epsilon > 0:
             explore_now = torch.rand(action.shape, generator=self.rng) < self.epsilon
+            if self.explorer is not None:
+                explore_now &= self._agents == self.explorer
             action = torch.where(explore_now, random_legal(mask, self.rng), action)
         td.set(("agents", "action"), action)
         return td
@@ -90,6 +114,8 @@ class IQL(Learner):
         c = self.cfg
         frac = min(1.0, episodes_done / c.eps_decay_episodes)
         self.epsilon = c.eps_start + frac * (c.eps_end - c.eps_start)
+        if c.explore == "round_robin":
+            self.explorer = (episodes_done // c.explore_block) % self.info.num_agents
         return {"epsilon": self.epsilon}
 
     def update(self, rollout: TensorDictBase) -> dict[str, float]:

@@ -9,6 +9,7 @@ from rl_uav.physics.channel import (
     tier_weights,
     uplink_from_gains,
     uplink_rates,
+    weighted_utility_mbps,
 )
 from rl_uav.physics.metrics import METRIC_KEYS, uplink_metrics
 from rl_uav.physics.scenario import Scenario, ScenarioConfig, make_scenario
@@ -27,4 +28,5 @@ __all__ = [
     "uplink_from_gains",
     "uplink_metrics",
     "uplink_rates",
+    "weighted_utility_mbps",
 ]

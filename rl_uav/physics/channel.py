@@ -24,6 +24,7 @@ import torch
 from rl_uav.errors import ConfigError, check_choice, check_range
 
 SPEED_OF_LIGHT = 299_792_458.0
+INTERFERENCE = ("inter_cell", "co_channel", "all")
 
 # Al-Hourani et al. (2014) sigmoid parameters (a, b) of the LoS probability.
 LOS_PRESETS: dict[str, tuple[float, float]] = {
@@ -54,7 +55,7 @@ class ChannelConfig:
     sinr_th_db: float = -15.0
     fading: str = "rayleigh"  # rayleigh | none (mean channel)
     association: str = "average"  # average (large-scale gain) | instantaneous (faded)
-    interference: str = "inter_cell"  # inter_cell | all (the paper's literal sum)
+    interference: str = "inter_cell"  # inter_cell | co_channel | all (the paper's literal sum)
     w_pr: float = 4.0
     w_nr: float = 1.0
 
@@ -79,7 +80,7 @@ class ChannelConfig:
         check_range(f"{prefix}.sinr_th_db", self.sinr_th_db, -100, 100)
         check_choice(f"{prefix}.fading", self.fading, ["rayleigh", "none"])
         check_choice(f"{prefix}.association", self.association, ["average", "instantaneous"])
-        check_choice(f"{prefix}.interference", self.interference, ["inter_cell", "all"])
+        check_choice(f"{prefix}.interference", self.interference, INTERFERENCE)
         check_range(f"{prefix}.w_pr", self.w_pr, 0, None)
         check_range(f"{prefix}.w_nr", self.w_nr, 0, None)
         return self
@@ -198,17 +199,25 @@ def uplink_from_gains(
     signal = serving_gain * tx_w  # [..., K]
     total_at_uav = torch.matmul(gain, tx_w.unsqueeze(-1)).squeeze(-1)  # [..., N]
     zeros = signal.new_zeros(*signal.shape[:-1], n)
+    users_per_uav = zeros.scatter_add(-1, serving, torch.ones_like(signal))  # [..., N]
     if cfg.interference == "inter_cell":
         # users of the same UAV share its band orthogonally: only other cells interfere
         in_cell = zeros.scatter_add(-1, serving, signal)
         interference = (total_at_uav - in_cell).gather(-1, serving)
+    elif cfg.interference == "co_channel":
+        # a resource of cell n carries, on average, one co-scheduled user of every
+        # other cell j: cell j contributes the mean power its users put into UAV n
+        received = gain * tx_w.unsqueeze(-2)  # [..., N (receiving UAV), K]
+        by_cell = received.new_zeros(*received.shape[:-1], n).scatter_add_(-1, serving.unsqueeze(-2).expand_as(received), received)
+        mean_by_cell = by_cell / users_per_uav.clamp_min(1.0).unsqueeze(-2)  # [..., N, N (cell)]
+        other_cells = mean_by_cell.sum(-1) - mean_by_cell.diagonal(dim1=-2, dim2=-1)  # [..., N]
+        interference = other_cells.gather(-1, serving)
     else:  # "all": the paper's literal sum over every j != k
         interference = total_at_uav.gather(-1, serving) - signal
     interference = interference.clamp_min(0.0)  # round-off of the subtractions
 
     noise_w = dbm_to_watt(cfg.noise_dbm)
     sinr = signal / (noise_w + interference)
-    users_per_uav = zeros.scatter_add(-1, serving, torch.ones_like(signal))  # [..., N]
     share = cfg.bandwidth_mhz * 1e6 / users_per_uav.gather(-1, serving)  # >= 1 user: k itself
     outage = sinr < 10.0 ** (cfg.sinr_th_db / 10.0)
     rate = (share * torch.log2(1.0 + sinr)).masked_fill_(outage, 0.0)

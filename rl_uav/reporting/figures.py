@@ -70,5 +70,27 @@ def trajectories(users, priority, waypoints, paths_xy, area_m=1000.0, title="Lea
 
 
 def save(fig, path) -> None:
-    fig.savefig(path, dpi=110)
+    """Write ``fig`` as a PNG atomically (folders made as needed), then close it."""
+    from rl_uav.atomic import atomic_write
+
+    atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=110, format="png"))
     plt.close(fig)
+
+
+def graph_map(graph, scenario, deployment_xy=None, title="Deployment"):
+    """``deployment_map`` of a WaypointGraph on a scenario's users (first snapshot)."""
+    return deployment_map(
+        scenario.users[0], scenario.priority, graph.waypoints, graph.neighbours, graph.mask, deployment_xy, scenario.cfg.area_m, title
+    )
+
+
+def training_figures(scenario, graph, results: dict) -> dict:
+    """The figures of one training run, from its results.json content: {name: Figure}."""
+    import torch
+
+    traj = torch.tensor(results["trajectory"])
+    return {
+        "deployment_map": graph_map(graph, scenario, graph.waypoints[traj[-1]], f"{results['graph']} + {results['algo']}: final positions"),
+        "rate_cdf": rate_cdf(results["time_avg"]["per_user_mbps"], scenario.priority, "Per-user rate CDF (time-averaged, greedy)"),
+        "trajectories": trajectories(scenario.users[0], scenario.priority, graph.waypoints, graph.waypoints[traj], scenario.cfg.area_m),
+    }

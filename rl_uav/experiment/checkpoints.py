@@ -1,0 +1,58 @@
+"""Checkpoints: everything a resumed run needs to continue the same random streams.
+
+A checkpoint holds only tensors and plain numbers (it loads with
+``torch.load(..., weights_only=True)``) and is written atomically, so a crash or a
+kill while writing leaves the previous one intact.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from rl_uav.atomic import atomic_write
+from rl_uav.errors import ConfigError
+
+CHECKPOINT = "checkpoints/last.pt"
+
+
+def save_checkpoint(path: Path, state: dict) -> None:
+    atomic_write(path, lambda tmp: torch.save(state, tmp))
+
+
+def load_checkpoint(resume: str) -> dict:
+    path = Path(resume)
+    if path.is_dir():
+        path = path / CHECKPOINT
+    if not path.is_file():
+        raise ConfigError("train.resume", "must be a checkpoint file or a run dir holding checkpoints/last.pt", resume)
+    try:
+        return torch.load(path, weights_only=True)
+    except Exception as e:  # a truncated or foreign file: say so in one line
+        raise ConfigError("train.resume", f"is not a readable rl_uav checkpoint ({type(e).__name__})", str(path)) from None
+
+
+def fingerprint(cfg: DictConfig) -> str:
+    """Everything that must match for a resume to continue the same run.
+
+    The users CSV enters by its content, not its name: an edited file is another run.
+    """
+    keep = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in ("train", "logger")}
+    keep["num_envs"] = cfg.train.num_envs
+    csv = OmegaConf.select(cfg, "scenario.users_csv")
+    if csv and Path(csv).is_file():
+        keep["users_csv_sha256"] = hashlib.sha256(Path(csv).read_bytes()).hexdigest()
+    return json.dumps(keep, sort_keys=True, default=str)
+
+
+def global_rng_state() -> dict[str, torch.Tensor]:
+    """The process-wide RNGs a run may draw from (torch's global generator)."""
+    return {"torch": torch.get_rng_state()}
+
+
+def restore_global_rng(state: dict[str, torch.Tensor]) -> None:
+    torch.set_rng_state(state["torch"])
