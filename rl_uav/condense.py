@@ -10,12 +10,11 @@ import json
 import logging
 from pathlib import Path
 
-import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from rl_uav.condensation import condense
-from rl_uav.experiment.cli import one_line_errors, typed
+from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.results import write_json_atomic
 from rl_uav.experiment.stage1 import summarise
@@ -26,8 +25,7 @@ register()
 log = logging.getLogger("rl_uav.condense")
 
 
-@hydra.main(config_path="../conf", config_name="condense", version_base="1.3")
-@one_line_errors
+@hydra_app("condense")
 def main(cfg: DictConfig) -> None:
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")

@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import json
 
-import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from rl_uav.experiment.cli import one_line_errors, typed
+from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.evaluation import check_positions, evaluate_deployment
 from rl_uav.physics import make_scenario
@@ -20,8 +19,7 @@ from rl_uav.physics.metrics import to_jsonable
 register()
 
 
-@hydra.main(config_path="../conf", config_name="evaluate", version_base="1.3")
-@one_line_errors
+@hydra_app("evaluate")
 def main(cfg: DictConfig) -> None:
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")

@@ -15,12 +15,11 @@ import json
 import logging
 from pathlib import Path
 
-import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from rl_uav.errors import ConfigError
-from rl_uav.experiment.cli import one_line_errors, typed
+from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task, train_and_evaluate
@@ -32,8 +31,7 @@ register()
 log = logging.getLogger("rl_uav.train")
 
 
-@hydra.main(config_path="../conf", config_name="train", version_base="1.3")
-@one_line_errors
+@hydra_app("train")
 def main(cfg: DictConfig) -> None:
     if "algo" not in cfg:
         raise ConfigError("algo", f"is required: add +algo=<{'|'.join(LEARNERS)}>")
@@ -41,6 +39,7 @@ def main(cfg: DictConfig) -> None:
     channel = typed(cfg.channel, "channel")
     graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
     algo_cfg = typed(cfg.algo, "algo")
+    check_learner(algo_cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
     graph = graph_for(scenario, channel, graph_cfg, log=log.info)
     task = Task(scenario, channel, graph)
@@ -54,6 +53,17 @@ def main(cfg: DictConfig) -> None:
         results["algo"], results["graph"], ta["total_mbps"], ta["priority_mbps"], fi["total_mbps"], fi["priority_mbps"], results["train_seconds"],
     )
     print(json.dumps({"time_avg_total_mbps": ta["total_mbps"], "final_total_mbps": fi["total_mbps"], "final_priority_mbps": fi["priority_mbps"], "train_seconds": results["train_seconds"], "dir": str(out)}))
+
+
+def check_learner(algo_cfg) -> None:
+    """``algo.name`` must name the algorithm whose group was chosen (``+algo=<name>``)."""
+    name = getattr(algo_cfg, "name", None)
+    if name not in LEARNERS:
+        raise ConfigError("algo.name", f"must be one of {', '.join(LEARNERS)}", name)
+    schema = LEARNERS[name].config_class
+    if type(algo_cfg) is not schema:
+        chosen = next((n for n, lr in LEARNERS.items() if lr.config_class is type(algo_cfg)), type(algo_cfg).__name__)
+        raise ConfigError("algo.name", f"is {name} but the algo group is {chosen}: choose the algorithm with +algo={name}, not algo.name")
 
 
 def save_figures(task, results: dict, out: Path, exp_name: str) -> None:

@@ -198,3 +198,71 @@ def test_connect_bridges_through_the_pool_or_a_straight_segment():
     useless_pool = torch.tensor([[500.0, 900.0]])
     bridged, added = connect(pts, useless_pool, 150.0)
     assert num_components(bridged, 150.0) == 1 and added == 5  # 850 m gap at <= 150 m spacing
+
+
+@pytest.mark.parametrize("scenario_seed", [0, 1, 2])
+def test_snr_deployment_spreads_over_the_user_groups(scenario_seed):
+    # GC-SNRP on hotspot users: UAVs more than one hop apart (not one central blob)
+    sc = make_scenario(ScenarioConfig(seed=scenario_seed))
+    graph, ctx = condense(sc, ChannelConfig(), GraphConfig(name="snr", cache_dir=None))
+    xy = graph.waypoints[graph.deployment]
+    d = torch.cdist(xy, xy)
+    assert float(d[~torch.eye(3, dtype=torch.bool)].min()) > sc.cfg.hop_m
+    # the deployment is the exhaustive best of its own criterion over the waypoints:
+    # no single swap of one UAV to another nominated waypoint (bridging points, added
+    # after for connectivity, are not candidates) raises sum_k log2(1 + max_n SNR)
+    from rl_uav.condensation.prescreen import single_uav_uplink
+
+    table = CandidateGainTable(graph.waypoints, sc.users, 100.0, ChannelConfig())
+    spectral = torch.log2(1 + single_uav_uplink(table, ChannelConfig()).sinr)[0]  # [M, K]
+    best = float(spectral[graph.deployment].amax(0).sum())
+    for n in range(3):
+        for m in range(graph.num_waypoints - graph.meta["bridging_added"]):
+            trial = graph.deployment.clone()
+            trial[n] = m
+            assert float(spectral[trial].amax(0).sum()) <= best + 1e-3
+
+
+def test_greedy_swap_matches_exhaustive_on_a_small_case():
+    from rl_uav.condensation.exhaustive import greedy_swap_best
+
+    g = torch.Generator().manual_seed(0)
+    value = torch.rand(12, 40, generator=g)  # facility-location toy: 12 sites, 40 users
+    energy = lambda dep: -value[dep].amax(-2).sum(-1)  # noqa: E731
+    ids, j, _ = exhaustive_best(energy, 12, 3)
+    local = greedy_swap_best(energy, 12, 3)
+    assert float(energy(local.unsqueeze(0))) <= j + 0.05 * abs(j)  # a local optimum, near the global one
+    assert local.unique().numel() == 3
+
+
+def test_exhaustive_refuses_a_search_above_the_limit_in_one_line(small_scenario):
+    from rl_uav.condensation.exhaustive import check_exhaustive_size
+
+    with pytest.raises(ConfigError, match=r"graph.exhaustive_limit is 2e\+07, but the exhaustive search over C\(200, 6\) = 8.24e\+10 deployments exceeds it"):
+        check_exhaustive_size(200, 6, 20_000_000, "set graph.compute_optimum=false")
+    # overflow-free: ranks near the top of a table whose binomials exceed int64
+    ids = unrank_combinations(torch.tensor([math.comb(40, 5) - 1]), 40, 5)
+    assert ids.tolist() == [[35, 36, 37, 38, 39]]
+    big = unrank_combinations(torch.tensor([0, 1]), 200, 100)  # C(200, 100) ~ 9e58
+    assert big[0].tolist() == list(range(100)) and big[1].tolist() == list(range(99)) + [100]
+    with pytest.raises(ConfigError, match="graph.exhaustive_limit"):
+        condense(small_scenario, ChannelConfig(), GraphConfig(name="optimal", exhaustive_limit=1000, **FAST))
+
+
+def test_random_deployment_is_redrawn_from_the_learning_seed():
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from rl_uav.experiment.configs import register
+
+    register()
+    conf = str(__import__("pathlib").Path(__file__).resolve().parents[1] / "conf")
+    with initialize_config_dir(config_dir=conf, version_base="1.3"):
+        seeds = {s: OmegaConf.to_object(compose("train", [f"seed={s}", "graph=random"]).graph) for s in (0, 1)}
+    assert seeds[0].seed == 0 and seeds[1].seed == 1
+    sc = make_scenario(SMALL)
+    a = condense(sc, ChannelConfig(), seeds[0])[0]
+    a2 = condense(sc, ChannelConfig(), seeds[0])[0]
+    b = condense(sc, ChannelConfig(), seeds[1])[0]
+    assert torch.equal(a.waypoints, a2.waypoints)
+    assert not torch.equal(a.waypoints, b.waypoints)

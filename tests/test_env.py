@@ -98,3 +98,58 @@ def test_moving_users_change_the_reward_per_slot():
     assert (td["agents", "waypoint"] == g.deployment).all()  # hovering
     u = td["next", "utility"].squeeze()
     assert u.unique().numel() > 1  # same positions, users moved
+
+
+def test_difference_reward_is_t_minus_t_without_the_uav_recomputed_from_positions():
+    from rl_uav.condensation import WaypointGraph
+    from rl_uav.condensation.graph import neighbour_table
+    from rl_uav.physics import tier_weights, uplink_rates, weighted_utility_mbps
+
+    sc = make_scenario(ScenarioConfig(num_users=25, seed=4, horizon=6))
+    ch = ChannelConfig(fading="none")
+    pts = torch.tensor([[200.0, 200.0], [300.0, 200.0], [700.0, 650.0], [800.0, 650.0], [450.0, 450.0], [550.0, 450.0]])
+    nb, mk = neighbour_table(pts, 150.0)
+    g = WaypointGraph(pts, nb, mk, 150.0)
+    # waypoints 0, 2, 2: UAVs 1 and 2 are exact duplicates
+    env = GraphEnv(g, sc, ch, batch_size=2, seed=0, fixed_start=torch.tensor([0, 2, 2]), reward="difference")
+    td = env.reset()
+    td["agents", "action"] = torch.zeros(2, 3, dtype=torch.long)  # hover
+    reward = env.step(td)["next", "agents", "reward"].squeeze(-1)  # [2, 3]
+    w = tier_weights(sc.priority, ch)
+
+    def utility(xy):
+        return float(weighted_utility_mbps(uplink_rates(xy, sc.users[0], 100.0, ch).rate_bps, w))
+
+    xy = pts[[0, 2, 2]]
+    t_all = utility(xy)
+    expected = [t_all - utility(xy[[j for j in range(3) if j != n]]) for n in range(3)]
+    torch.testing.assert_close(reward[0], torch.tensor(expected), rtol=1e-5, atol=1e-4)
+    assert reward[0, 1] == 0 and reward[0, 2] == 0  # a co-located duplicate earns nothing
+    assert reward[0, 0] > 0
+    # with one UAV the difference is T itself (nobody else serves)
+    one = make_scenario(ScenarioConfig(num_users=25, seed=4, horizon=6, num_uavs=1))
+    env1 = GraphEnv(g, one, ch, batch_size=1, seed=0, fixed_start=torch.tensor([4]), reward="difference")
+    td1 = env1.reset()
+    td1["agents", "action"] = torch.zeros(1, 1, dtype=torch.long)
+    out = env1.step(td1)["next"]
+    torch.testing.assert_close(out["agents", "reward"].view(1), out["utility"].view(1))
+
+
+def test_difference_reward_keeps_t_as_the_potential():
+    # a unilateral move changes the mover's difference reward and T by the same amount
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=1, horizon=12))
+    g, _ = condense(sc, ChannelConfig(), GraphConfig(name="ra_qagc", **SMALL))
+    env = GraphEnv(g, sc, ChannelConfig(fading="none"), batch_size=1, seed=0, reward="difference")
+    wp = torch.tensor([[0, 5, 9]])
+    moved = wp.clone()
+    moved[0, 1] = int(g.neighbours[5][g.mask[5]][-1])
+    metrics_a, r_a = env.slot_metrics(wp, torch.zeros(1, dtype=torch.long))
+    metrics_b, r_b = env.slot_metrics(moved, torch.zeros(1, dtype=torch.long))
+    torch.testing.assert_close(r_b[0, 1] - r_a[0, 1], metrics_b["utility"][0] - metrics_a["utility"][0], rtol=1e-4, atol=1e-3)
+
+
+def test_reward_option_is_checked():
+    sc = make_scenario(ScenarioConfig(num_users=10, seed=1, horizon=3))
+    g, _ = condense(sc, ChannelConfig(), GraphConfig(name="random", **SMALL))
+    with pytest.raises(ValueError, match="algo.reward must be one of global, difference"):
+        GraphEnv(g, sc, ChannelConfig(), reward="local")

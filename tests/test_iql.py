@@ -97,6 +97,32 @@ def test_epsilon_decays_linearly_and_exploration_stays_legal():
     assert td["agents", "action_mask"].gather(-1, out["agents", "action"].unsqueeze(-1)).all()
 
 
+@pytest.mark.parametrize("mode", ["slot", "episode"])
+def test_online_iql_acts_on_the_updated_table_in_the_next_slot(mode):
+    from rl_uav.condensation import WaypointGraph
+    from rl_uav.envs import GraphEnv
+    from rl_uav.experiment.configs import TrainConfig
+    from rl_uav.experiment.loop import train
+
+    # one UAV on the 3-waypoint line, 2 slots, greedy (epsilon 0), optimistic Q = 1e6:
+    # slot 0 hovers (the first of equal maxima); its update lowers Q(0, hover) below
+    # 1e6 (r + 0.95e6 < 1e6), so online the greedy action of slot 1 must be "move"
+    sc = make_scenario(ScenarioConfig(num_users=10, seed=0, horizon=2, num_uavs=1))
+    ch = ChannelConfig(fading="none")
+    graph = WaypointGraph(LINE, NEIGHBOURS, MASK, 150.0)
+    task = Task(sc, ch, graph)
+    learner = IQL(IQLConfig(eps_start=0.0, eps_end=0.0, q_init=1e6, update=mode), task.env_info(), seed=0)
+    env = GraphEnv(graph, sc, ch, batch_size=1, seed=0, fixed_start=torch.tensor([0]))
+    train(learner, env, TrainConfig(episodes=1, num_envs=1, progress=False))
+    hover, move = float(learner.q[0, 0, 0]), float(learner.q[0, 0, 1])
+    assert hover < 1e6
+    if mode == "slot":
+        assert move < 1e6  # slot 1 acted on the table updated after slot 0
+    else:
+        assert move == 1e6  # policy frozen for the episode: slot 1 hovered again
+        assert hover < 1e6 - 0.25 * 5e4  # two updates of Q(0, hover)
+
+
 @pytest.mark.parametrize("scenario_seed", [0, 1, 2])
 def test_iql_learns_on_a_small_scenario(scenario_seed):
     sc = make_scenario(ScenarioConfig(num_users=30, seed=scenario_seed))

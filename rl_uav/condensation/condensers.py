@@ -110,7 +110,7 @@ class CondenseContext:
     def energy_on(self, table: CandidateGainTable) -> DeploymentEnergy:
         # a fresh generator: the fading samples of J are the same for every table
         g = torch.Generator().manual_seed(int(self.cfg.seed) + 1)
-        return DeploymentEnergy(table, self.scenario.priority, self.channel, self.cfg.lam, self.cfg.fading_samples, g, self.n)
+        return DeploymentEnergy(table, self.scenario.priority, self.channel, self.cfg.lam, self.cfg.fading_samples, g)
 
     @cached_property
     def screened_energy(self) -> DeploymentEnergy:

@@ -25,7 +25,6 @@ class DeploymentEnergy:
         lam: float = 0.5,
         fading_samples: int = 0,
         generator: torch.Generator | None = None,
-        num_uavs: int | None = None,
     ):
         self.table = table
         self.cfg = replace(channel, fading="none")
@@ -34,16 +33,18 @@ class DeploymentEnergy:
         self.fading = None
         if fading_samples > 0:
             # common random numbers: every deployment sees the same draws, so
-            # differences in J are not fading noise
+            # differences in J are not fading noise. A draw belongs to a (candidate,
+            # user) link, not to a UAV's slot in the state, so J is a function of the
+            # set of positions: permuting the UAVs leaves it unchanged.
             s, c, k = table.gain.shape
-            self.fading = torch.empty(fading_samples, s, 1, num_uavs or 1, k).exponential_(generator=generator)
+            self.fading = torch.empty(fading_samples, s, c, k).exponential_(generator=generator)
 
     def terms(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(weighted utility [Mbps], mean interference [dB]) of ``idx`` ``[B, N]``."""
         gains = self.table.gain[:, idx]  # [S, B, N, K]
         fading = None
         if self.fading is not None:
-            fading = self.fading.expand(-1, -1, idx.shape[0], -1, -1)
+            fading = self.fading[:, :, idx]  # [F, S, B, N, K]: each link's own draws
             gains = gains.unsqueeze(0).expand(fading.shape)
         up = uplink_from_gains(gains, self.cfg, fading)
         utility = weighted_utility_mbps(up.rate_bps, self.weights)

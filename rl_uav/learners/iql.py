@@ -27,9 +27,10 @@ applied in order t = 0..T-1 with the same rule.
 Beyond the paper (``reward``, ``explore``): ``reward: difference`` learns from
 T - T(without UAV n) instead of T (the environment computes it exactly), which
 keeps T the potential of the game while removing the other agents' noise from
-each agent's signal. ``explore: round_robin`` lets one agent at a time explore
-(agent n for ``explore_block`` episodes, then agent n+1) while the others act greedily, so an agent
-improves against a fixed team instead of a moving one.
+each agent's signal. ``explore: round_robin`` is a final phase: from
+``round_robin_start`` of the epsilon schedule on, one agent at a time explores
+(agent n for ``explore_block`` episodes, then agent n+1) while the others act
+greedily, so an agent improves against a fixed team instead of a moving one.
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ class IQLConfig:
     reward: str = "global"  # global (the paper: T) | difference (T - T without the agent)
     explore: str = "independent"  # independent (every agent) | round_robin (one agent at a time)
     explore_block: int = 20  # round_robin: episodes per agent's turn
+    round_robin_start: float = 0.5  # round_robin: from this fraction of eps_decay_episodes on (before: independent)
 
     def validate(self, prefix: str = "algo") -> IQLConfig:
         check_range(f"{prefix}.alpha", self.alpha, 0, 1, lo_open=True)
@@ -70,6 +72,7 @@ class IQLConfig:
         check_choice(f"{prefix}.reward", self.reward, ["global", "difference"])
         check_choice(f"{prefix}.explore", self.explore, ["independent", "round_robin"])
         check_range(f"{prefix}.explore_block", self.explore_block, 1, 10**9)
+        check_range(f"{prefix}.round_robin_start", self.round_robin_start, 0, 1)
         return self
 
 
@@ -114,7 +117,7 @@ class IQL(Learner):
         c = self.cfg
         frac = min(1.0, episodes_done / c.eps_decay_episodes)
         self.epsilon = c.eps_start + frac * (c.eps_end - c.eps_start)
-        if c.explore == "round_robin":
+        if c.explore == "round_robin" and episodes_done >= c.round_robin_start * c.eps_decay_episodes:
             self.explorer = (episodes_done // c.explore_block) % self.info.num_agents
         return {"epsilon": self.epsilon}
 

@@ -27,8 +27,8 @@ class ScenarioConfig:
     area_m: float = 1000.0
     num_uavs: int = 3
     altitude_m: float = 100.0
-    num_users: int = 100
-    priority_ratio: float = 0.3
+    num_users: int | None = 100  # layout=csv: None = the CSV's row count (a value must match it)
+    priority_ratio: float | None = 0.3  # layout=csv: None = the CSV's priority column (a value must match it)
     layout: str = "hotspots"
     num_hotspots: int = 3
     hotspot_fraction: float = 0.7
@@ -46,15 +46,20 @@ class ScenarioConfig:
         check_range(f"{prefix}.area_m", self.area_m, 0, None, lo_open=True)
         check_range(f"{prefix}.num_uavs", self.num_uavs, 1, 1000)
         check_range(f"{prefix}.altitude_m", self.altitude_m, 0, 10_000, lo_open=True)
-        check_range(f"{prefix}.num_users", self.num_users, 1, 1_000_000)
-        check_range(f"{prefix}.priority_ratio", self.priority_ratio, 0, 1)
         check_choice(f"{prefix}.layout", self.layout, LAYOUTS)
+        csv = self.layout == "csv"
+        if self.num_users is not None or not csv:
+            check_range(f"{prefix}.num_users", self.num_users, 1, 1_000_000)
+        if self.priority_ratio is not None or not csv:
+            check_range(f"{prefix}.priority_ratio", self.priority_ratio, 0, 1)
         check_range(f"{prefix}.num_hotspots", self.num_hotspots, 1, 1000)
         check_range(f"{prefix}.hotspot_fraction", self.hotspot_fraction, 0, 1)
         check_range(f"{prefix}.hotspot_sigma_m", self.hotspot_sigma_m, 0, None, lo_open=True)
         if self.layout == "csv" and not self.users_csv:
             raise ConfigError(f"{prefix}.users_csv", "must name a CSV file of x,y,priority rows when layout=csv")
         check_choice(f"{prefix}.mobility", self.mobility, MOBILITY)
+        if csv and self.mobility == "hotspot_cycle":
+            raise ConfigError(f"{prefix}.mobility", "hotspot_cycle moves generated hotspots, and layout=csv has none: use static or random_waypoint")
         check_range(f"{prefix}.user_speed_mps", self.user_speed_mps, 0, 100)
         check_range(f"{prefix}.cycle_radius_m", self.cycle_radius_m, 0, self.area_m / 2)
         check_range(f"{prefix}.v_max_mps", self.v_max_mps, 0, 1000, lo_open=True)
@@ -95,31 +100,52 @@ class Scenario:
 
 
 def read_users_csv(path: str | Path, area_m: float, field: str = "scenario.users_csv"):
-    """Read ``x,y,priority`` rows (header required); returns positions [K, 2], priority [K]."""
+    """Read ``x,y,priority`` rows (header required); returns positions [K, 2], priority [K].
+
+    x and y must be finite numbers inside the area, priority exactly 0 or 1; every
+    refusal is one line naming the file's line.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError(field, "must be an existing file", str(path))
-    with path.open(newline="") as f:
-        reader = csv.DictReader(f)
-        header = [h.strip() for h in (reader.fieldnames or [])]
-        missing = [c for c in ("x", "y", "priority") if c not in header]
-        if missing:
-            raise ConfigError(field, f"must have columns x,y,priority; missing {','.join(missing)} in {path}")
-        xs, ys, prio = [], [], []
-        for i, row in enumerate(reader, start=2):
-            row = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
-            try:
-                x, y, p = float(row["x"]), float(row["y"]), int(float(row["priority"]))
-            except ValueError:
-                raise ConfigError(field, f"line {i} must hold numbers x,y and priority 0/1", row) from None
-            if not (0 <= x <= area_m and 0 <= y <= area_m):
-                raise ConfigError(field, f"line {i}: x and y must be in [0, {area_m:g}] m", (x, y))
-            if p not in (0, 1):
-                raise ConfigError(field, f"line {i}: priority must be 0 or 1", p)
-            xs.append(x), ys.append(y), prio.append(bool(p))
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(field, f"must be a readable UTF-8 text file ({type(e).__name__})", str(path)) from None
+    reader = csv.DictReader(text.splitlines())
+    header = [h.strip() for h in (reader.fieldnames or [])]
+    missing = [c for c in ("x", "y", "priority") if c not in header]
+    if missing:
+        raise ConfigError(field, f"must start with a header line x,y,priority; missing {','.join(missing)} in {path}")
+    xs, ys, prio = [], [], []
+    for i, row in enumerate(reader, start=2):
+        if None in row or any(v is None for v in row.values()):
+            raise ConfigError(field, f"line {i} of {path} must hold exactly the header's {len(header)} fields")
+        row = {k.strip(): v.strip() for k, v in row.items()}
+        try:
+            x, y, p = float(row["x"]), float(row["y"]), float(row["priority"])
+        except ValueError:
+            raise ConfigError(field, f"line {i} of {path} must hold numbers x,y and priority 0/1", row) from None
+        if not (math.isfinite(x) and math.isfinite(y) and 0 <= x <= area_m and 0 <= y <= area_m):
+            raise ConfigError(field, f"line {i} of {path}: x and y must be finite and in [0, {area_m:g}] m (scenario.area_m)", (x, y))
+        if p not in (0.0, 1.0):
+            raise ConfigError(field, f"line {i} of {path}: priority must be 0 or 1", row["priority"])
+        xs.append(x), ys.append(y), prio.append(p == 1.0)
     if not xs:
-        raise ConfigError(field, "must hold at least one user row", str(path))
+        raise ConfigError(field, "must hold at least one user row after the header", str(path))
     return torch.tensor([xs, ys], dtype=torch.float32).T.contiguous(), torch.tensor(prio)
+
+
+def _check_csv_matches(cfg: ScenarioConfig, priority: torch.Tensor) -> None:
+    """With layout=csv the file fixes the users: a num_users or priority_ratio that disagrees is refused."""
+    k, n_pri = priority.numel(), int(priority.sum())
+    if cfg.num_users is not None and cfg.num_users != k:
+        raise ConfigError("scenario.num_users", f"is {cfg.num_users} but {cfg.users_csv} holds {k} users: set scenario.num_users={k} or null")
+    if cfg.priority_ratio is not None and round(cfg.priority_ratio * k) != n_pri:
+        raise ConfigError(
+            "scenario.priority_ratio",
+            f"is {cfg.priority_ratio:g} but {cfg.users_csv} marks {n_pri} of {k} users as priority ({n_pri / k:.3g}): set it to null",
+        )
 
 
 def _hotspot_centres(cfg: ScenarioConfig, g: torch.Generator) -> torch.Tensor:
@@ -131,13 +157,14 @@ def make_scenario(cfg: ScenarioConfig) -> Scenario:
     """Generate (or load) the users of ``cfg``, reproducibly from ``cfg.seed``."""
     cfg.validate()
     g = torch.Generator().manual_seed(int(cfg.seed))
-    k = cfg.num_users
-    hotspot_of = torch.full((k,), -1, dtype=torch.long)  # which hotspot a user belongs to
     centres = _hotspot_centres(cfg, g)
     if cfg.layout == "csv":
         xy, priority = read_users_csv(cfg.users_csv, cfg.area_m)
-        k = xy.shape[0]
+        _check_csv_matches(cfg, priority)
+        hotspot_of = torch.full((xy.shape[0],), -1, dtype=torch.long)  # CSV users belong to no hotspot
     else:
+        k = cfg.num_users
+        hotspot_of = torch.full((k,), -1, dtype=torch.long)  # which hotspot a user belongs to
         xy = torch.rand(k, 2, generator=g) * cfg.area_m
         if cfg.layout == "hotspots":
             n_hot = round(cfg.hotspot_fraction * k)
