@@ -22,7 +22,7 @@ from rl_uav.errors import ConfigError
 from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.stage1 import graph_for
-from rl_uav.experiment.training import Task, train_and_evaluate
+from rl_uav.experiment.training import Task, resume_state_for, train_and_evaluate
 from rl_uav.learners import LEARNERS
 from rl_uav.physics import make_scenario
 from rl_uav.reporting import figures
@@ -41,10 +41,11 @@ def main(cfg: DictConfig) -> None:
     algo_cfg = typed(cfg.algo, "algo")
     check_learner(algo_cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
+    resume_state = resume_state_for(cfg, log=log.info)
     graph = graph_for(scenario, channel, graph_cfg, log=log.info)
     task = Task(scenario, channel, graph)
     learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), int(cfg.seed))
-    results = train_and_evaluate(cfg, task, learner, out, log=log.info)
+    results = train_and_evaluate(cfg, task, learner, out, resume_state, log=log.info)
     if cfg.logger.figures:
         save_figures(task, results, out, cfg.logger.exp_name)
     ta, fi = results["time_avg"], results["final"]

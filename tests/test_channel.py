@@ -170,3 +170,39 @@ def test_candidate_table_equals_free_positions():
     torch.testing.assert_close(fast, free)
     assert table.loss_db.shape == (1, 50, 40)
     torch.testing.assert_close(table.loss_db[0], path_loss_db(cand, users, 100.0, MEAN))
+
+
+def test_power_is_capped_at_p_max_for_a_far_user():
+    # 3 km away the open-loop power P0 + 0.9 L + 20 dB is above 20 dBm: the cap binds
+    uav = torch.tensor([[0.0, 0.0]], dtype=torch.float64)
+    users = torch.tensor([[3000.0, 0.0], [10.0, 0.0]], dtype=torch.float64)
+    up = uplink_rates(uav, users, 100.0, MEAN)
+    open_loop_dbm = [-90 + 0.9 * _hand_loss_db(d) + 20 for d in (3000.0, 10.0)]
+    assert open_loop_dbm[0] > 20 > open_loop_dbm[1]
+    assert float(up.tx_power_w[0]) == pytest.approx(dbm_to_watt(20.0), rel=1e-12)
+    assert float(up.tx_power_w[1]) == pytest.approx(dbm_to_watt(open_loop_dbm[1]), rel=1e-9)
+
+
+def test_literal_interference_all_by_hand():
+    # same geometry as the inter-cell case: now every other user interferes, own cell included
+    uavs = torch.tensor([[0.0, 0.0], [1000.0, 0.0]], dtype=torch.float64)
+    users = torch.tensor([[0.0, 0.0], [100.0, 0.0], [1000.0, 0.0]], dtype=torch.float64)
+    up = uplink_rates(uavs, users, 100.0, ChannelConfig(fading="none", interference="all"))
+    dist = [[0, 100, 1000], [1000, 900, 0]]
+    gain = [[10 ** (-_hand_loss_db(x) / 10) for x in row] for row in dist]
+    serving = [0, 0, 1]
+    p = [dbm_to_watt(min(20.0, -90 + 0.9 * (-10 * math.log10(gain[serving[k]][k])) + 20)) for k in range(3)]
+    expected = [sum(p[j] * gain[serving[k]][j] for j in range(3) if j != k) for k in range(3)]
+    assert up.interference_w.tolist() == pytest.approx(expected, rel=1e-9)
+
+
+def test_instantaneous_association_follows_the_faded_gain():
+    # the user is nearer UAV 0, but a deep fade on that link hands it to UAV 1
+    uavs = torch.tensor([[0.0, 0.0], [300.0, 0.0]], dtype=torch.float64)
+    users = torch.tensor([[100.0, 0.0]], dtype=torch.float64)
+    fading = torch.tensor([[0.01], [1.0]], dtype=torch.float64)
+    average = uplink_rates(uavs, users, 100.0, ChannelConfig(association="average"), fading)
+    instant = uplink_rates(uavs, users, 100.0, ChannelConfig(association="instantaneous"), fading)
+    assert average.serving.tolist() == [0] and instant.serving.tolist() == [1]
+    # power control still follows the serving link's mean loss
+    assert float(instant.tx_power_w[0]) == pytest.approx(dbm_to_watt(min(20.0, -90 + 0.9 * _hand_loss_db(200.0) + 20)), rel=1e-9)

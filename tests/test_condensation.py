@@ -27,12 +27,28 @@ def test_downhill_always_accepted():
 def test_uphill_accepted_with_the_computed_probability():
     t, dj = 0.5, 0.4
     expected = math.exp(-dj / t)  # 0.449 > p_tunnel * T / T0 = 0.025
-    p = acceptance_probability(torch.full((200_000,), dj), t, 1.0, 0.05)
+    p = acceptance_probability(torch.tensor([dj]), t, 1.0, 0.05)
     assert float(p[0]) == pytest.approx(expected)
-    g = torch.Generator().manual_seed(0)
-    rate = (torch.rand(200_000, generator=g) < p).float().mean()
-    # binomial standard error ~ 0.0011; 5 sigma
-    assert float(rate) == pytest.approx(expected, abs=0.0056)
+
+
+def _two_site_rate(dj: float, t0: float, p_tunnel: float, chains: int = 40_000):
+    """Run the annealer itself for one step at T = T0 on two sites with J = (0, dj) and one UAV:
+    every proposal moves to the other site. Returns (uphill acceptance rate, result)."""
+    energy = lambda idx: idx.squeeze(-1).float() * dj  # noqa: E731
+    res = anneal(energy, 2, 1, torch.Generator().manual_seed(1), chains=chains, n_swap=1, t0=t0, rho=1.0, i_max=1, p_tunnel=p_tunnel)
+    downhill = res.accepted - res.uphill_accepted  # every chain that started on site 1 moved down
+    started_low = chains - downhill
+    return res.uphill_accepted / started_low, res, started_low
+
+
+@pytest.mark.parametrize("dj, t, p_tunnel, tunnels", [(0.4, 0.5, 0.05, False), (10.0, 0.2, 0.05, True)])
+def test_annealer_accepts_uphill_moves_at_the_rule_s_rate(dj, t, p_tunnel, tunnels):
+    rate, res, n = _two_site_rate(dj, t, p_tunnel)
+    expected = max(math.exp(-dj / t), p_tunnel)  # T = T0: the floor is p_tunnel itself
+    sigma = math.sqrt(expected * (1 - expected) / n)
+    assert abs(rate - expected) < 5 * sigma
+    # uphill moves accepted only thanks to the floor are counted as tunnelled
+    assert res.tunnelled == (res.uphill_accepted if tunnels else 0)
 
 
 def test_tunnelling_floor_applies_when_metropolis_is_smaller():
@@ -266,3 +282,58 @@ def test_random_deployment_is_redrawn_from_the_learning_seed():
     b = condense(sc, ChannelConfig(), seeds[1])[0]
     assert torch.equal(a.waypoints, a2.waypoints)
     assert not torch.equal(a.waypoints, b.waypoints)
+
+
+def test_energy_interference_term_and_fading_samples_by_hand():
+    from rl_uav.physics import tier_weights, uplink_rates, weighted_utility_mbps
+
+    g = torch.Generator().manual_seed(5)
+    cand = torch.rand(6, 2, generator=g, dtype=torch.float64) * 1000
+    users = torch.rand(15, 2, generator=g, dtype=torch.float64) * 1000
+    prio = torch.arange(15) % 3 == 0
+    ch = ChannelConfig(fading="none")
+    table = CandidateGainTable(cand, users, 100.0, ch)
+    dep = torch.tensor([[0, 3, 5]])
+    w = tier_weights(prio, ch, dtype=torch.float64)
+    up = uplink_rates(cand[dep[0]], users, 100.0, ch)
+    j_hand = -float(weighted_utility_mbps(up.rate_bps, w)) + 0.5 * float((10 * torch.log10(up.interference_w + 1e-12)).mean())
+    assert float(DeploymentEnergy(table, prio, ch, lam=0.5)(dep)) == pytest.approx(j_hand, rel=1e-6)
+    # F common draws: J is the mean over the draws of each (candidate, user) link's own draw
+    fs = DeploymentEnergy(table, prio, ch, lam=0.5, fading_samples=3, generator=torch.Generator().manual_seed(2))
+    draws = fs.fading[:, 0][:, dep[0]]  # [F, N, K]
+    terms = []
+    for f in range(3):
+        u = uplink_rates(cand[dep[0]], users, 100.0, ch, draws[f])
+        terms.append(-float(weighted_utility_mbps(u.rate_bps, w)) + 0.5 * float((10 * torch.log10(u.interference_w + 1e-12)).mean()))
+    assert float(fs(dep)) == pytest.approx(sum(terms) / 3, rel=1e-5)
+
+
+def test_fading_samples_make_j_a_function_of_the_set_of_positions():
+    small = make_scenario(SMALL)
+    _, ctx = condense(small, ChannelConfig(), GraphConfig(name="random", fading_samples=8, **FAST))
+    energy = ctx.screened_energy
+    dep = torch.tensor([[4, 17, 30]])
+    perms = torch.tensor([[4, 17, 30], [30, 4, 17], [17, 30, 4], [30, 17, 4]])
+    j = energy(perms)
+    torch.testing.assert_close(j, energy(dep).expand(4))
+
+
+def test_prescreens_by_hand():
+    from rl_uav.condensation.prescreen import nominate, prescreen, single_uav_utility
+
+    # 4 candidates, 3 users; loss rows: candidate, columns: user
+    loss = torch.tensor([[100.0, 120.0, 130.0], [110.0, 100.0, 125.0], [130.0, 130.0, 100.0], [105.0, 105.0, 105.0]])
+    weights = torch.tensor([4.0, 1.0, 1.0])
+    # q = 1: user 0 -> c0 (4 votes), user 1 -> c1 (1), user 2 -> c2 (1); three candidates voted
+    ids = nominate(loss, weights, 3, tie_break=torch.tensor([0.0, 1.0, 2.0, 3.0]))
+    assert ids.tolist() == [0, 2, 1]  # c0 by votes, then c2 before c1 by the tie-break
+    # 4 wanted: q grows to 2, and c3 (every user's second best) collects 6 votes
+    assert nominate(loss, weights, 4, tie_break=torch.zeros(4)).tolist()[0] == 3
+    # global: the N_cand best single-UAV utilities
+    sc = make_scenario(SMALL)
+    table = CandidateGainTable(torch.rand(50, 2, generator=torch.Generator().manual_seed(0)) * 1000, sc.users, 100.0, ChannelConfig())
+    score = single_uav_utility(table, sc.priority, ChannelConfig())
+    assert prescreen(table, sc.priority, ChannelConfig(), 10, "global").tolist() == score.argsort(descending=True)[:10].tolist()
+    # nominate on the table is nominate on its snapshot-averaged loss with tier weights
+    ref = nominate(table.loss_db.mean(0), torch.where(sc.priority, 4.0, 1.0), 10, score)
+    assert prescreen(table, sc.priority, ChannelConfig(), 10, "nominate").tolist() == ref.tolist()

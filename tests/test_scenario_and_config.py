@@ -46,9 +46,19 @@ def test_mobility_moves_users_within_the_area(mobility):
 def test_csv_layout_keeps_row_order_and_priority(tmp_path):
     p = tmp_path / "u.csv"
     p.write_text("x,y,priority\n10,20,1\n500,500,0\n990,5,1\n")
-    s = make_scenario(ScenarioConfig(layout="csv", users_csv=str(p)))
+    s = make_scenario(ScenarioConfig(layout="csv", users_csv=str(p), num_users=None, priority_ratio=None))
     assert s.users[0].tolist() == [[10, 20], [500, 500], [990, 5]]
     assert s.priority.tolist() == [True, False, True]
+    # values that agree with the file are accepted; values that do not are refused, not ignored
+    assert make_scenario(ScenarioConfig(layout="csv", users_csv=str(p), num_users=3, priority_ratio=0.67)).num_users == 3
+    with pytest.raises(ConfigError, match=r"scenario.num_users is 100 but .* holds 3 users: set scenario.num_users=3 or null"):
+        make_scenario(ScenarioConfig(layout="csv", users_csv=str(p), priority_ratio=None))
+    with pytest.raises(ConfigError, match=r"scenario.priority_ratio is 0.3 but .* marks 2 of 3 users as priority"):
+        make_scenario(ScenarioConfig(layout="csv", users_csv=str(p), num_users=None))
+    with pytest.raises(ConfigError, match=r"scenario.mobility hotspot_cycle moves generated hotspots"):
+        ScenarioConfig(layout="csv", users_csv=str(p), mobility="hotspot_cycle").validate()
+    walk = make_scenario(ScenarioConfig(layout="csv", users_csv=str(p), num_users=None, priority_ratio=None, mobility="random_waypoint", horizon=4))
+    assert walk.users.shape == (4, 3, 2) and not torch.equal(walk.users[0], walk.users[-1])
 
 
 @pytest.mark.parametrize(
@@ -87,7 +97,7 @@ def test_channel_rejects_nonsense(kwargs, field):
 def test_csv_missing_column_is_one_line(tmp_path):
     p = tmp_path / "bad.csv"
     p.write_text("x,y\n1,2\n")
-    with pytest.raises(ConfigError, match=r"scenario.users_csv must have columns x,y,priority; missing priority"):
+    with pytest.raises(ConfigError, match=r"scenario.users_csv must start with a header line x,y,priority; missing priority"):
         make_scenario(ScenarioConfig(layout="csv", users_csv=str(p)))
 
 
@@ -103,7 +113,7 @@ def test_evaluate_command_matches_the_library_in_csv_order(tmp_path, run):
     prio = torch.arange(12) % 3 == 0
     p.write_text("x,y,priority\n" + "".join(f"{x:.0f},{y:.0f},{int(q)}\n" for (x, y), q in zip(xy.tolist(), prio.tolist())))
     pos = [[250, 250], [750, 250], [500, 750]]
-    r = run("rl_uav.evaluate", "scenario.layout=csv", f"scenario.users_csv={p}", "channel.fading=none", f"positions={pos}".replace(" ", ""), cwd=tmp_path)
+    r = run("rl_uav.evaluate", "scenario=csv", f"scenario.users_csv={p}", "channel.fading=none", f"positions={pos}".replace(" ", ""), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
     assert list(out) == ["total_mbps", "priority_mbps", "per_user_mbps", "outage_fraction", "jain", "utility"]
@@ -135,3 +145,36 @@ def test_evaluate_with_fading_averages_draws_reproducibly(run, tmp_path):
     b = json.loads(run("rl_uav.evaluate", "eval.fading_draws=8", "seed=1", cwd=tmp_path).stdout)
     c = json.loads(run("rl_uav.evaluate", "eval.fading_draws=8", "seed=2", cwd=tmp_path).stdout)
     assert a == b and a["total_mbps"] != c["total_mbps"]
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("x,y,priority\n10,20,1.7\n", "error: scenario.users_csv line 2 of {p}: priority must be 0 or 1, got '1.7'"),
+        ("x,y,priority\n10,20,inf\n", "error: scenario.users_csv line 2 of {p}: priority must be 0 or 1, got 'inf'"),
+        ("x,y,priority\ninf,20,1\n", "error: scenario.users_csv line 2 of {p}: x and y must be finite and in [0, 1000] m"),
+        ("x,y,priority\n10,2000,0\n", "error: scenario.users_csv line 2 of {p}: x and y must be finite and in [0, 1000] m"),
+        ("x,y,priority\n10,abc,0\n", "error: scenario.users_csv line 2 of {p} must hold numbers x,y and priority 0/1"),
+        ("x,y,priority\n10,20\n", "error: scenario.users_csv line 2 of {p} must hold exactly the header's 3 fields"),
+        ("x,y,priority\n", "error: scenario.users_csv must hold at least one user row after the header"),
+        ("10,20,1\n", "error: scenario.users_csv must start with a header line x,y,priority"),
+        ("", "error: scenario.users_csv must start with a header line x,y,priority"),
+    ],
+)
+def test_bad_users_csv_at_the_command_line_is_one_line(content, message, run, tmp_path):
+    p = tmp_path / "users.csv"
+    p.write_text(content)
+    r = run("rl_uav.evaluate", "scenario=csv", f"scenario.users_csv={p}", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip().startswith(message.format(p=p)) and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_hydra_composition_errors_start_with_one_summary_line(run, tmp_path):
+    r = run("rl_uav.evaluate", "channel=nosuch", cwd=tmp_path)
+    assert r.returncode != 0
+    first = r.stderr.strip().splitlines()[0]
+    assert first == "error: no config channel/nosuch; choose one of default"
+    r = run("rl_uav.evaluate", "channel.nosuch=1", cwd=tmp_path)
+    first = r.stderr.strip().splitlines()[0]
+    assert first.startswith("error: Could not override 'channel.nosuch'.") and "not in 'ChannelConfig'" in first
+    assert "Traceback" not in r.stderr

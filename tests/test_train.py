@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
 TINY = [
@@ -39,19 +40,26 @@ def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path,
     assert res["train_seconds"] > 0 and res["episodes"] == 40
     assert len(res["time_avg"]["per_user_mbps"]) == 30
     events = list((out / "tb").glob("events.out.tfevents.*"))
-    assert events and sum(e.stat().st_size for e in events) > 1000
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    tags = set()
+    tags, scalars = set(), {}
     for e in events:
         acc = EventAccumulator(str(e))
         acc.Reload()
         tags |= set(acc.Tags()["scalars"]) | set(acc.Tags()["images"])
+        scalars.update({t: acc.Scalars(t) for t in acc.Tags()["scalars"]})
     for tag in ("train/reward", "train/total_mbps", "train/priority_mbps", "train/epsilon", "train/td_error", "train/episode_seconds", "eval/final/total_mbps"):
         assert tag in tags
+    # one point per episode boundary (40 episodes / 4 parallel), epsilon on its linear schedule
+    assert [ev.step for ev in scalars["train/reward"]] == list(range(4, 44, 4))
+    assert [round(ev.value, 4) for ev in scalars["train/epsilon"]][:2] == [1.0, round(1 - 0.95 * 4 / 40, 4)]
+    assert scalars["eval/final/total_mbps"][0].value == pytest.approx(res["final"]["total_mbps"], rel=1e-6)
     assert {"figures/deployment_map", "figures/rate_cdf", "figures/trajectories"} <= tags
+    import matplotlib.image as mpimg
+
     for f in ("deployment_map", "rate_cdf", "trajectories"):
-        assert (out / "figures" / f"{f}.png").stat().st_size > 10_000
+        img = mpimg.imread(out / "figures" / f"{f}.png")
+        assert img.ndim == 3 and min(img.shape[:2]) >= 300 and float(img[..., :3].std()) > 0.01  # a drawn picture
     state = torch.load(out / "checkpoints" / "last.pt", weights_only=True)
     assert state["episodes"] == 40 and state["learner"]["q"].shape[0] == 3
     assert "reusing" not in r.stdout + r.stderr  # first run made the graph ...
@@ -65,6 +73,14 @@ def test_missing_algo_is_one_line(run, tmp_path):
     r = run("rl_uav.train", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2
     assert r.stderr.strip() == "error: algo is required: add +algo=<iql|static>"
+
+
+def test_algo_name_must_match_its_group(run, tmp_path):
+    r = run("rl_uav.train", "+algo=iql", "algo.name=static", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
+    assert r.returncode == 2
+    assert r.stderr.strip() == "error: algo.name is static but the algo group is iql: choose the algorithm with +algo=static, not algo.name"
+    r = run("rl_uav.train", "+algo=iql", "algo.name=dqn", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, static, got 'dqn'"
 
 
 def test_bad_algo_value_is_one_line(run, tmp_path):
@@ -83,22 +99,36 @@ def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run):
     assert a["time_avg"] == b["time_avg"] and a["final"] == b["final"] and a["trajectory"] == b["trajectory"]
 
 
-def test_sigkill_at_any_point_then_resume_equals_uninterrupted(tmp_path, run):
+def wait_for_checkpoint(path: Path, after_episode: int = 0, timeout: float = 180) -> int:
+    """Block until ``path`` holds a checkpoint past ``after_episode``; return its episode count."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if path.exists():
+            try:
+                episodes = int(torch.load(path, weights_only=True)["episodes"])
+            except Exception:  # never half-written (atomic), but it may vanish under an os.replace
+                episodes = -1
+            if episodes > after_episode:
+                return episodes
+        time.sleep(0.02)
+    raise AssertionError(f"no checkpoint past episode {after_episode} at {path}")
+
+
+def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, run):
     args = ["+algo=iql", *TINY, "train.episodes=1200", "train.checkpoint_every=8", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "killed", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "killed" / "checkpoints" / "last.pt"
-    deadline = time.time() + 120
-    while not ckpt.exists() and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)  # somewhere in the middle of training
+    first = wait_for_checkpoint(ckpt)
+    wait_for_checkpoint(ckpt, after_episode=first)  # a second one: training is under way
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     state = torch.load(ckpt, weights_only=True)  # the checkpoint survived the kill intact
-    assert 0 < state["episodes"] < 1200  # killed mid-run
+    assert first < state["episodes"] < 1200  # killed mid-run
     res = run("rl_uav.train", *args, f"train.resume={ckpt}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
     assert a["time_avg"] == b["time_avg"] and a["final"] == b["final"] and a["episodes"] == b["episodes"]
+    assert a["trajectory"] == b["trajectory"]
 
 
 def test_resume_with_another_config_is_refused(tmp_path, run):
@@ -125,21 +155,102 @@ def test_multirun_sweep_writes_results_per_job(tmp_path, run):
     assert empty.returncode == 2 and empty.stderr.startswith("error: no results.json under")
 
 
-def test_ctrl_c_stops_between_batches_and_resume_equals_uninterrupted(tmp_path, run):
-    args = ["+algo=iql", *TINY, "train.episodes=3000", "train.checkpoint_every=100000", "train.progress=false"]
+@pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_stops_at_an_episode_boundary_and_resume_equals_uninterrupted(sig, status, tmp_path, run):
+    args = ["+algo=iql", *TINY, "train.episodes=1600", "train.checkpoint_every=400", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "int", stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    events = tmp_path / "int" / "tb"
-    deadline = time.time() + 120
-    while not (events.exists() and any(events.iterdir())) and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.5)  # training is under way; the only checkpoint would be the final one
-    proc.send_signal(signal.SIGINT)
+    ckpt = tmp_path / "int" / "checkpoints" / "last.pt"
+    first = wait_for_checkpoint(ckpt)  # the periodic checkpoint at episode 400
+    proc.send_signal(sig)
     out, _ = proc.communicate(timeout=120)
-    assert proc.returncode == 130, out[-2000:]
-    assert "continue with train.resume=" in out
-    state = torch.load(tmp_path / "int" / "checkpoints" / "last.pt", weights_only=True)
-    assert 0 < state["episodes"] < 3000  # written on the interrupt, not at the end
+    assert proc.returncode == status, out[-2000:]
+    assert "continue with train.resume=" in out and "Traceback" not in out
+    state = torch.load(ckpt, weights_only=True)
+    assert first <= state["episodes"] < 1600 and state["episodes"] % 4 == 0  # written on the signal, at a boundary
     res = run("rl_uav.train", *args, f"train.resume={tmp_path / 'int'}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
     assert a["time_avg"] == b["time_avg"] and a["final"] == b["final"]
+
+
+def test_ctrl_c_during_stage_1_is_one_line(tmp_path):
+    # a long exhaustive search: Hydra has made the run dir, the app is in stage 1
+    run_dir = tmp_path / "opt"
+    cmd = [sys.executable, "-m", "rl_uav.condense", "graph=optimal", "graph.n0=2000", "graph.n_cand=1000",
+           "graph.exhaustive_limit=1000000000000", "graph.cache_dir=null", f"hydra.run.dir={run_dir}"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=dict(os.environ, PYTHONWARNINGS="ignore"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    marker = run_dir / ".hydra" / "overrides.yaml"
+    deadline = time.time() + 120
+    while not marker.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()[1][-2000:]
+    time.sleep(1.0)  # past Hydra's own start-up, inside the search (which takes minutes)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().splitlines()[-1].startswith("interrupted (Ctrl-C)") and "Traceback" not in err
+    assert not (run_dir / "summary.json").exists()
+
+
+def test_resume_refuses_an_edited_users_csv_and_the_graph_cache_follows_its_content(tmp_path, run):
+    csv = tmp_path / "users.csv"
+    csv.write_text((Path(__file__).resolve().parents[1] / "examples" / "users.csv").read_text())
+    args = ["+algo=iql", "scenario=csv", f"scenario.users_csv={csv}", *TINY[1:], "train.episodes=8", "logger.figures=false"]
+    a = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
+    assert a.returncode == 0, a.stderr[-2000:]
+    again = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'a2'}", cwd=tmp_path)
+    assert "reusing" in again.stdout + again.stderr
+    lines = csv.read_text().splitlines()
+    csv.write_text("\n".join(lines[:1] + ["5.0,5.0,1"] + lines[2:]) + "\n")  # one user moved, same count and tier
+    r = run("rl_uav.train", *args, f"train.resume={tmp_path / 'a'}", f"hydra.run.dir={tmp_path / 'b'}", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip().startswith("error: train.resume holds a checkpoint of a different configuration")
+    fresh = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'c'}", cwd=tmp_path)
+    assert fresh.returncode == 0 and "reusing" not in fresh.stdout + fresh.stderr  # a new graph for the new users
+
+
+def test_moving_users_with_time_in_the_state_end_to_end(tmp_path, run):
+    r = run("rl_uav.train", "+algo=iql", *TINY, "scenario.mobility=hotspot_cycle", "algo.state=waypoint_time", "train.episodes=8",
+            f"hydra.run.dir={tmp_path / 'm'}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    state = torch.load(tmp_path / "m" / "checkpoints" / "last.pt", weights_only=True)
+    res = results(tmp_path / "m")
+    assert state["learner"]["q"].shape[1] == res["num_waypoints"] * 11  # (waypoint, slot) rows, slots 0..10
+    assert len(res["per_slot_total_mbps"]) == 10
+
+
+def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
+    """``pip install`` of the built wheel (not the checkout) finds its configs from any folder."""
+    root = Path(__file__).resolve().parents[1]
+    wheel_dir = tmp_path / "wheel"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(wheel_dir), str(root)],
+                   check=True, capture_output=True, timeout=300)
+    wheel = next(wheel_dir.glob("rl_uav-*.whl"))
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
+    py = venv / "bin" / "python"
+    # the dependencies come from this interpreter's site-packages (a path entry, so no
+    # editable-install hook of the checkout is loaded); rl_uav itself only from the wheel
+    import site
+    import sysconfig
+
+    deps = [p for p in site.getsitepackages() if Path(p).is_dir()]
+    purelib = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                  check=True, capture_output=True, text=True).stdout.strip())
+    (purelib / "deps.pth").write_text("\n".join(deps) + "\n")
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(purelib), str(wheel)],
+                   check=True, capture_output=True, timeout=300)
+    del sysconfig
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}
+    env["PYTHONWARNINGS"] = "ignore"
+    where = subprocess.run([str(py), "-c", "import rl_uav, rl_uav.conf; print(rl_uav.__file__)"], cwd=empty, env=env,
+                           capture_output=True, text=True, check=True)
+    assert str(purelib) in where.stdout  # the wheel's copy, not the checkout
+    ev = subprocess.run([str(py), "-m", "rl_uav.evaluate", "channel.fading=none"], cwd=empty, env=env, capture_output=True, text=True, timeout=300)
+    assert ev.returncode == 0, ev.stderr[-2000:]
+    assert set(json.loads(ev.stdout)) == {"total_mbps", "priority_mbps", "per_user_mbps", "outage_fraction", "jain", "utility"}
+    tr = subprocess.run([str(py), "-m", "rl_uav.train", "+algo=iql", *TINY, "train.episodes=8", "logger.figures=false", "train.progress=false"],
+                        cwd=empty, env=env, capture_output=True, text=True, timeout=300)
+    assert tr.returncode == 0, tr.stderr[-2000:]
+    assert len(list(empty.glob("outputs/*/*/results.json"))) == 1

@@ -43,19 +43,28 @@ class Task:
         return EnvInfo(self.scenario.cfg.num_uavs, g.num_waypoints, g.max_degree, self.scenario.cfg.horizon, g.deployment)
 
 
-def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path, log=print) -> dict:
+def resume_state_for(cfg: DictConfig, log=print) -> dict | None:
+    """The checkpoint ``train.resume`` names, refused unless it is of this very configuration.
+
+    Called before stage 1, so a refused resume costs nothing.
+    """
+    tc: TrainConfig = OmegaConf.to_object(cfg.train).validate()
+    if not tc.resume:
+        return None
+    state = load_checkpoint(tc.resume)
+    if state.get("fingerprint") != fingerprint(cfg):
+        raise ConfigError("train.resume", "holds a checkpoint of a different configuration (scenario, users CSV, graph, algo, seed or train.num_envs differ)")
+    log(f"resuming from {tc.resume} at episode {int(state['episodes'])}")
+    return state
+
+
+def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path, resume_state: dict | None = None, log=print) -> dict:
     tc: TrainConfig = OmegaConf.to_object(cfg.train).validate()
     ev: EvalConfig = OmegaConf.to_object(cfg.eval).validate()
     lc: LoggerConfig = OmegaConf.to_object(cfg.logger).validate()
     seed = int(cfg.seed)
     torch.manual_seed(seed)  # the process-wide RNG too: one seed fixes every stream of the run
     print_ = fingerprint(cfg)
-    resume_state = None
-    if tc.resume:
-        resume_state = load_checkpoint(tc.resume)
-        if resume_state.get("fingerprint") != print_:
-            raise ConfigError("train.resume", "holds a checkpoint of a different configuration (scenario, users CSV, graph, algo, seed or train.num_envs differ)")
-        log(f"resuming from {tc.resume} at episode {int(resume_state['episodes'])}")
     from torchrl.record.loggers import TensorboardLogger
 
     logger = TensorboardLogger(exp_name=lc.exp_name, log_dir=str(out))
