@@ -62,12 +62,22 @@ def test_illegal_action_is_refused(graphs, scenario):
         env.step(td)
 
 
-def test_reward_is_the_shared_weighted_utility_and_done_at_horizon(graphs, scenario):
-    env = GraphEnv(graphs["ra_qagc"], scenario, ChannelConfig(), batch_size=2, seed=3)
+def test_reward_is_the_weighted_utility_recomputed_from_positions_and_done_at_horizon(graphs, scenario):
+    from rl_uav.physics import tier_weights, uplink_rates, weighted_utility_mbps
+
+    ch = ChannelConfig(fading="none")
+    g = graphs["ra_qagc"]
+    env = GraphEnv(g, scenario, ch, batch_size=2, seed=3)
+    torch.manual_seed(0)
     td = env.rollout(scenario.cfg.horizon, break_when_any_done=False)
     reward = td["next", "agents", "reward"]
     assert torch.equal(reward, reward[..., :1, :].expand_as(reward))  # one global reward
-    torch.testing.assert_close(reward[..., 0, 0], td["next", "utility"].squeeze(-1))
+    # independently: free-position physics at the waypoints the UAVs moved to
+    xy = g.waypoints[td["next", "agents", "waypoint"]]  # [2, T, N, 2]
+    up = uplink_rates(xy, scenario.users[0], scenario.cfg.altitude_m, ch)
+    expect = weighted_utility_mbps(up.rate_bps, tier_weights(scenario.priority, ch))
+    torch.testing.assert_close(reward[..., 0, 0], expect, rtol=1e-5, atol=1e-4)
+    torch.testing.assert_close(td["next", "total_mbps"].squeeze(-1), up.rate_bps.sum(-1) * 1e-6, rtol=1e-5, atol=1e-4)
     done = td["next", "done"].squeeze(-1)
     assert done[:, -1].all() and not done[:, :-1].any()
     assert (td["next", "truncated"] == td["next", "done"]).all()
@@ -87,17 +97,22 @@ def test_seeded_rollouts_are_reproducible(graphs, scenario):
     assert not torch.equal(a["next", "utility"], c["next", "utility"])
 
 
-def test_moving_users_change_the_reward_per_slot():
-    sc = make_scenario(ScenarioConfig(num_users=30, seed=1, horizon=10, mobility="hotspot_cycle"))
-    g, _ = condense(sc, ChannelConfig(), GraphConfig(name="random", **SMALL))
-    env = GraphEnv(g, sc, ChannelConfig(fading="none"), batch_size=1, seed=0, fixed_start=g.deployment)
+def test_moving_users_reward_is_recomputed_from_each_slot_s_snapshot():
     from rl_uav.learners import Static, StaticConfig
+    from rl_uav.physics import tier_weights, uplink_rates, weighted_utility_mbps
 
-    learner = Static(StaticConfig(), Task(sc, ChannelConfig(), g).env_info(), 0)
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=1, horizon=10, mobility="hotspot_cycle"))
+    ch = ChannelConfig(fading="none")
+    g, _ = condense(sc, ch, GraphConfig(name="random", **SMALL))
+    env = GraphEnv(g, sc, ch, batch_size=1, seed=0, fixed_start=g.deployment)
+    learner = Static(StaticConfig(), Task(sc, ch, g).env_info(), 0)
     td = env.rollout(10, policy=learner.as_module(False))
     assert (td["agents", "waypoint"] == g.deployment).all()  # hovering
-    u = td["next", "utility"].squeeze()
-    assert u.unique().numel() > 1  # same positions, users moved
+    # the step into slot t+1 is scored on user snapshot (t+1) mod T, users where they are then
+    xy = g.waypoints[g.deployment]
+    w = tier_weights(sc.priority, ch)
+    expect = torch.stack([weighted_utility_mbps(uplink_rates(xy, sc.users[(t + 1) % 10], 100.0, ch).rate_bps, w) for t in range(10)])
+    torch.testing.assert_close(td["next", "utility"].view(10), expect, rtol=1e-5, atol=1e-4)
 
 
 def test_difference_reward_is_t_minus_t_without_the_uav_recomputed_from_positions():

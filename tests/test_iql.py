@@ -5,10 +5,9 @@ import torch
 from tensordict import TensorDict
 
 from rl_uav.condensation import GraphConfig, condense
-from rl_uav.condensation.exhaustive import exhaustive_best
 from rl_uav.condensation.graph import neighbour_table
 from rl_uav.experiment.configs import EvalConfig
-from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+from rl_uav.experiment.evaluation import greedy_evaluation
 from rl_uav.experiment.training import Task
 from rl_uav.learners import IQL, EnvInfo, IQLConfig
 from rl_uav.physics import CandidateGainTable, ChannelConfig, ScenarioConfig, make_scenario, tier_weights
@@ -124,34 +123,22 @@ def test_online_iql_acts_on_the_updated_table_in_the_next_slot(mode):
 
 
 @pytest.mark.parametrize("scenario_seed", [0, 1, 2])
-def test_iql_learns_on_a_small_scenario(scenario_seed):
-    sc = make_scenario(ScenarioConfig(num_users=30, seed=scenario_seed))
+def test_single_uav_iql_ends_on_the_best_waypoint(scenario_seed):
+    # one agent and static users: a stationary MDP whose optimal policy goes to the
+    # waypoint of highest utility and hovers there; online IQL must find it. (With the
+    # paper's alpha and gamma the top waypoints' Q differ by T0 - T1, ~0.2 % of Q, so it
+    # takes ~1000 episodes on this 20-node graph: at 300-400 it still cycles.)
+    from rl_uav.experiment.configs import TrainConfig
+    from rl_uav.experiment.loop import train
+
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=scenario_seed, num_uavs=1, horizon=20))
     ch = ChannelConfig(fading="none")
-    graph, _ = condense(sc, ch, GraphConfig(name="ra_qagc", n0=300, n_cand=40, m=20, i_max=300, chains=8, cache_dir=None))
+    graph, _ = condense(sc, ch, GraphConfig(name="ra_qagc", n0=300, n_cand=40, m=20, i_max=200, chains=4, n_swap=1, cache_dir=None))
     task = Task(sc, ch, graph)
-    learner = IQL(IQLConfig(eps_decay_episodes=300), task.env_info(), seed=0)
-    env, policy, episodes = task.env(8, seed=0), learner.as_module(explore=True), 0
-    while episodes < 300:
-        learner.set_progress(episodes)
-        learner.update(env.rollout(sc.cfg.horizon, policy=policy, break_when_any_done=False))
-        episodes += 8
-    ev = EvalConfig(fading_draws=1)
-    greedy = greedy_evaluation(task, learner, ev, seed=0)
-
-    # a random walk from the same fixed start, 32 walks
-    walk = task.env(32, seed=1, fixed_start=fixed_start(task, learner, ev))
-    torch.manual_seed(0)
-    walked = walk.rollout(sc.cfg.horizon, break_when_any_done=False)["next", "utility"]
-
+    learner = IQL(IQLConfig(eps_decay_episodes=1200), task.env_info(), seed=0)
+    train(learner, task.env(16, seed=0), TrainConfig(episodes=1600, num_envs=16, progress=False))
+    traj = greedy_evaluation(task, learner, EvalConfig(fading_draws=1), seed=0)["trajectory"]
     table = CandidateGainTable(graph.waypoints, sc.users, sc.cfg.altitude_m, ch)
-    w = tier_weights(sc.priority, ch)
-    _, neg_best, _ = exhaustive_best(lambda idx: -weighted_utility_mbps(table.uplink(idx).rate_bps, w), graph.num_waypoints, 3)
-    best_static = -neg_best
-
-    assert greedy["time_avg"]["utility"] > 1.15 * float(walked.mean())
-    assert greedy["final"]["utility"] > 1.3 * float(walked[:, -1].mean())
-    # Measured on this machine over scenario seeds 0-7 (experiments/iql_vs_static.py):
-    # final-slot utility / exhaustive best static = 0.63-0.96 (median 0.80) for IQL,
-    # 0.18-0.49 for the random walk. The issue's 90 % goal holds on 4 of 8 seeds only,
-    # so this checks the floor that plain IQL does reach, not the goal.
-    assert greedy["final"]["utility"] >= 0.55 * best_static
+    utility = weighted_utility_mbps(table.uplink(torch.arange(graph.num_waypoints).unsqueeze(-1)).rate_bps, tier_weights(sc.priority, ch))
+    best = int(utility.argmax())
+    assert [row[0] for row in traj[-5:]] == [best] * 5, (traj[-5:], best)

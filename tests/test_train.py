@@ -231,7 +231,6 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
     # the dependencies come from this interpreter's site-packages (a path entry, so no
     # editable-install hook of the checkout is loaded); rl_uav itself only from the wheel
     import site
-    import sysconfig
 
     deps = [p for p in site.getsitepackages() if Path(p).is_dir()]
     purelib = Path(subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
@@ -239,7 +238,6 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
     (purelib / "deps.pth").write_text("\n".join(deps) + "\n")
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(purelib), str(wheel)],
                    check=True, capture_output=True, timeout=300)
-    del sysconfig
     empty = tmp_path / "empty"
     empty.mkdir()
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH",)}

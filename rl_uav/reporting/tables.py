@@ -19,6 +19,21 @@ PAPER_MBPS = {
 }
 
 
+# (algo, graph) -> the paper's row name; "GC-x" is IQL on the x graph (paper Section V)
+PAPER_SCHEMES = {
+    ("iql", "ra_qagc"): "RA-QAGC",
+    ("iql", "kmeans"): "GC-km",
+    ("iql", "snr"): "GC-SNRP",
+    ("static", "kmeans_static"): "K-means",
+    ("static", "random"): "Random",
+}
+
+
+def scheme_name(algo: str, graph: str) -> str:
+    """The paper's name of a row, or ``extra: <algo> on <graph>`` for rows the paper does not have."""
+    return PAPER_SCHEMES.get((algo, graph), f"extra: {algo} on {graph}")
+
+
 def collect(root: str | Path) -> list[dict]:
     """Every results.json under ``root``."""
     return [json.loads(p.read_text()) | {"_path": str(p.parent)} for p in sorted(Path(root).rglob("results.json"))]
@@ -30,8 +45,9 @@ def summary_rows(runs: list[dict]) -> list[dict]:
     for r in runs:
         groups[(r["algo"], r["graph"])].append(r)
     rows = []
-    for (algo, graph), rs in sorted(groups.items()):
-        row = {"algo": algo, "graph": graph, "runs": len(rs)}
+    order = list(PAPER_SCHEMES)
+    for (algo, graph), rs in sorted(groups.items(), key=lambda kv: (order.index(kv[0]) if kv[0] in order else len(order), kv[0])):
+        row = {"scheme": scheme_name(algo, graph), "algo": algo, "graph": graph, "runs": len(rs)}
         for part in ("time_avg", "final"):
             for k in ("total_mbps", "priority_mbps", "utility", "outage_fraction", "jain"):
                 values = [r[part][k] for r in rs]
@@ -43,7 +59,7 @@ def summary_rows(runs: list[dict]) -> list[dict]:
 
 
 def markdown(rows: list[dict]) -> str:
-    cols = ["algo", "graph", "runs", "time_avg.total_mbps", "time_avg.priority_mbps", "final.total_mbps", "final.priority_mbps",
+    cols = ["scheme", "algo", "graph", "runs", "time_avg.total_mbps", "time_avg.priority_mbps", "final.total_mbps", "final.priority_mbps",
             "final.utility", "final.outage_fraction", "final.jain", "train_seconds"]
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
 
