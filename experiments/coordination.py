@@ -71,9 +71,11 @@ def main():
     ap.add_argument("--scenario-seeds", type=int, default=8)
     ap.add_argument("--seeds", type=int, default=5, help="learning seeds per scenario")
     ap.add_argument("--episodes", type=int, default=None, help="default: the scenario's budget")
+    ap.add_argument("--num-envs", type=int, default=None, help="parallel episodes; default: the scenario's")
     args = ap.parse_args()
     sc_kw, ch_kw, g_kw, episodes, num_envs = SCENARIOS[args.scenario]
     episodes = args.episodes or episodes
+    num_envs = args.num_envs or num_envs
     variants = args.variants.split(",")
     unknown = [v for v in variants if v not in VARIANTS]
     if unknown:

@@ -195,7 +195,15 @@ def test_condense_command_writes_summary_graph_and_map(tmp_path, run):
     assert set(s["metrics"]) == {"total_mbps", "priority_mbps", "per_user_mbps", "outage_fraction", "jain", "utility"}
     assert s["energy"] >= s["optimal_energy"] - 1e-4
     assert s["gap_percent"] == pytest.approx(100 * (s["energy"] - s["optimal_energy"]) / abs(s["optimal_energy"]))
-    assert (tmp_path / "graph.safetensors").is_file() and (tmp_path / "deployment.png").stat().st_size > 10_000
+    a = s["annealing"]
+    assert a["uphill_by_metropolis"] + a["tunnelled"] == a["uphill_accepted"] <= a["accepted"]
+    assert a["uphill_by_tunnelling_fraction"] == pytest.approx(a["tunnelled"] / a["uphill_accepted"])
+    g = WaypointGraph.load(tmp_path / "graph.safetensors")
+    assert g.deployment.tolist() == s["deployment"] and g.num_waypoints == s["M"]
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(tmp_path / "deployment.png")
+    assert img.ndim == 3 and float(img[..., :3].std()) > 0.01
 
 
 def test_condense_command_m_above_n_cand_is_one_line(tmp_path, run):

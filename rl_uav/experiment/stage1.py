@@ -61,6 +61,12 @@ def summarise(graph: WaypointGraph, ctx: CondenseContext | None, scenario: Scena
     for k in ("accepted", "uphill_accepted", "tunnelled", "final_temperature", "iterations", "chains"):
         if k in graph.meta:
             out.setdefault("annealing", {})[k] = graph.meta[k]
+    if "annealing" in out:
+        # how the uphill moves got in: exp(-dJ/T) (Metropolis) or the p_tunnel T/T0 floor.
+        # With J in Mbps (dJ of tens) and T0 = 1, nearly all come from the floor.
+        a = out["annealing"]
+        a["uphill_by_metropolis"] = a["uphill_accepted"] - a["tunnelled"]
+        a["uphill_by_tunnelling_fraction"] = a["tunnelled"] / a["uphill_accepted"] if a["uphill_accepted"] else 0.0
     if graph.deployment is not None:
         xy = graph.waypoints[graph.deployment]
         out["deployment"] = graph.deployment.tolist()
