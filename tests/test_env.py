@@ -168,3 +168,57 @@ def test_reward_option_is_checked():
     g, _ = condense(sc, ChannelConfig(), GraphConfig(name="random", **SMALL))
     with pytest.raises(ValueError, match="algo.reward must be one of global, difference"):
         GraphEnv(g, sc, ChannelConfig(), reward="local")
+
+
+def test_wrapped_and_batched_envs_pass_check_env_specs_with_the_mask_transform(graphs, scenario):
+    from torchrl.envs import ParallelEnv, SerialEnv, TransformedEnv
+
+    from rl_uav.envs import masked
+
+    g = graphs["kmeans"]
+
+    def make():
+        return GraphEnv(g, scenario, ChannelConfig(), batch_size=2, seed=0)
+
+    for env in (masked(make()), masked(TransformedEnv(make())), masked(SerialEnv(2, make))):
+        torch.manual_seed(0)
+        check_env_specs(env)
+        td = env.rollout(40, break_when_any_done=False)  # random actions from the wrapper's spec
+        assert td["agents", "action_mask"].gather(-1, td["agents", "action"].unsqueeze(-1)).all()
+    par = masked(ParallelEnv(2, make))
+    try:
+        check_env_specs(par)
+    finally:
+        par.close()
+
+
+def test_a_collector_with_the_mask_reading_random_policy_takes_only_legal_moves(graphs, scenario):
+    from torchrl.collectors import Collector
+
+    from rl_uav.learners import RandomLegalPolicy
+
+    g = graphs["ra_qagc"]
+    env = GraphEnv(g, scenario, ChannelConfig(), batch_size=50, seed=0)
+    collector = Collector(env, RandomLegalPolicy(seed=1), frames_per_batch=50 * 100, total_frames=-1, auto_register_policy_transforms=False)
+    batch = next(iter(collector))  # 10^4 steps
+    collector.shutdown()
+    assert batch.numel() == 5000
+    assert batch["agents", "action_mask"].gather(-1, batch["agents", "action"].unsqueeze(-1)).all()
+    adj = adjacency(g.waypoints, g.hop_m)
+    assert adj[batch["agents", "waypoint"], batch["next", "agents", "waypoint"]].all()
+
+
+def test_user_features_are_the_gain_table_in_db(graphs, scenario):
+    from rl_uav.physics import path_loss_db
+
+    g = graphs["ra_qagc"]
+    env = GraphEnv(g, scenario, ChannelConfig(), batch_size=3, seed=0, user_features=True)
+    check_env_specs(env)
+    td = env.rollout(4, break_when_any_done=False)
+    wp = td["next", "agents", "waypoint"][:, -1]  # [3, N]
+    gain_db = td["next", "agents", "user_gain_db"][:, -1]  # [3, N, K]
+    torch.testing.assert_close(gain_db, -path_loss_db(g.waypoints[wp], scenario.users[0], 100.0, ChannelConfig()), rtol=1e-5, atol=1e-3)
+    users = td["next", "users"][:, -1]
+    torch.testing.assert_close(users[0, :, :2], scenario.users[0] / scenario.cfg.area_m)
+    assert torch.equal(users[0, :, 2].bool(), scenario.priority)
+    assert "user_gain_db" not in GraphEnv(g, scenario, ChannelConfig()).reset()["agents"].keys()

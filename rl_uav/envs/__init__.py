@@ -1,5 +1,5 @@
 """Stage 2 environments (TorchRL)."""
 
-from rl_uav.envs.graph_env import GraphEnv
+from rl_uav.envs.graph_env import GraphEnv, masked
 
-__all__ = ["GraphEnv"]
+__all__ = ["GraphEnv", "masked"]

@@ -19,6 +19,16 @@ Keys (batch ``[B]``, group ``"agents"`` with shape ``[B, N]``):
     ("agents", "reward")        float [B, N, 1] the shared reward
     "total_mbps", "priority_mbps", "outage_fraction", "utility"   float [B, 1]
     "per_user_mbps"             float [B, K]
+With ``user_features=True`` (for learners that see the users; off for tabular IQL):
+    ("agents", "user_gain_db")  float [B, N, K] mean-channel gain [dB] from the UAV's
+                                current waypoint to every user (the gain table: no new physics)
+    "users"                     float [B, K, 3] user x / area, y / area, tier (1 = priority)
+
+Masks. The action spec's mask is kept current, so ``rand_action`` is legal on this
+env itself; wrappers (``TransformedEnv``, ``SerialEnv``, ``ParallelEnv``) and a
+``Collector``'s default random policy hold copies of the spec that never see it:
+wrap them with :func:`masked` (TorchRL's ``ActionMask``), or use a policy that reads
+``("agents", "action_mask")`` (every rl_uav learner does).
 """
 
 from __future__ import annotations
@@ -57,10 +67,12 @@ class GraphEnv(EnvBase):
         seed: int = 0,
         fixed_start: torch.Tensor | None = None,
         reward: str = "global",
+        user_features: bool = False,
     ):
         check_choice("algo.reward", reward, REWARDS)
         super().__init__(batch_size=torch.Size([batch_size]), device="cpu")
         self.reward_mode = reward
+        self.user_features = user_features
         self.graph, self.scenario, self.channel = graph, scenario, channel
         self.num_agents = scenario.cfg.num_uavs
         self.horizon = scenario.cfg.horizon
@@ -86,8 +98,10 @@ class GraphEnv(EnvBase):
                 slot=Bounded(0, self.horizon, shape=(*agents, 1), dtype=torch.long),
                 neighbours=Bounded(0, m - 1, shape=(*agents, d), dtype=torch.long),
                 action_mask=Categorical(2, shape=(*agents, d), dtype=torch.bool),
+                **({"user_gain_db": Unbounded(shape=(*agents, k))} if user_features else {}),
                 shape=agents,
             ),
+            **({"users": Unbounded(shape=(b, k, 3))} if user_features else {}),
             **{key: Unbounded(shape=(b, 1)) for key in INFO_KEYS},
             per_user_mbps=Unbounded(shape=(b, k)),
             shape=(b,),
@@ -191,4 +205,18 @@ class GraphEnv(EnvBase):
             },
             batch_size=(b, n),
         )
+        if self.user_features:
+            snapshot = self.scenario.snapshot_index(self._slot)  # [B]
+            users = self.scenario.users[snapshot] / self.scenario.cfg.area_m  # [B, K, 2]
+            agents["user_gain_db"] = -self.table.loss_db[snapshot.unsqueeze(-1), wp]  # [B, N, K]
+            tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
+            info = {**info, "users": torch.cat([users, tier], -1)}
         return TensorDict({"agents": agents, **info}, batch_size=(b,))
+
+
+def masked(env: EnvBase) -> EnvBase:
+    """``env`` (a GraphEnv or a batch of them) with TorchRL's ``ActionMask`` transform,
+    so the wrapper's own action spec, and random actions drawn from it, follow the mask."""
+    from torchrl.envs import ActionMask, TransformedEnv
+
+    return TransformedEnv(env, ActionMask(action_key=("agents", "action"), mask_key=("agents", "action_mask")))

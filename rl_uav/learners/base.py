@@ -102,3 +102,22 @@ class LearnerPolicy(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         return self.learner.policy(tensordict, self.explore)
+
+
+class RandomLegalPolicy(TensorDictModuleBase):
+    """Uniformly random legal moves read from ``("agents", "action_mask")`` (seeded).
+
+    Use it instead of a ``Collector``'s default random policy, whose copy of the
+    action spec never sees the mask the environment updates.
+    """
+
+    in_keys = [("agents", "action_mask")]
+    out_keys = [("agents", "action")]
+
+    def __init__(self, seed: int = 0):
+        super().__init__()
+        self.rng = torch.Generator().manual_seed(int(seed))
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set(("agents", "action"), random_legal(tensordict.get(("agents", "action_mask")), self.rng))
+        return tensordict
