@@ -97,7 +97,7 @@ def main():
                 torch.manual_seed(seed)
                 cfg = IQLConfig(eps_decay_episodes=episodes, **VARIANTS[v]).validate()
                 learner = IQL(cfg, task.env_info(), seed=seed)
-                train(learner, task.env(num_envs, seed, reward=learner.env_reward), tc)
+                train(learner, task.env(num_envs, seed, **learner.env_options()), tc)
                 traj = torch.tensor(greedy_evaluation(task, learner, ev, seed)["trajectory"])
                 rows.append(score(traj, table, w, best))
             fr = [r[0] for r in rows]

@@ -55,7 +55,9 @@ def fixed_start(task, learner, ev) -> torch.Tensor:
 def greedy_evaluation(task, learner, ev, seed: int) -> dict:
     """Greedy rollouts from the fixed start, one per fading draw: time-averaged and final-slot metrics."""
     draws = 1 if task.channel.fading == "none" else ev.fading_draws
-    env = task.env(draws, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev))
+    # the observations the learner needs; the global reward (metrics come from the info keys)
+    options = {k: v for k, v in learner.env_options().items() if k != "reward"}
+    env = task.env(draws, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev), **options)
     td = env.rollout(env.horizon, policy=learner.as_module(explore=False), break_when_any_done=False)
     nxt = td.get("next")
     per_user = nxt.get("per_user_mbps")  # [D, T, K]

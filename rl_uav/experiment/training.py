@@ -35,12 +35,13 @@ class Task:
     channel: ChannelConfig
     graph: WaypointGraph
 
-    def env(self, batch: int, seed: int, fixed_start: torch.Tensor | None = None, reward: str = "global") -> GraphEnv:
-        return GraphEnv(self.graph, self.scenario, self.channel, batch, seed, fixed_start, reward)
+    def env(self, batch: int, seed: int, fixed_start: torch.Tensor | None = None, **options) -> GraphEnv:
+        """``options``: a learner's ``env_options()`` (reward, user_features)."""
+        return GraphEnv(self.graph, self.scenario, self.channel, batch, seed, fixed_start, **options)
 
     def env_info(self) -> EnvInfo:
-        g = self.graph
-        return EnvInfo(self.scenario.cfg.num_uavs, g.num_waypoints, g.max_degree, self.scenario.cfg.horizon, g.deployment)
+        g, sc = self.graph, self.scenario
+        return EnvInfo(sc.cfg.num_uavs, g.num_waypoints, g.max_degree, sc.cfg.horizon, g.deployment, sc.num_users)
 
 
 def resume_state_for(cfg: DictConfig, log=print) -> dict | None:
@@ -68,7 +69,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     from torchrl.record.loggers import TensorboardLogger
 
     logger = TensorboardLogger(exp_name=lc.exp_name, log_dir=str(out))
-    env = task.env(tc.num_envs, seed, reward=learner.env_reward)
+    env = task.env(tc.num_envs, seed, **learner.env_options())
     progress = train(learner, env, tc, logger, out / CHECKPOINT, print_, resume_state, log)
 
     evaluation = greedy_evaluation(task, learner, ev, seed)

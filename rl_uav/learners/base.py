@@ -28,6 +28,7 @@ class EnvInfo:
     max_degree: int
     horizon: int
     deployment: torch.Tensor | None  # the condenser's static deployment, if any
+    num_users: int = 0
 
 
 class Learner(ABC):
@@ -63,10 +64,10 @@ class Learner(ABC):
         the horizon): 1 for online learners, ``horizon`` for whole-episode learners."""
         return horizon
 
-    @property
-    def env_reward(self) -> str:
-        """The reward the environment computes for this learner (``GraphEnv`` ``reward``)."""
-        return getattr(self.cfg, "reward", "global")
+    def env_options(self) -> dict:
+        """What the environment must compute for this learner (``GraphEnv`` keyword
+        arguments: ``reward``, ``user_features``)."""
+        return {"reward": getattr(self.cfg, "reward", "global")}
 
     def as_module(self, explore: bool) -> LearnerPolicy:
         """This learner's policy as a TensorDict module (for ``env.rollout`` and collectors)."""

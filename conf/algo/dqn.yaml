@@ -1,0 +1,24 @@
+# JUTAP-style centralised DQN over the joint move of all UAVs (double DQN, soft target,
+# replay), on the 100 m grid by default (9^3 = 729 joint actions); graph=... overrides it
+defaults:
+  - dqn_schema
+  - override /graph@_global_.graph: grid_coarse
+  - _self_
+
+name: dqn
+hidden: 256
+layers: 2
+lr: 5.0e-4
+gamma: 0.95
+batch_size: 128
+buffer_size: 20000
+warmup_slots: 10
+updates_per_slot: 1
+tau: 0.01
+eps_start: 1.0
+eps_end: 0.05
+eps_decay_episodes: 5000
+reward_scale: 0.01
+grad_clip: 10.0
+max_joint_actions: 4096
+device: cpu

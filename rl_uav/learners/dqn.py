@@ -1,0 +1,231 @@
+"""JUTAP-style centralised deep Q-network over the joint move of all UAVs.
+
+JUTAP (arXiv 2603.22127) publishes no MDP details; what we assume, stated once:
+
+* one controller sees every UAV's position, the slot and the users (their positions,
+  tier and each UAV's mean-channel gain in dB to each of them, ``user_features``);
+* its action is the joint move of all N UAVs: the product of each UAV's padded
+  neighbour list, D^N entries (9^3 = 729 on the 100 m grid), with the joint mask
+  the outer AND of the per-agent masks (joint index = sum_n a_n D^(N-1-n));
+* its reward is the paper's global utility T (scaled by ``reward_scale`` for the
+  regression), discounted by gamma; the horizon is a time limit, bootstrapped through.
+
+Built from TorchRL's pieces: the joint mask is computed *inside* the value network
+(so the double-DQN target maxes over legal joint moves only, on the next state too),
+``QValueModule`` + ``EGreedyModule`` over legal joint actions, ``DQNLoss`` with
+``double_dqn`` and a ``SoftUpdate`` target, a ``TensorDictReplayBuffer``. It learns
+online: one slot of B environments per batch, ``updates_per_slot`` gradient steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torch import nn
+
+from rl_uav.errors import ConfigError, check_choice, check_range
+from rl_uav.learners.base import EnvInfo, Learner
+
+OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"), "users"]
+
+
+@dataclass
+class DQNConfig:
+    name: str = "dqn"
+    hidden: int = 256
+    layers: int = 2
+    lr: float = 5e-4
+    gamma: float = 0.95
+    batch_size: int = 128
+    buffer_size: int = 20_000  # transitions (one per environment and slot)
+    warmup_slots: int = 10  # slots of B environments collected before the first update
+    updates_per_slot: int = 1
+    tau: float = 0.01  # SoftUpdate of the target network
+    eps_start: float = 1.0
+    eps_end: float = 0.05
+    eps_decay_episodes: int = 5000
+    reward_scale: float = 0.01  # utility [Mbps] x this = the regression target's reward
+    grad_clip: float = 10.0
+    max_joint_actions: int = 4096  # D^N above this is refused (a condensed graph's D is dozens)
+    device: str = "cpu"
+
+    def validate(self, prefix: str = "algo") -> DQNConfig:
+        check_range(f"{prefix}.hidden", self.hidden, 1, 65536)
+        check_range(f"{prefix}.layers", self.layers, 1, 16)
+        check_range(f"{prefix}.lr", self.lr, 0, 1, lo_open=True)
+        check_range(f"{prefix}.gamma", self.gamma, 0, 1)
+        check_range(f"{prefix}.batch_size", self.batch_size, 1, 1_000_000)
+        check_range(f"{prefix}.buffer_size", self.buffer_size, self.batch_size, 100_000_000)
+        check_range(f"{prefix}.warmup_slots", self.warmup_slots, 0, 10**9)
+        check_range(f"{prefix}.updates_per_slot", self.updates_per_slot, 0, 1000)
+        check_range(f"{prefix}.tau", self.tau, 0, 1, lo_open=True)
+        check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)
+        check_range(f"{prefix}.eps_end", self.eps_end, 0, self.eps_start)
+        check_range(f"{prefix}.eps_decay_episodes", self.eps_decay_episodes, 1, 10**9)
+        check_range(f"{prefix}.reward_scale", self.reward_scale, 0, None, lo_open=True)
+        check_range(f"{prefix}.grad_clip", self.grad_clip, 0, None, lo_open=True)
+        check_range(f"{prefix}.max_joint_actions", self.max_joint_actions, 1, 10**7)
+        check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
+        if self.device == "cuda" and not torch.cuda.is_available():
+            raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
+        return self
+
+
+class JointObservation(nn.Module):
+    """The controller's view and the joint mask, from the per-agent observations.
+
+    in:  positions [B, N, 2], slot [B, N, 1], masks [B, N, D], gains [B, N, K] dB, users [B, K, 3]
+    out: features [B, F], joint mask [B, D^N]
+    """
+
+    def __init__(self, num_agents: int, max_degree: int, horizon: int):
+        super().__init__()
+        self.horizon = horizon
+        # digits[j, n] = the move of agent n in joint action j (agent 0 most significant)
+        grids = torch.meshgrid(*[torch.arange(max_degree)] * num_agents, indexing="ij")
+        self.register_buffer("digits", torch.stack([g.reshape(-1) for g in grids], -1), persistent=False)
+        self.register_buffer("agents", torch.arange(num_agents), persistent=False)
+
+    def forward(self, position, slot, mask, gain_db, users):
+        b = position.shape[:-2]
+        features = torch.cat(
+            [
+                position.flatten(-2),
+                slot[..., 0, :].float() / self.horizon,
+                ((gain_db + 100.0) / 10.0).flatten(-2),  # ~[-1, 2] for gains of -110..-80 dB
+                users.flatten(-2),
+            ],
+            -1,
+        )
+        joint_mask = mask[..., self.agents, self.digits].all(-1)  # [B, D^N, N] -> [B, D^N]
+        return features, joint_mask.view(*b, -1)
+
+
+class DecodeJointAction(TensorDictModuleBase):
+    """Writes each agent's move ``("agents", "action")`` from ``"joint_action"``."""
+
+    in_keys = ["joint_action"]
+    out_keys = [("agents", "action")]
+
+    def __init__(self, digits: torch.Tensor):
+        super().__init__()
+        self.register_buffer("digits", digits, persistent=False)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        tensordict.set(("agents", "action"), self.digits[tensordict.get("joint_action")])
+        return tensordict
+
+
+class DQN(Learner):
+    config_class = DQNConfig
+
+    def __init__(self, cfg: DQNConfig, info: EnvInfo, seed: int):
+        super().__init__(cfg, info, seed)
+        from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
+        from torchrl.data.replay_buffers import RandomSampler
+        from torchrl.modules import MLP, EGreedyModule, QValueModule
+        from torchrl.objectives import DQNLoss, SoftUpdate
+
+        n_joint = info.max_degree**info.num_agents
+        if n_joint > cfg.max_joint_actions:
+            raise ConfigError(
+                "algo.max_joint_actions",
+                f"is {cfg.max_joint_actions}, but this graph's joint action space is D^N = {info.max_degree}^{info.num_agents} = {n_joint}; "
+                "use graph=grid_coarse (D = 9) or raise the limit",
+            )
+        self.device = torch.device(cfg.device)
+        torch.manual_seed(seed)  # network initialisation
+        self.features = JointObservation(info.num_agents, info.max_degree, info.horizon)
+        n_features = 2 * info.num_agents + 1 + info.num_agents * info.num_users + 3 * info.num_users
+        spec = Categorical(n_joint)
+        self.value_net = TensorDictSequential(
+            TensorDictModule(self.features, in_keys=OBS_KEYS, out_keys=["dqn_features", "joint_mask"]),
+            TensorDictModule(
+                MLP(in_features=n_features, out_features=n_joint, num_cells=[cfg.hidden] * cfg.layers, activation_class=nn.ReLU),
+                in_keys=["dqn_features"], out_keys=["action_value"],
+            ),
+            QValueModule(
+                action_space="categorical", spec=spec, action_mask_key="joint_mask",
+                out_keys=["joint_action", "action_value", "chosen_action_value"],
+            ),
+        ).to(self.device)
+        self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end, annealing_num_steps=1,
+                                     action_key="joint_action", action_mask_key="joint_mask")
+        self.decode = DecodeJointAction(self.features.digits)
+        self.loss = DQNLoss(self.value_net, action_space=spec, double_dqn=True, delay_value=True)
+        self.loss.set_keys(action="joint_action", reward="reward", done="done", terminated="terminated")
+        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.target_update = SoftUpdate(self.loss, tau=cfg.tau)
+        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size)
+        self.slots_seen = 0
+        self.epsilon = cfg.eps_start
+
+    # -- what the loop and the environment need ------------------------------------
+    def slots_per_batch(self, horizon: int) -> int:
+        return 1
+
+    def env_options(self) -> dict:
+        return {"user_features": True}
+
+    def as_module(self, explore: bool) -> TensorDictModuleBase:
+        if explore:
+            return TensorDictSequential(self.value_net, self.egreedy, self.decode)
+        return TensorDictSequential(self.value_net, self.decode)
+
+    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        with torch.no_grad():
+            return self.as_module(explore)(td)
+
+    def set_progress(self, episodes_done: int) -> dict[str, float]:
+        c = self.cfg
+        frac = min(1.0, episodes_done / c.eps_decay_episodes)
+        self.epsilon = c.eps_start + frac * (c.eps_end - c.eps_start)
+        self.egreedy.eps.fill_(self.epsilon)  # the schedule is ours (per episode), not EGreedy's per-frame one
+        return {"epsilon": self.epsilon}
+
+    # -- learning -----------------------------------------------------------------------
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        c = self.cfg
+        nxt = batch.get("next")
+        nxt.set("reward", nxt.get(("agents", "reward"))[..., 0, :] * c.reward_scale)  # the shared reward, at the root
+        keys = ["joint_action", *OBS_KEYS, *[("next", k) for k in OBS_KEYS], ("next", "reward"), ("next", "done"), ("next", "terminated")]
+        self.buffer.extend(batch.select(*keys).reshape(-1))
+        self.slots_seen += 1
+        if self.slots_seen <= c.warmup_slots or c.updates_per_slot == 0:
+            return {}
+        stats = {"loss": 0.0, "grad_norm": 0.0}
+        for _ in range(c.updates_per_slot):
+            sample = self.buffer.sample().to(self.device)
+            loss = self.loss(sample)["loss"]
+            self.optimiser.zero_grad()
+            loss.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), c.grad_clip)
+            self.optimiser.step()
+            self.target_update.step()
+            stats["loss"] += float(loss.detach()) / c.updates_per_slot
+            stats["grad_norm"] += float(grad_norm) / c.updates_per_slot
+        return stats
+
+    # -- checkpoints ----------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            **super().state_dict(),
+            "loss": self.loss.state_dict(),  # online and target parameters
+            "optimiser": self.optimiser.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "slots_seen": torch.tensor(self.slots_seen),
+            "epsilon": torch.tensor(self.epsilon, dtype=torch.float64),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.loss.load_state_dict(state["loss"])
+        self.optimiser.load_state_dict(state["optimiser"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.slots_seen = int(state["slots_seen"])
+        self.epsilon = float(state["epsilon"])
+        self.egreedy.eps.fill_(self.epsilon)

@@ -1,0 +1,89 @@
+"""The centralised DQN: legal joint moves, a masked target, learning, exact resume."""
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from rl_uav.condensation import GraphConfig, condense
+from rl_uav.experiment.configs import EvalConfig, TrainConfig
+from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+from rl_uav.experiment.loop import train
+from rl_uav.experiment.training import Task
+from rl_uav.learners import DQN, DQNConfig, RandomLegalPolicy
+from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+
+
+@pytest.fixture(scope="module")
+def task():
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=10))
+    ch = ChannelConfig(fading="none")
+    graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=100.0, cache_dir=None))
+    return Task(sc, ch, graph)
+
+
+def test_joint_mask_is_the_outer_and_of_the_agents_masks(task):
+    learner = DQN(DQNConfig(), task.env_info(), seed=0)
+    env = task.env(5, seed=0, **learner.env_options())
+    td = learner.value_net(env.reset())
+    mask = td["agents", "action_mask"]  # [5, 3, 9]
+    joint = td["joint_mask"].view(5, 9, 9, 9)
+    expect = mask[:, 0, :, None, None] & mask[:, 1, None, :, None] & mask[:, 2, None, None, :]
+    assert torch.equal(joint, expect)
+    assert joint.sum() < joint.numel()  # some joint moves are illegal here: the test means something
+    digits = learner.features.digits
+    assert digits[123].tolist() == [123 // 81, (123 // 9) % 9, 123 % 9]  # agent 0 most significant
+
+
+def test_exploring_dqn_never_takes_an_illegal_move_in_ten_thousand_steps(task):
+    from torchrl.collectors import Collector
+
+    learner = DQN(DQNConfig(), task.env_info(), seed=0)
+    learner.set_progress(0)  # epsilon 1: every move is a random legal joint move
+    env = task.env(50, seed=1, **learner.env_options())
+    collector = Collector(env, learner.as_module(explore=True), frames_per_batch=50 * 67, total_frames=-1, auto_register_policy_transforms=False)
+    batch = next(iter(collector))  # 3350 joint steps = 10^4 UAV moves
+    collector.shutdown()
+    moves = batch["agents", "action"]
+    assert moves.numel() >= 10_000
+    assert batch["agents", "action_mask"].gather(-1, moves.unsqueeze(-1)).all()
+    assert batch["joint_mask"].gather(-1, batch["joint_action"].unsqueeze(-1)).all()
+
+
+def test_double_dqn_target_maxes_over_legal_joint_moves_only(task):
+    learner = DQN(DQNConfig(gamma=0.5, reward_scale=1.0), task.env_info(), seed=0)
+    mlp = learner.value_net[1].module
+    last = [m for m in mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+    env = task.env(1, seed=0, **learner.env_options())
+    td = env.reset()
+    mask = learner.value_net(td.clone())["joint_mask"][0]
+    illegal, legal = int((~mask).nonzero()[0]), mask.nonzero().squeeze(-1)
+    values = torch.linspace(0.0, 1.0, mask.numel())
+    values[illegal] = 100.0  # the unmasked max is illegal
+    with torch.no_grad():  # Q(s, .) = these values in every state (online and target alike)
+        last.weight.zero_()
+        last.bias.copy_(values)
+    learner.loss.target_value_network_params.update(learner.loss.value_network_params.clone())  # target = online
+    act = learner.value_net(td.clone())
+    assert bool(mask[act["joint_action"][0]]) and int(act["joint_action"][0]) == int(legal[values[legal].argmax()])
+    # one transition s -> s' (same state), reward 3: target = 3 + 0.5 * max over legal moves
+    a = int(legal[0])
+    sample = TensorDict({**{k: td[k] for k in ("agents", "users")}, "joint_action": torch.tensor([a])}, batch_size=[1])
+    sample["next"] = TensorDict({**{k: td[k] for k in ("agents", "users")}, "reward": torch.tensor([[3.0]]),
+                                 "done": torch.zeros(1, 1, dtype=torch.bool), "terminated": torch.zeros(1, 1, dtype=torch.bool)}, batch_size=[1])
+    loss = float(learner.loss(sample)["loss"])
+    legal_target = 3.0 + 0.5 * float(values[legal].max())
+    assert loss == pytest.approx((float(values[a]) - legal_target) ** 2, rel=1e-5)
+    assert loss != pytest.approx((float(values[a]) - (3.0 + 0.5 * 100.0)) ** 2, rel=1e-2)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_dqn_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
+    learner = DQN(DQNConfig(eps_decay_episodes=150, buffer_size=5000, warmup_slots=5, lr=1e-3, updates_per_slot=4), task.env_info(), seed=seed)
+    torch.manual_seed(seed)
+    train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=200, num_envs=8, progress=False))
+    ev = EvalConfig(fading_draws=1)
+    greedy = greedy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
+    walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev))
+    walked = walk_env.rollout(10, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"].mean()
+    # margin: at least 25 % above the random policy's time-averaged utility from the same start
+    assert greedy > 1.25 * float(walked), (greedy, float(walked))
