@@ -17,6 +17,10 @@ TINY = [
 ]
 
 
+# small networks: the resume tests check exactness, not learning
+ALGO = {"iql": ["+algo=iql"], "dqn": ["+algo=dqn", "algo.hidden=32", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"]}
+
+
 def results(d):
     return json.loads((Path(d) / "results.json").read_text())
 
@@ -88,12 +92,14 @@ def test_bad_algo_value_is_one_line(run, tmp_path):
     assert r.returncode == 2 and r.stderr.strip() == "error: algo.alpha must be in (0, 1], got 2.0"
 
 
-def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run):
-    full = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
+@pytest.mark.parametrize("algo", list(ALGO))
+def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
+    a_ = ALGO[algo]
+    full = run("rl_uav.train", *a_, *TINY, "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
-    half = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)
+    half = run("rl_uav.train", *a_, *TINY, "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)
     assert half.returncode == 0
-    rest = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=48", f"train.resume={tmp_path / 'half'}", f"hydra.run.dir={tmp_path / 'rest'}", cwd=tmp_path)
+    rest = run("rl_uav.train", *a_, *TINY, "train.episodes=48", f"train.resume={tmp_path / 'half'}", f"hydra.run.dir={tmp_path / 'rest'}", cwd=tmp_path)
     assert rest.returncode == 0, rest.stderr[-3000:]
     a, b = results(tmp_path / "full"), results(tmp_path / "rest")
     assert a["time_avg"] == b["time_avg"] and a["final"] == b["final"] and a["trajectory"] == b["trajectory"]
@@ -114,8 +120,9 @@ def wait_for_checkpoint(path: Path, after_episode: int = 0, timeout: float = 180
     raise AssertionError(f"no checkpoint past episode {after_episode} at {path}")
 
 
-def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, run):
-    args = ["+algo=iql", *TINY, "train.episodes=1200", "train.checkpoint_every=8", "train.progress=false"]
+@pytest.mark.parametrize("algo", list(ALGO))
+def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, run, algo):
+    args = [*ALGO[algo], *TINY, "train.episodes=400" if algo == "dqn" else "train.episodes=1200", "train.checkpoint_every=8", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "killed", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "killed" / "checkpoints" / "last.pt"
     first = wait_for_checkpoint(ckpt)
@@ -123,7 +130,7 @@ def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, r
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     state = torch.load(ckpt, weights_only=True)  # the checkpoint survived the kill intact
-    assert first < state["episodes"] < 1200  # killed mid-run
+    assert first < state["episodes"] < (400 if algo == "dqn" else 1200)  # killed mid-run
     res = run("rl_uav.train", *args, f"train.resume={ckpt}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
