@@ -76,7 +76,7 @@ def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path,
 def test_missing_algo_is_one_line(run, tmp_path):
     r = run("rl_uav.train", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2
-    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|static>"
+    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|gnn_ac|static>"
 
 
 def test_algo_name_must_match_its_group(run, tmp_path):
@@ -84,7 +84,7 @@ def test_algo_name_must_match_its_group(run, tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip() == "error: algo.name is static but the algo group is iql: choose the algorithm with +algo=static, not algo.name"
     r = run("rl_uav.train", "+algo=iql", "algo.name=dqn", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
-    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, static, got 'dqn'"
+    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, got 'dqn'"
 
 
 def test_bad_algo_value_is_one_line(run, tmp_path):

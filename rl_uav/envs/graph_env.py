@@ -22,6 +22,8 @@ Keys (batch ``[B]``, group ``"agents"`` with shape ``[B, N]``):
 With ``user_features=True`` (for learners that see the users; off for tabular IQL):
     ("agents", "user_gain_db")  float [B, N, K] mean-channel gain [dB] from the UAV's
                                 current waypoint to every user (the gain table: no new physics)
+    ("agents", "neighbour_position")  float [B, N, D, 2] each move's waypoint / area
+    ("agents", "neighbour_gain_db")   float [B, N, D, K] the same gains from each move's waypoint
     "users"                     float [B, K, 3] user x / area, y / area, tier (1 = priority)
 
 Masks. The action spec's mask is kept current, so ``rand_action`` is legal on this
@@ -98,7 +100,11 @@ class GraphEnv(EnvBase):
                 slot=Bounded(0, self.horizon, shape=(*agents, 1), dtype=torch.long),
                 neighbours=Bounded(0, m - 1, shape=(*agents, d), dtype=torch.long),
                 action_mask=Categorical(2, shape=(*agents, d), dtype=torch.bool),
-                **({"user_gain_db": Unbounded(shape=(*agents, k))} if user_features else {}),
+                **(
+                    {"user_gain_db": Unbounded(shape=(*agents, k)), "neighbour_position": Bounded(0.0, 1.0, shape=(*agents, d, 2)),
+                     "neighbour_gain_db": Unbounded(shape=(*agents, d, k))}
+                    if user_features else {}
+                ),
                 shape=agents,
             ),
             **({"users": Unbounded(shape=(b, k, 3))} if user_features else {}),
@@ -208,7 +214,12 @@ class GraphEnv(EnvBase):
         if self.user_features:
             snapshot = self.scenario.snapshot_index(self._slot)  # [B]
             users = self.scenario.users[snapshot] / self.scenario.cfg.area_m  # [B, K, 2]
-            agents["user_gain_db"] = -self.table.loss_db[snapshot.unsqueeze(-1), wp]  # [B, N, K]
+            loss_db = self.table.loss_db[snapshot]  # [B, M, K]
+            rows = torch.arange(b).view(b, 1)
+            agents["user_gain_db"] = -loss_db[rows, wp]  # [B, N, K]
+            nb = self.graph.neighbours[wp]  # [B, N, D]
+            agents["neighbour_position"] = self.norm_xy[nb]
+            agents["neighbour_gain_db"] = -loss_db[rows.unsqueeze(-1), nb]  # [B, N, D, K]
             tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
             info = {**info, "users": torch.cat([users, tier], -1)}
         return TensorDict({"agents": agents, **info}, batch_size=(b,))

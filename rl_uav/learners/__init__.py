@@ -2,9 +2,10 @@
 
 from rl_uav.learners.base import EnvInfo, Learner, RandomLegalPolicy
 from rl_uav.learners.dqn import DQN, DQNConfig
+from rl_uav.learners.gnn_ac import GNNAC, GNNACConfig
 from rl_uav.learners.iql import IQL, IQLConfig
 from rl_uav.learners.static import Static, StaticConfig
 
-LEARNERS: dict[str, type[Learner]] = {"iql": IQL, "dqn": DQN, "static": Static}
+LEARNERS: dict[str, type[Learner]] = {"iql": IQL, "dqn": DQN, "gnn_ac": GNNAC, "static": Static}
 
-__all__ = ["DQN", "DQNConfig", "IQL", "RandomLegalPolicy", "LEARNERS", "EnvInfo", "IQLConfig", "Learner", "Static", "StaticConfig"]
+__all__ = ["DQN", "DQNConfig", "GNNAC", "GNNACConfig", "IQL", "RandomLegalPolicy", "LEARNERS", "EnvInfo", "IQLConfig", "Learner", "Static", "StaticConfig"]

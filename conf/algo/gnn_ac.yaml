@@ -1,0 +1,20 @@
+# GVis&Comm-style GNN actor-critic (PPO), on the 100 m grid by default; the actor scores
+# each legal next waypoint from its own features, so it also runs on condensed graphs
+defaults:
+  - gnn_ac_schema
+  - override /graph@_global_.graph: grid_coarse
+  - _self_
+
+name: gnn_ac
+hidden: 64
+lr: 3.0e-4
+gamma: 0.95
+gae_lambda: 0.95
+clip_epsilon: 0.2
+entropy_coef: 0.01
+critic_coef: 0.5
+epochs: 4
+minibatch_size: 250
+reward_scale: 0.01
+grad_clip: 1.0
+device: cpu

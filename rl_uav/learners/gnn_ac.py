@@ -1,0 +1,266 @@
+"""GVis&Comm-style actor-critic: a graph neural network over UAV and user nodes, PPO.
+
+The original GVis&Comm (Zhang et al., IEEE TWC 2022) is value-based (a DRQN over a
+heterogeneous GAT); the RA-QAGC paper calls it actor-critic and we follow the paper.
+
+The graph of one slot: N UAV nodes and K user nodes. User -> UAV edges carry the
+mean-channel gain in dB and the relative position; UAV -> UAV edges the relative
+position. One attention round gathers the users into each UAV, one mean-aggregation
+round mixes the UAVs. The actor is shared and decentralised: for every legal next
+waypoint of a UAV it attends over the users again *from that waypoint* (its gains,
+its relative position) and scores it from those features, so an action index means
+nothing to it and the same network runs on any graph; the scores are the logits of a
+``MaskedCategorical``. The critic is centralised: a permutation-invariant readout of
+all UAV embeddings gives the team's value. Everything is dense batched torch on
+``[B, N, K]`` (fixed-size bipartite graphs: no sparse library needed).
+
+Trained with TorchRL's ``ClipPPOLoss`` and ``GAE`` on whole episodes of B
+environments; the advantage is computed on the whole batch before minibatching.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
+from torch import nn
+
+from rl_uav.errors import ConfigError, check_choice, check_range
+from rl_uav.learners.base import EnvInfo, Learner
+
+AGENT_IN = [("agents", k) for k in ("position", "slot", "user_gain_db", "neighbour_position", "neighbour_gain_db")]
+
+
+@dataclass
+class GNNACConfig:
+    name: str = "gnn_ac"
+    hidden: int = 64
+    lr: float = 3e-4
+    gamma: float = 0.95
+    gae_lambda: float = 0.95
+    clip_epsilon: float = 0.2
+    entropy_coef: float = 0.01
+    critic_coef: float = 0.5
+    epochs: int = 4  # PPO passes over each batch of episodes
+    minibatch_size: int = 250  # transitions (environment x slot) per gradient step
+    reward_scale: float = 0.01
+    grad_clip: float = 1.0
+    device: str = "cpu"
+
+    def validate(self, prefix: str = "algo") -> GNNACConfig:
+        check_range(f"{prefix}.hidden", self.hidden, 1, 4096)
+        check_range(f"{prefix}.lr", self.lr, 0, 1, lo_open=True)
+        check_range(f"{prefix}.gamma", self.gamma, 0, 1)
+        check_range(f"{prefix}.gae_lambda", self.gae_lambda, 0, 1)
+        check_range(f"{prefix}.clip_epsilon", self.clip_epsilon, 0, 1, lo_open=True)
+        check_range(f"{prefix}.entropy_coef", self.entropy_coef, 0, 10)
+        check_range(f"{prefix}.critic_coef", self.critic_coef, 0, 100)
+        check_range(f"{prefix}.epochs", self.epochs, 1, 1000)
+        check_range(f"{prefix}.minibatch_size", self.minibatch_size, 1, 10**7)
+        check_range(f"{prefix}.reward_scale", self.reward_scale, 0, None, lo_open=True)
+        check_range(f"{prefix}.grad_clip", self.grad_clip, 0, None, lo_open=True)
+        check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
+        if self.device == "cuda" and not torch.cuda.is_available():
+            raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
+        return self
+
+
+def mlp(*sizes: int) -> nn.Sequential:
+    layers = []
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        layers += [nn.Linear(a, b), nn.ReLU()]
+    return nn.Sequential(*layers[:-1])
+
+
+def gain_feature(gain_db: torch.Tensor) -> torch.Tensor:
+    return ((gain_db + 100.0) / 10.0).unsqueeze(-1)  # ~[-1, 2] for -110..-80 dB
+
+
+class UAVUserGNN(nn.Module):
+    """Embeddings of the UAVs ``[B, N, H]`` and of each UAV's candidate moves ``[B, N, D, H]``.
+
+    User -> UAV attention: score = <query, key_k> / sqrt(H) + f(edge_k), with edge_k =
+    (gain in dB, distance) of that link; the message is the users' values plus the
+    attention-weighted edge features. Cost is linear in users x links, so the same
+    attention runs from every candidate waypoint. Equivariant in the UAVs (shared
+    weights, symmetric mean over the others) and invariant to the order of the users.
+    """
+
+    def __init__(self, hidden: int, horizon: int):
+        super().__init__()
+        h = hidden
+        self.horizon, self.scale = horizon, h**-0.5
+        self.uav_in = mlp(3, h, h)  # position, slot
+        self.user_in = mlp(3, h, h)  # position, tier
+        self.key, self.value = nn.Linear(h, h), nn.Linear(h, h)
+        self.query, self.query_c = nn.Linear(h, h), nn.Linear(h, h)
+        self.edge_score, self.edge_score_c = mlp(2, 16, 1), mlp(2, 16, 1)
+        self.edge_value, self.edge_value_c = nn.Linear(2, h), nn.Linear(2, h)
+        self.uav_uav = mlp(2 * h + 2, h, h)  # [self, other, relative position]
+        self.cand_out = mlp(3 * h + 2, h, h)  # [uav, users seen from the candidate, its score context, move vector]
+
+    def attend(self, query, keys, values, edge, edge_score, edge_value):
+        """query [B, *Q, H], keys/values [B, K, H], edge [B, *Q, K, 2] -> [B, *Q, H]."""
+        b, k, h = keys.shape
+        q = query.reshape(b, -1, h)
+        score = torch.einsum("bqh,bkh->bqk", q, keys) * self.scale + edge_score(edge).squeeze(-1).reshape(b, -1, k)
+        w = torch.softmax(score, -1)
+        out = torch.einsum("bqk,bkh->bqh", w, values) + edge_value(torch.einsum("bqk,bqkc->bqc", w, edge.reshape(b, -1, k, 2)))
+        return out.view(*query.shape)
+
+    @staticmethod
+    def edges(gain_db, here, users):
+        """(gain feature, distance / area) of every link from ``here`` [B, *Q, 2] to the users [B, K, 3]."""
+        u = users[..., :2].view(users.shape[0], *([1] * (here.dim() - 2)), users.shape[1], 2)
+        dist = (u - here.unsqueeze(-2)).norm(dim=-1, keepdim=True)
+        return torch.cat([gain_feature(gain_db), dist], -1)
+
+    def forward(self, position, slot, gain_db, nb_position, nb_gain_db, users):
+        b, n, _ = position.shape
+        uav = self.uav_in(torch.cat([position, slot.float() / self.horizon], -1))  # [B, N, H]
+        usr = self.user_in(users)  # [B, K, H]
+        keys, values = self.key(usr), self.value(usr)
+        uav = uav + self.attend(self.query(uav), keys, values, self.edges(gain_db, position, users), self.edge_score, self.edge_value)
+        # UAV -> UAV: mean over the others of a message on the relative position
+        pair = torch.cat(
+            [uav.unsqueeze(2).expand(b, n, n, -1), uav.unsqueeze(1).expand(b, n, n, -1), position.unsqueeze(1) - position.unsqueeze(2)], -1
+        )
+        others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
+        uav = uav + (self.uav_uav(pair) * others.view(1, n, n, 1)).sum(2) / max(n - 1, 1)
+        # each candidate move, seen from its own waypoint: the users there, through the same kind of attention
+        d = nb_position.shape[2]
+        uav_d = uav.unsqueeze(2).expand(b, n, d, -1)
+        seen = self.attend(self.query_c(uav_d), keys, values, self.edges(nb_gain_db, nb_position, users), self.edge_score_c, self.edge_value_c)
+        # what the other UAVs are doing, from this UAV's point of view (already in uav), and the move itself
+        team = (uav.sum(1, keepdim=True) - uav).unsqueeze(2).expand(b, n, d, -1) / max(n - 1, 1)
+        move = nb_position - position.unsqueeze(2)
+        return uav, self.cand_out(torch.cat([uav_d, seen, team, move], -1))
+
+
+def flat_inputs(position, slot, gain_db, nb_position, nb_gain_db, users):
+    """Any leading batch dims (envs, slots) folded into one: (lead shape, inputs)."""
+    lead = position.shape[:-2]
+    tails = (2, 2, 2, 3, 3, 2)
+    xs = (position, slot, gain_db, nb_position, nb_gain_db, users)
+    return lead, [x.reshape(-1, *x.shape[x.dim() - t:]) for x, t in zip(xs, tails)]
+
+
+class ActorHead(nn.Module):
+    def __init__(self, gnn: UAVUserGNN, hidden: int):
+        super().__init__()
+        self.gnn, self.score = gnn, mlp(hidden, hidden, 1)
+
+    def forward(self, *inputs):
+        lead, xs = flat_inputs(*inputs)
+        _, cand = self.gnn(*xs)
+        logits = self.score(cand).squeeze(-1)  # [B, N, D]
+        return logits.view(*lead, *logits.shape[1:])
+
+
+class CriticHead(nn.Module):
+    """Centralised value of the team, the same for every agent ``[B, N, 1]``."""
+
+    def __init__(self, gnn: UAVUserGNN, hidden: int):
+        super().__init__()
+        self.gnn, self.value = gnn, mlp(2 * hidden, hidden, 1)
+
+    def forward(self, *inputs):
+        lead, xs = flat_inputs(*inputs)
+        uav, _ = self.gnn(*xs)
+        pooled = torch.cat([uav.mean(-2), uav.amax(-2)], -1)
+        value = self.value(pooled).unsqueeze(-2).expand(*uav.shape[:-1], 1)
+        return value.reshape(*lead, *value.shape[1:])
+
+
+class GreedyFromLogits(TensorDictModuleBase):
+    in_keys = [("agents", "logits"), ("agents", "action_mask")]
+    out_keys = [("agents", "action")]
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        logits = td.get(("agents", "logits")).masked_fill(~td.get(("agents", "action_mask")), float("-inf"))
+        td.set(("agents", "action"), logits.argmax(-1))
+        return td
+
+
+class GNNAC(Learner):
+    config_class = GNNACConfig
+
+    def __init__(self, cfg: GNNACConfig, info: EnvInfo, seed: int):
+        super().__init__(cfg, info, seed)
+        from tensordict.nn import TensorDictSequential
+        from torchrl.modules import MaskedCategorical, ProbabilisticActor
+        from torchrl.objectives import ClipPPOLoss
+        from torchrl.objectives.value import GAE
+
+        torch.manual_seed(seed)  # network initialisation
+        self.device = torch.device(cfg.device)
+        in_keys = [*AGENT_IN, "users"]
+        # separate GNNs for actor and critic (no shared gradients between the two losses)
+        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(cfg.hidden, info.horizon), cfg.hidden), in_keys=in_keys, out_keys=[("agents", "logits")])
+        self.critic = TensorDictModule(CriticHead(UAVUserGNN(cfg.hidden, info.horizon), cfg.hidden), in_keys=in_keys, out_keys=[("agents", "state_value")])
+        self.actor = ProbabilisticActor(
+            self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
+            distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
+        )
+        self.greedy = TensorDictSequential(self.actor_net, GreedyFromLogits())
+        self.actor.to(self.device), self.critic.to(self.device)
+        self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coef,
+                                critic_coeff=cfg.critic_coef, normalize_advantage=True, normalize_advantage_exclude_dims=(-2,))
+        self.loss.set_keys(action=("agents", "action"), sample_log_prob=("agents", "action_log_prob"), value=("agents", "state_value"),
+                           reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"))
+        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False)
+        self.gae.set_keys(value=("agents", "state_value"), reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"),
+                          advantage=("agents", "advantage"), value_target=("agents", "value_target"))
+        self.loss.set_keys(advantage=("agents", "advantage"), value_target=("agents", "value_target"))
+        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+
+    def env_options(self) -> dict:
+        return {"user_features": True}
+
+    def as_module(self, explore: bool) -> TensorDictModuleBase:
+        return self.actor if explore else self.greedy
+
+    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        with torch.no_grad():
+            return self.as_module(explore)(td)
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        """PPO on B whole episodes ``[B, T]``."""
+        c = self.cfg
+        batch = batch.to(self.device)
+        nxt = batch.get("next")
+        n = self.info.num_agents
+        # the team's reward and episode ends, per agent (GAE runs on the agent dimension)
+        nxt.set(("agents", "reward"), nxt.get(("agents", "reward")) * c.reward_scale)
+        for key in ("done", "terminated"):
+            nxt.set(("agents", key), nxt.get(key).unsqueeze(-2).expand(*nxt.get(key).shape[:-1], n, 1))
+        with torch.no_grad():
+            self.gae(batch)
+        flat = batch.reshape(-1)
+        stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0}
+        steps = 0
+        for _ in range(c.epochs):
+            order = torch.randperm(flat.shape[0], generator=self.rng)
+            for start in range(0, flat.shape[0], c.minibatch_size):
+                mb = flat[order[start:start + c.minibatch_size]]
+                out = self.loss(mb)
+                loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optimiser.zero_grad()
+                loss.backward()
+                gn = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), c.grad_clip)
+                self.optimiser.step()
+                for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy"):
+                    stats[k] += float(out[k].detach())
+                stats["grad_norm"] += float(gn)
+                steps += 1
+        return {k: v / steps for k, v in stats.items()}
+
+    def state_dict(self) -> dict:
+        return {**super().state_dict(), "loss": self.loss.state_dict(), "optimiser": self.optimiser.state_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.loss.load_state_dict(state["loss"])
+        self.optimiser.load_state_dict(state["optimiser"])
