@@ -14,7 +14,7 @@ clip_epsilon: 0.2
 entropy_coef: 0.01
 critic_coef: 0.5
 epochs: 4
-minibatch_size: 250
+minibatch_size: 500
 reward_scale: 0.01
 grad_clip: 1.0
 device: cpu

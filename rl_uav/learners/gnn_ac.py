@@ -44,7 +44,7 @@ class GNNACConfig:
     entropy_coef: float = 0.01
     critic_coef: float = 0.5
     epochs: int = 4  # PPO passes over each batch of episodes
-    minibatch_size: int = 250  # transitions (environment x slot) per gradient step
+    minibatch_size: int = 500  # transitions (environment x slot) per gradient step
     reward_scale: float = 0.01
     grad_clip: float = 1.0
     device: str = "cpu"
@@ -96,7 +96,7 @@ class UAVUserGNN(nn.Module):
         self.user_in = mlp(3, h, h)  # position, tier
         self.key, self.value = nn.Linear(h, h), nn.Linear(h, h)
         self.query, self.query_c = nn.Linear(h, h), nn.Linear(h, h)
-        self.edge_score, self.edge_score_c = mlp(2, 16, 1), mlp(2, 16, 1)
+        self.edge_score, self.edge_score_c = nn.Linear(2, 1), nn.Linear(2, 1)  # linear: it runs on every link (B N D K)
         self.edge_value, self.edge_value_c = nn.Linear(2, h), nn.Linear(2, h)
         self.uav_uav = mlp(2 * h + 2, h, h)  # [self, other, relative position]
         self.cand_out = mlp(3 * h + 2, h, h)  # [uav, users seen from the candidate, its score context, move vector]

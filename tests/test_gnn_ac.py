@@ -1,0 +1,80 @@
+"""The GNN actor-critic: symmetry of the network, legal moves, learning, any graph."""
+
+import pytest
+import torch
+
+from rl_uav.condensation import GraphConfig, condense
+from rl_uav.experiment.configs import EvalConfig, TrainConfig
+from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+from rl_uav.experiment.loop import train
+from rl_uav.experiment.training import Task
+from rl_uav.learners import GNNAC, GNNACConfig, RandomLegalPolicy
+from rl_uav.learners.gnn_ac import AGENT_IN
+from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+
+
+@pytest.fixture(scope="module")
+def task():
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=10))
+    ch = ChannelConfig(fading="none")
+    graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=100.0, cache_dir=None))
+    return Task(sc, ch, graph)
+
+
+def inputs(td):
+    return [td.get(k) for k in AGENT_IN] + [td.get("users")]
+
+
+def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task):
+    learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
+    env = task.env(4, seed=0, **learner.env_options())
+    td = env.rollout(3, break_when_any_done=False)[:, -1]  # states with moved UAVs
+    actor, critic = learner.actor_net.module, learner.critic.module
+    x = inputs(td)
+    logits, value = actor(*x), critic(*x)
+    uav_perm = torch.tensor([2, 0, 1])
+    xp = [v[:, uav_perm] for v in x[:5]] + [x[5]]
+    torch.testing.assert_close(actor(*xp), logits[:, uav_perm], rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(critic(*xp), value[:, uav_perm], rtol=1e-5, atol=1e-5)
+    user_perm = torch.randperm(30, generator=torch.Generator().manual_seed(0))
+    xu = [x[0], x[1], x[2][..., user_perm], x[3], x[4][..., user_perm], x[5][:, user_perm]]
+    torch.testing.assert_close(actor(*xu), logits, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(critic(*xu), value, rtol=1e-5, atol=1e-5)
+    assert torch.equal(value, value[:, :1].expand_as(value))  # one team value
+
+
+def test_exploring_actor_never_takes_an_illegal_move(task):
+    from torchrl.collectors import Collector
+
+    learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
+    env = task.env(50, seed=1, **learner.env_options())
+    collector = Collector(env, learner.as_module(explore=True), frames_per_batch=50 * 70, total_frames=-1, auto_register_policy_transforms=False)
+    batch = next(iter(collector))
+    collector.shutdown()
+    moves = batch["agents", "action"]
+    assert moves.numel() >= 10_000
+    assert batch["agents", "action_mask"].gather(-1, moves.unsqueeze(-1)).all()
+    logp = batch["agents", "action_log_prob"]
+    assert torch.isfinite(logp).all() and (logp <= 0).all()
+
+
+def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task):
+    learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
+    g, _ = condense(task.scenario, task.channel, GraphConfig(name="ra_qagc", n0=300, n_cand=40, m=20, i_max=100, chains=4, cache_dir=None))
+    assert g.max_degree != task.graph.max_degree
+    other = Task(task.scenario, task.channel, g)
+    td = other.env(2, seed=0, **learner.env_options()).rollout(5, policy=learner.as_module(explore=True), break_when_any_done=False)
+    assert td["agents", "logits"].shape[-1] == g.max_degree
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
+    learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, minibatch_size=80), task.env_info(), seed=seed)
+    torch.manual_seed(seed)
+    train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=160, num_envs=8, progress=False))
+    ev = EvalConfig(fading_draws=1)
+    greedy = greedy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
+    walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev))
+    walked = walk_env.rollout(10, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"].mean()
+    # margin: at least 25 % above the random policy's time-averaged utility from the same start
+    assert greedy > 1.25 * float(walked), (greedy, float(walked))
