@@ -218,6 +218,11 @@ def test_user_features_are_the_gain_table_in_db(graphs, scenario):
     wp = td["next", "agents", "waypoint"][:, -1]  # [3, N]
     gain_db = td["next", "agents", "user_gain_db"][:, -1]  # [3, N, K]
     torch.testing.assert_close(gain_db, -path_loss_db(g.waypoints[wp], scenario.users[0], 100.0, ChannelConfig()), rtol=1e-5, atol=1e-3)
+    nb = td["next", "agents", "neighbour_gain_db"][:, -1]  # [3, N, D, K]; move 0 is hovering
+    torch.testing.assert_close(nb[:, :, 0], gain_db)
+    far = g.neighbours[wp][..., -1]  # the last listed move of every UAV
+    torch.testing.assert_close(nb[:, :, -1], -path_loss_db(g.waypoints[far], scenario.users[0], 100.0, ChannelConfig()), rtol=1e-5, atol=1e-3)
+    torch.testing.assert_close(td["next", "agents", "neighbour_position"][:, -1], g.waypoints[g.neighbours[wp]] / scenario.cfg.area_m)
     users = td["next", "users"][:, -1]
     torch.testing.assert_close(users[0, :, :2], scenario.users[0] / scenario.cfg.area_m)
     assert torch.equal(users[0, :, 2].bool(), scenario.priority)

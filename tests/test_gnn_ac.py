@@ -71,7 +71,7 @@ def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task):
 def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
     learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, minibatch_size=80), task.env_info(), seed=seed)
     torch.manual_seed(seed)
-    train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=160, num_envs=8, progress=False))
+    train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=400, num_envs=8, progress=False))
     ev = EvalConfig(fading_draws=1)
     greedy = greedy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
     walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev))

@@ -18,7 +18,12 @@ TINY = [
 
 
 # small networks: the resume tests check exactness, not learning
-ALGO = {"iql": ["+algo=iql"], "dqn": ["+algo=dqn", "algo.hidden=32", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"]}
+ALGO = {
+    "iql": ["+algo=iql", "algo.eps_decay_episodes=40"],
+    "dqn": ["+algo=dqn", "algo.eps_decay_episodes=40", "algo.hidden=32", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
+    "gnn_ac": ["+algo=gnn_ac", "algo.hidden=8", "algo.epochs=1", "algo.minibatch_size=20"],
+}
+EPISODES = {"iql": 1200, "dqn": 400, "gnn_ac": 200}
 
 
 def results(d):
@@ -95,11 +100,11 @@ def test_bad_algo_value_is_one_line(run, tmp_path):
 @pytest.mark.parametrize("algo", list(ALGO))
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
     a_ = ALGO[algo]
-    full = run("rl_uav.train", *a_, *TINY, "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
+    full = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
-    half = run("rl_uav.train", *a_, *TINY, "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)
+    half = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)
     assert half.returncode == 0
-    rest = run("rl_uav.train", *a_, *TINY, "train.episodes=48", f"train.resume={tmp_path / 'half'}", f"hydra.run.dir={tmp_path / 'rest'}", cwd=tmp_path)
+    rest = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"train.resume={tmp_path / 'half'}", f"hydra.run.dir={tmp_path / 'rest'}", cwd=tmp_path)
     assert rest.returncode == 0, rest.stderr[-3000:]
     a, b = results(tmp_path / "full"), results(tmp_path / "rest")
     assert a["time_avg"] == b["time_avg"] and a["final"] == b["final"] and a["trajectory"] == b["trajectory"]
@@ -122,7 +127,7 @@ def wait_for_checkpoint(path: Path, after_episode: int = 0, timeout: float = 180
 
 @pytest.mark.parametrize("algo", list(ALGO))
 def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, run, algo):
-    args = [*ALGO[algo], *TINY, "train.episodes=400" if algo == "dqn" else "train.episodes=1200", "train.checkpoint_every=8", "train.progress=false"]
+    args = [*ALGO[algo], *TINY[:-1], f"train.episodes={EPISODES[algo]}", "train.checkpoint_every=8", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "killed", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "killed" / "checkpoints" / "last.pt"
     first = wait_for_checkpoint(ckpt)
@@ -130,7 +135,7 @@ def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, r
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     state = torch.load(ckpt, weights_only=True)  # the checkpoint survived the kill intact
-    assert first < state["episodes"] < (400 if algo == "dqn" else 1200)  # killed mid-run
+    assert first < state["episodes"] < EPISODES[algo]  # killed mid-run
     res = run("rl_uav.train", *args, f"train.resume={ckpt}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
