@@ -87,3 +87,23 @@ def test_dqn_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
     walked = walk_env.rollout(10, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"].mean()
     # margin: at least 25 % above the random policy's time-averaged utility from the same start
     assert greedy > 1.25 * float(walked), (greedy, float(walked))
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_dqn_and_gnn_ac_train_on_cuda(task):
+    from rl_uav.learners import GNNAC, GNNACConfig
+
+    for learner in (DQN(DQNConfig(device="cuda", warmup_slots=1, batch_size=16), task.env_info(), seed=0),
+                    GNNAC(GNNACConfig(device="cuda", hidden=8, minibatch_size=20), task.env_info(), seed=0)):
+        train(learner, task.env(4, 0, **learner.env_options()), TrainConfig(episodes=8, num_envs=4, progress=False))
+        res = greedy_evaluation(task, learner, EvalConfig(fading_draws=1), 0)
+        assert len(res["trajectory"]) == task.scenario.cfg.horizon + 1
+
+
+def test_cuda_without_a_device_is_one_line():
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA device is present")
+    from rl_uav.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="algo.device is cuda, but torch sees no CUDA device here: use algo.device=cpu"):
+        DQNConfig(device="cuda").validate()

@@ -7,7 +7,7 @@ defaults:
 
 name: gnn_ac
 hidden: 64
-lr: 3.0e-4
+lr: 1.0e-3
 gamma: 0.95
 gae_lambda: 0.95
 clip_epsilon: 0.2

@@ -122,3 +122,21 @@ class RandomLegalPolicy(TensorDictModuleBase):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         tensordict.set(("agents", "action"), random_legal(tensordict.get(("agents", "action_mask")), self.rng))
         return tensordict
+
+
+class OnDevice(TensorDictModuleBase):
+    """Runs ``module`` on ``device`` for a CPU environment: inputs go there, the
+    per-agent action (and everything the module wrote) comes back to the CPU."""
+
+    def __init__(self, module: TensorDictModuleBase, device: torch.device):
+        super().__init__()
+        self.module, self.device = module, device
+        self.in_keys, self.out_keys = list(module.in_keys), list(module.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        out = self.module(tensordict.to(self.device))
+        return tensordict.update(out.to(tensordict.device if tensordict.device is not None else "cpu"))
+
+
+def on_device(module: TensorDictModuleBase, device: torch.device) -> TensorDictModuleBase:
+    return module if device.type == "cpu" else OnDevice(module, device)

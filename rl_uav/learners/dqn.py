@@ -27,7 +27,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequ
 from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_range
-from rl_uav.learners.base import EnvInfo, Learner
+from rl_uav.learners.base import EnvInfo, Learner, on_device
 
 OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"), "users"]
 
@@ -153,8 +153,8 @@ class DQN(Learner):
             ),
         ).to(self.device)
         self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end, annealing_num_steps=1,
-                                     action_key="joint_action", action_mask_key="joint_mask")
-        self.decode = DecodeJointAction(self.features.digits)
+                                     action_key="joint_action", action_mask_key="joint_mask").to(self.device)
+        self.decode = DecodeJointAction(self.features.digits).to(self.device)
         self.loss = DQNLoss(self.value_net, action_space=spec, double_dqn=True, delay_value=True)
         self.loss.set_keys(action="joint_action", reward="reward", done="done", terminated="terminated")
         self.loss.make_value_estimator(gamma=cfg.gamma)
@@ -172,9 +172,8 @@ class DQN(Learner):
         return {"user_features": True}
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
-        if explore:
-            return TensorDictSequential(self.value_net, self.egreedy, self.decode)
-        return TensorDictSequential(self.value_net, self.decode)
+        module = TensorDictSequential(self.value_net, self.egreedy, self.decode) if explore else TensorDictSequential(self.value_net, self.decode)
+        return on_device(module, self.device)
 
     def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
         with torch.no_grad():

@@ -28,7 +28,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_range
-from rl_uav.learners.base import EnvInfo, Learner
+from rl_uav.learners.base import EnvInfo, Learner, on_device
 
 AGENT_IN = [("agents", k) for k in ("position", "slot", "user_gain_db", "neighbour_position", "neighbour_gain_db")]
 
@@ -37,7 +37,7 @@ AGENT_IN = [("agents", k) for k in ("position", "slot", "user_gain_db", "neighbo
 class GNNACConfig:
     name: str = "gnn_ac"
     hidden: int = 64
-    lr: float = 3e-4
+    lr: float = 1e-3
     gamma: float = 0.95
     gae_lambda: float = 0.95
     clip_epsilon: float = 0.2
@@ -220,7 +220,7 @@ class GNNAC(Learner):
         return {"user_features": True}
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
-        return self.actor if explore else self.greedy
+        return on_device(self.actor if explore else self.greedy, self.device)
 
     def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
         with torch.no_grad():
