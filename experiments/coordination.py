@@ -104,7 +104,7 @@ def main():
             per_variant[v].append((statistics.median(fr), rows))
             print(f"{s:>4} {v:<28} {best:>7.1f} {statistics.median(fr):>6.3f} {min(fr):>6.3f} {max(fr):>6.3f} "
                   f"{sum(r[1] for r in rows):>4} {sum(r[2] for r in rows):>5} {(time.perf_counter() - t0) / args.seeds:>6.1f}", flush=True)
-    print(f"\n| variant | median of per-scenario medians | min / max run | scenarios with median >= 0.95 | runs cycling | runs co-located |")
+    print("\n| variant | median of per-scenario medians | min / max run | scenarios with median >= 0.95 | runs cycling | runs co-located |")
     print("|---|---|---|---|---|---|")
     for v, res in per_variant.items():
         meds = [m for m, _ in res]

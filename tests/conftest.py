@@ -19,3 +19,29 @@ def run_module(module: str, *args: str, cwd=None, timeout=300):
 @pytest.fixture
 def run():
     return run_module
+
+
+@pytest.fixture(scope="module")
+def grid_task():
+    """A tiny task for the deep learners: 30 users, 10 slots, the 100 m grid (M = 100, D = 9)."""
+    from rl_uav.condensation import GraphConfig, condense
+    from rl_uav.experiment.training import Task
+    from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=10))
+    ch = ChannelConfig(fading="none")
+    graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=100.0, cache_dir=None))
+    return Task(sc, ch, graph)
+
+
+def greedy_and_random_utility(task, learner, seed: int) -> tuple[float, float]:
+    """Time-averaged utility of the learner's greedy policy and of 32 random legal walks, same start."""
+    from rl_uav.experiment.configs import EvalConfig
+    from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+    from rl_uav.learners import RandomLegalPolicy
+
+    ev = EvalConfig(fading_draws=1)
+    greedy = greedy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
+    walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev))
+    walked = walk_env.rollout(task.scenario.cfg.horizon, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"]
+    return greedy, float(walked.mean())

@@ -4,21 +4,16 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from rl_uav.condensation import GraphConfig, condense
+from tests.conftest import greedy_and_random_utility
 from rl_uav.experiment.configs import EvalConfig, TrainConfig
-from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+from rl_uav.experiment.evaluation import greedy_evaluation
 from rl_uav.experiment.loop import train
-from rl_uav.experiment.training import Task
-from rl_uav.learners import DQN, DQNConfig, RandomLegalPolicy
-from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+from rl_uav.learners import DQN, DQNConfig
 
 
 @pytest.fixture(scope="module")
-def task():
-    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=10))
-    ch = ChannelConfig(fading="none")
-    graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=100.0, cache_dir=None))
-    return Task(sc, ch, graph)
+def task(grid_task):
+    return grid_task
 
 
 def test_joint_mask_is_the_outer_and_of_the_agents_masks(task):
@@ -81,12 +76,9 @@ def test_dqn_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
     learner = DQN(DQNConfig(eps_decay_episodes=150, buffer_size=5000, warmup_slots=5, lr=1e-3, updates_per_slot=4), task.env_info(), seed=seed)
     torch.manual_seed(seed)
     train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=200, num_envs=8, progress=False))
-    ev = EvalConfig(fading_draws=1)
-    greedy = greedy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
-    walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev))
-    walked = walk_env.rollout(10, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"].mean()
+    greedy, walked = greedy_and_random_utility(task, learner, seed)
     # margin: at least 25 % above the random policy's time-averaged utility from the same start
-    assert greedy > 1.25 * float(walked), (greedy, float(walked))
+    assert greedy > 1.25 * walked, (greedy, walked)
 
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")

@@ -3,22 +3,18 @@
 import pytest
 import torch
 
+from tests.conftest import greedy_and_random_utility
 from rl_uav.condensation import GraphConfig, condense
-from rl_uav.experiment.configs import EvalConfig, TrainConfig
-from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+from rl_uav.experiment.configs import TrainConfig
 from rl_uav.experiment.loop import train
 from rl_uav.experiment.training import Task
-from rl_uav.learners import GNNAC, GNNACConfig, RandomLegalPolicy
+from rl_uav.learners import GNNAC, GNNACConfig
 from rl_uav.learners.gnn_ac import AGENT_IN
-from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
 
 
 @pytest.fixture(scope="module")
-def task():
-    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=10))
-    ch = ChannelConfig(fading="none")
-    graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=100.0, cache_dir=None))
-    return Task(sc, ch, graph)
+def task(grid_task):
+    return grid_task
 
 
 def inputs(td):
@@ -72,9 +68,6 @@ def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
     learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, minibatch_size=80), task.env_info(), seed=seed)
     torch.manual_seed(seed)
     train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=400, num_envs=8, progress=False))
-    ev = EvalConfig(fading_draws=1)
-    greedy = greedy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
-    walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev))
-    walked = walk_env.rollout(10, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"].mean()
+    greedy, walked = greedy_and_random_utility(task, learner, seed)
     # margin: at least 25 % above the random policy's time-averaged utility from the same start
-    assert greedy > 1.25 * float(walked), (greedy, float(walked))
+    assert greedy > 1.25 * walked, (greedy, walked)

@@ -21,7 +21,6 @@ from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 
-import torch
 from torchrl.collectors import Collector
 from tqdm import tqdm
 
