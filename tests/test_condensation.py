@@ -134,8 +134,9 @@ def test_every_condenser_graph_is_connected_short_and_holds_its_deployment(name,
 def test_ra_qagc_deployment_is_at_least_as_good_as_its_chains_and_m_is_respected(small_scenario):
     graph, ctx = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", **FAST))
     assert graph.num_waypoints == FAST["m"] + graph.meta["bridging_added"]
-    j = ctx.screened_energy(torch.arange(SMALL.num_uavs).unsqueeze(0))  # sanity: energy callable
-    assert torch.isfinite(j).all()
+    # the deployment's J recomputed on the screened table equals what the annealer reported
+    ids = torch.nonzero((ctx.screened_table.candidates.unsqueeze(0) == graph.waypoints[graph.deployment].unsqueeze(1)).all(-1))[:, 1]
+    assert float(ctx.screened_energy(ids.unsqueeze(0))) == pytest.approx(graph.meta["energy"], rel=1e-5)
     assert graph.meta["energy"] == pytest.approx(float(graph.diagnostics["chain_best_energy"].min()))
     _, j_opt, _ = ctx.optimum()
     assert graph.meta["energy"] >= j_opt - 1e-4
