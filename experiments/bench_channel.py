@@ -1,4 +1,4 @@
-"""Deployment evaluations per second of the uplink model (issue: foundation).
+"""Deployment evaluations per second of the uplink model.
 
     python experiments/bench_channel.py [--repeat 5]
 
