@@ -89,7 +89,9 @@ def test_algo_name_must_match_its_group(run, tmp_path):
     assert r.returncode == 2
     assert r.stderr.strip() == "error: algo.name is static but the algo group is iql: choose the algorithm with +algo=static, not algo.name"
     r = run("rl_uav.train", "+algo=iql", "algo.name=dqn", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
-    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, got 'dqn'"
+    assert r.returncode == 2 and r.stderr.strip().startswith("error: algo.name is dqn but the algo group is iql")
+    r = run("rl_uav.train", "+algo=iql", "algo.name=sarsa", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, got 'sarsa'"
 
 
 def test_bad_algo_value_is_one_line(run, tmp_path):
