@@ -36,7 +36,7 @@ def reference_and_background(run, tmp_path, args, name, **popen):
     assert ref.returncode == 0, ref.stderr[-3000:]
     env = dict(os.environ, PYTHONWARNINGS="ignore")
     cmd = [sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / name}"]
-    return subprocess.Popen(cmd, cwd=tmp_path, env=env, **popen)
+    return subprocess.Popen(cmd, cwd=tmp_path, env=env, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **popen)
 
 
 def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path, run):
@@ -192,15 +192,21 @@ def test_ctrl_c_during_stage_1_is_one_line(tmp_path):
     run_dir = tmp_path / "opt"
     cmd = [sys.executable, "-m", "rl_uav.condense", "graph=optimal", "graph.n0=2000", "graph.n_cand=1000",
            "graph.exhaustive_limit=1000000000000", "graph.cache_dir=null", f"hydra.run.dir={run_dir}"]
-    proc = subprocess.Popen(cmd, cwd=tmp_path, env=dict(os.environ, PYTHONWARNINGS="ignore"), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    marker = run_dir / ".hydra" / "overrides.yaml"
-    deadline = time.time() + 120
-    while not marker.exists() and proc.poll() is None and time.time() < deadline:
-        time.sleep(0.02)
-    assert proc.poll() is None, proc.communicate()[1][-2000:]
-    time.sleep(1.0)  # past Hydra's own start-up, inside the search (which takes minutes)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    # a shell that runs the suite in the background starts it with SIGINT ignored, and
+    # the child would inherit that: give it the default disposition, as a terminal would
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=dict(os.environ, PYTHONWARNINGS="ignore"), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        marker = run_dir / ".hydra" / "overrides.yaml"
+        deadline = time.time() + 120
+        while not marker.exists() and proc.poll() is None and time.time() < deadline:
+            time.sleep(0.02)
+        assert proc.poll() is None, proc.communicate()[1][-2000:]
+        time.sleep(1.0)  # past Hydra's own start-up, inside the search (which takes minutes)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1].startswith("interrupted (Ctrl-C)") and "Traceback" not in err
     assert not (run_dir / "summary.json").exists()
