@@ -80,6 +80,14 @@ class Learner(ABC):
         self.rng.set_state(state["rng"])
 
 
+class ModuleLearner(Learner):
+    """A learner whose policy *is* a TensorDict module (``as_module``), e.g. a network."""
+
+    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        with torch.no_grad():
+            return self.as_module(explore)(td)
+
+
 def masked_greedy(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Argmax over legal actions (the first of equal maxima)."""
     return values.masked_fill(~mask, float("-inf")).argmax(-1)

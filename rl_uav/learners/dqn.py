@@ -27,7 +27,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequ
 from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_range
-from rl_uav.learners.base import EnvInfo, Learner, on_device
+from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 
 OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"), "users"]
 
@@ -119,7 +119,7 @@ class DecodeJointAction(TensorDictModuleBase):
         return tensordict
 
 
-class DQN(Learner):
+class DQN(ModuleLearner):
     config_class = DQNConfig
 
     def __init__(self, cfg: DQNConfig, info: EnvInfo, seed: int):
@@ -174,10 +174,6 @@ class DQN(Learner):
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         module = TensorDictSequential(self.value_net, self.egreedy, self.decode) if explore else TensorDictSequential(self.value_net, self.decode)
         return on_device(module, self.device)
-
-    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
-        with torch.no_grad():
-            return self.as_module(explore)(td)
 
     def set_progress(self, episodes_done: int) -> dict[str, float]:
         c = self.cfg

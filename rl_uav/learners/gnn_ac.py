@@ -28,7 +28,7 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_range
-from rl_uav.learners.base import EnvInfo, Learner, on_device
+from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 
 AGENT_IN = [("agents", k) for k in ("position", "slot", "user_gain_db", "neighbour_position", "neighbour_gain_db")]
 
@@ -184,7 +184,7 @@ class GreedyFromLogits(TensorDictModuleBase):
         return td
 
 
-class GNNAC(Learner):
+class GNNAC(ModuleLearner):
     config_class = GNNACConfig
 
     def __init__(self, cfg: GNNACConfig, info: EnvInfo, seed: int):
@@ -221,10 +221,6 @@ class GNNAC(Learner):
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         return on_device(self.actor if explore else self.greedy, self.device)
-
-    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
-        with torch.no_grad():
-            return self.as_module(explore)(td)
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """PPO on B whole episodes ``[B, T]``."""
