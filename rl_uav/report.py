@@ -1,26 +1,150 @@
-"""``python -m rl_uav.report DIR``: a table of every results.json under DIR (mean over seeds).
+"""``python -m rl_uav.report DIR [DIR ...]``: the comparison of every job under the dirs.
 
-A first version: the paper comparison (IQM, bootstrap intervals, figures 1-6) builds on it.
+Writes into the first DIR: ``results.csv`` (one row per group and metric: IQM and 95 %
+stratified-bootstrap interval, the paper's value), ``results.md`` (the readable table,
+the probability of improvement of RA-QAGC over every scheme, the paper's pairwise
+conclusions under each swept setting, and every failed or missing job), and the
+figures under ``figures/`` as PNG and in the TensorBoard run ``report_tb/``:
+
+- ``fig1_total_throughput``, ``fig5_priority_throughput``: bars with intervals;
+- ``fig2_deployments``: final UAV positions of each scheme;
+- ``fig3_rate_cdf``: per-user rate CDF by tier;
+- ``fig4_sum_rate_over_slots``: RA-QAGC vs iGCVis vs JUTAP over the slots, with bands;
+- ``fig6_trajectories``: RA-QAGC's greedy paths (over one mobility cycle when users move);
+- ``learning_curves``: training throughput per episode of each learning scheme, with bands.
+
+A multirun that is still running, or was cut short, can be reported: what finished is
+used and what did not is listed. Several dirs (a comparison run in parts) are pooled.
 """
 
 from __future__ import annotations
 
 import sys
+from collections import Counter
+from pathlib import Path
 
-from rl_uav.reporting.tables import PAPER_MBPS, collect, markdown, summary_rows
+import numpy as np
+
+from rl_uav.atomic import atomic_write
+from rl_uav.reporting import figures
+from rl_uav.reporting.runs import RunSet, collect_runs
+from rl_uav.reporting.stats import iqm_interval
+from rl_uav.reporting.tables import grouped, markdown, paper_name, summary_rows, to_csv
+
+FIG4_SCHEMES = ("ra_qagc", "igcvis", "jutap")
+CURVE_TAG = "train/total_mbps"
+
+
+def learning_curve(job_dir: Path, tag: str = CURVE_TAG) -> tuple[np.ndarray, np.ndarray] | None:
+    """(episodes, value) of one job's TensorBoard scalar; a resumed run's repeated steps keep their last value."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    tb = [p for p in job_dir.iterdir() if p.is_dir() and any(p.glob("events.out.tfevents.*"))] if job_dir.is_dir() else []
+    points: dict[int, float] = {}
+    for d in tb:
+        acc = EventAccumulator(str(d), size_guidance={"scalars": 0})
+        acc.Reload()
+        if tag in acc.Tags().get("scalars", []):
+            for e in sorted(acc.Scalars(tag), key=lambda e: e.wall_time):
+                points[e.step] = e.value
+    if not points:
+        return None
+    steps = np.array(sorted(points))
+    return steps, np.array([points[s] for s in steps])
+
+
+def _band(runs_by_task: dict[int, list[np.ndarray]]):
+    """IQM and 95 % interval per index of equal-length curves, stratified by task."""
+    return iqm_interval([np.stack(v) for v in runs_by_task.values()])
+
+
+def _primary_setting(groups) -> str:
+    counts = Counter()
+    for (_, setting), results in groups.items():
+        counts[setting] += len(results)
+    return counts.most_common(1)[0][0]
+
+
+def make_figures(runs: RunSet, rows: list[dict]) -> dict:
+    groups = grouped(runs)
+    setting = _primary_setting(groups)
+    mine = {scheme: res for (scheme, s), res in groups.items() if s == setting}
+    note = f" ({setting})" if setting else ""
+    made = {
+        "fig1_total_throughput": figures.throughput_bars(rows, "time_avg.total_mbps", "Total throughput, time-averaged"),
+        "fig5_priority_throughput": figures.throughput_bars(rows, "time_avg.priority_mbps", "Priority-user throughput, time-averaged"),
+    }
+    first_task = min(int(r.get("scenario_seed", 0)) for res in mine.values() for r in res)
+    examples = {paper_name(s): next((r for r in res if int(r.get("scenario_seed", 0)) == first_task), res[0])
+                for s, res in mine.items() if "trajectory_xy" in res[0]}
+    if examples:
+        made["fig2_deployments"] = figures.deployment_panels(examples)
+    cdf = {paper_name(s): (np.array([r["time_avg"]["per_user_mbps"] for r in res]), np.array([r["priority"] for r in res], dtype=bool))
+           for s, res in mine.items() if all("priority" in r for r in res)}
+    if cdf:
+        made["fig3_rate_cdf"] = figures.rate_cdf_by_scheme(cdf)
+    slot_curves = {}
+    for s in FIG4_SCHEMES:
+        if s in mine:
+            by_task: dict[int, list] = {}
+            for r in mine[s]:
+                by_task.setdefault(int(r.get("scenario_seed", 0)), []).append(np.asarray(r["per_slot_total_mbps"]))
+            mid, low, high = _band(by_task)
+            slot_curves[paper_name(s)] = (np.arange(1, len(mid) + 1), mid, low, high)
+    if slot_curves:
+        made["fig4_sum_rate_over_slots"] = figures.curves_with_bands(slot_curves, "slot", "total throughput [Mbps]", "Sum rate over the slots (greedy)" + note)
+    # Fig. 6: RA-QAGC with moving users if any setting has them, else the primary setting's
+    moving = [r for (scheme, _), res in groups.items() if scheme == "ra_qagc" for r in res if "users_xy_slots" in r]
+    fig6 = moving[0] if moving else (mine.get("ra_qagc") or next(iter(mine.values())))[0]
+    if "trajectory_xy" in fig6:
+        cycle = " over one mobility cycle" if "users_xy_slots" in fig6 else " (static users)"
+        made["fig6_trajectories"] = figures.trajectory_of_results(fig6, title=f"{paper_name(fig6.get('scheme', ''))} trajectories{cycle}")
+    learning = {}
+    for job in runs.finished:
+        scheme, s = runs.group_of(job, runs.swept_keys())
+        if s != setting or job.results.get("episodes", 0) == 0:
+            continue
+        curve = learning_curve(job.path)
+        if curve is not None:
+            learning.setdefault(scheme, {}).setdefault(int(job.results.get("scenario_seed", 0)), []).append(curve)
+    curves = {}
+    for scheme, by_task in learning.items():
+        n = min(len(c[0]) for cs in by_task.values() for c in cs)  # runs cut short are cropped to the shortest
+        mid, low, high = _band({t: [c[1][:n] for c in cs] for t, cs in by_task.items()})
+        curves[paper_name(scheme)] = (next(iter(by_task.values()))[0][0][:n], mid, low, high)
+    if curves:
+        made["learning_curves"] = figures.curves_with_bands(curves, "training episode", "training throughput [Mbps]", "Learning curves" + note)
+    return made
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) != 1:
-        print("usage: python -m rl_uav.report DIR", file=sys.stderr)
+    if not argv or any(a.startswith("-") for a in argv):
+        print("usage: python -m rl_uav.report DIR [DIR ...]   (writes results.csv, results.md and figures/ into the first DIR)", file=sys.stderr)
         return 2
-    runs = collect(argv[0])
-    if not runs:
-        print(f"error: no results.json under {argv[0]}", file=sys.stderr)
+    try:
+        runs = collect_runs(*argv)
+    except FileNotFoundError as e:
+        print(f"error: {e}", file=sys.stderr)
         return 2
-    print(markdown(summary_rows(runs)))
-    print("\nPaper (reported, Section V): " + ", ".join(f"{k} {t}/{p}" for k, (t, p) in PAPER_MBPS.items()) + "  [total/priority Mbps]")
+    if not runs.finished:
+        print(f"error: no finished job (results.json) under {', '.join(argv)}; {len(runs.unfinished)} failed or missing", file=sys.stderr)
+        return 2
+    out = Path(argv[0])
+    rows = summary_rows(runs)
+    text = markdown(runs, rows)
+    table = to_csv(rows)
+    atomic_write(out / "results.csv", lambda tmp: Path(tmp).write_text(table))
+    atomic_write(out / "results.md", lambda tmp: Path(tmp).write_text(text + "\n"))
+    made = make_figures(runs, rows)
+    from torch.utils.tensorboard import SummaryWriter
+
+    with SummaryWriter(str(out / "report_tb")) as writer:
+        for name, fig in made.items():
+            writer.add_figure(f"report/{name}", fig, close=False)
+            figures.save(fig, out / "figures" / f"{name}.png")
+    print(text)
+    print(f"\nwrote {out / 'results.csv'}, {out / 'results.md'} and {len(made)} figures under {out / 'figures'}")
     return 0
 
 

@@ -7,6 +7,8 @@ Writes into Hydra's output dir: TensorBoard events (``tb/``), ``results.json``,
     python -m rl_uav.train +algo=static graph=optimal
     python -m rl_uav.train -m +algo=iql,static graph=ra_qagc,kmeans,snr seed=0,1,2
     python -m rl_uav.train +algo=iql train.resume=outputs/<date>/<time>
+    python -m rl_uav.train -m +experiment=ra_qagc,gc_kmeans seed=0,1 hydra.sweep.dir=D train.resume=auto
+        (rerun the same command to finish an interrupted multirun: done jobs are skipped)
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from rl_uav.errors import ConfigError
 from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.stage1 import graph_for
-from rl_uav.experiment.training import Task, resume_state_for, train_and_evaluate
+from rl_uav.experiment.training import Task, finished_results, resume_state_for, train_and_evaluate
 from rl_uav.learners import LEARNERS
 from rl_uav.physics import make_scenario
 from rl_uav.reporting import figures
@@ -32,7 +34,8 @@ log = logging.getLogger("rl_uav.train")
 
 
 @hydra_app("train")
-def main(cfg: DictConfig) -> None:
+def main(cfg: DictConfig) -> float:
+    """Returns the time-averaged total throughput: the objective a sweeper (Optuna) maximises."""
     if "algo" not in cfg:
         raise ConfigError("algo", f"is required: add +algo=<{'|'.join(LEARNERS)}>")
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
@@ -41,7 +44,11 @@ def main(cfg: DictConfig) -> None:
     algo_cfg = typed(cfg.algo, "algo")
     check_learner(algo_cfg)
     out = Path(HydraConfig.get().runtime.output_dir)
-    resume_state = resume_state_for(cfg, log=log.info)
+    done = finished_results(cfg, out)
+    if done is not None:
+        log.info("already finished in %s (train.resume=auto): skipped", out)
+        return float(done["time_avg"]["total_mbps"])
+    resume_state = resume_state_for(cfg, out, log=log.info)
     graph = graph_for(scenario, channel, graph_cfg, log=log.info)
     task = Task(scenario, channel, graph)
     learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), int(cfg.seed))
@@ -54,6 +61,7 @@ def main(cfg: DictConfig) -> None:
         results["algo"], results["graph"], ta["total_mbps"], ta["priority_mbps"], fi["total_mbps"], fi["priority_mbps"], results["train_seconds"],
     )
     print(json.dumps({"time_avg_total_mbps": ta["total_mbps"], "final_total_mbps": fi["total_mbps"], "final_priority_mbps": fi["priority_mbps"], "train_seconds": results["train_seconds"], "dir": str(out)}))
+    return float(ta["total_mbps"])
 
 
 def check_learner(algo_cfg) -> None:

@@ -2,5 +2,6 @@ defaults:
   - schema
   - _self_
 
-fading_draws: 32
+fading_draws: 32   # greedy rollouts, one fading draw each
+starts: 8          # distinct start deployments the rollouts cycle through
 start_seed: 2024

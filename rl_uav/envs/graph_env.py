@@ -135,8 +135,7 @@ class GraphEnv(EnvBase):
         which = torch.ones(b, dtype=torch.bool)
         if tensordict is not None and "_reset" in tensordict.keys():
             which = tensordict.get("_reset").reshape(b)
-        starts = self.start_waypoints(int(which.sum()))
-        self._waypoint[which] = starts
+        self._waypoint[which] = self.start_waypoints(which)
         self._slot[which] = 0
         zeros = torch.zeros(b, 1)
         info = {key: zeros for key in INFO_KEYS}
@@ -164,9 +163,14 @@ class GraphEnv(EnvBase):
         return out
 
     # -- pieces --------------------------------------------------------------------
-    def start_waypoints(self, count: int) -> torch.Tensor:
-        """Fixed start if set, else N distinct random waypoints per episode (seeded)."""
+    def start_waypoints(self, which: torch.Tensor) -> torch.Tensor:
+        """Start waypoints ``[count, N]`` of the episodes flagged in ``which`` ``[B]``: the fixed
+        start if set (one ``[N]`` for all, or one row per episode ``[B, N]``), else N distinct
+        random waypoints per episode (seeded)."""
+        count = int(which.sum())
         if self.fixed_start is not None:
+            if self.fixed_start.dim() == 2:
+                return self.fixed_start[which]
             return self.fixed_start.expand(count, self.num_agents)
         m = self.graph.num_waypoints
         return torch.rand(count, m, generator=self.rng).argsort(-1)[:, : self.num_agents]

@@ -18,13 +18,19 @@ from rl_uav.physics import ChannelConfig, ScenarioConfig
 
 @dataclass
 class EvalConfig:
-    """Greedy evaluation: fading draws averaged, fixed start of the rollouts."""
+    """Greedy evaluation: rollouts from fixed start deployments, averaged over fading draws."""
 
-    fading_draws: int = 32
-    start_seed: int = 2024  # the fixed start waypoints of evaluation rollouts
+    fading_draws: int = 32  # greedy rollouts (one fading draw each)
+    # distinct start deployments, drawn from start_seed and shared by every scheme; the
+    # rollouts cycle through them. One start scores a deep policy on a single sample of
+    # its behaviour, which can be far from typical (a greedy DQN that is good from most
+    # starts can stall from one), so the default averages over 8.
+    starts: int = 8
+    start_seed: int = 2024
 
     def validate(self, prefix: str = "eval") -> EvalConfig:
         check_range(f"{prefix}.fading_draws", self.fading_draws, 1, 100_000)
+        check_range(f"{prefix}.starts", self.starts, 1, 100_000)
         check_range(f"{prefix}.start_seed", self.start_seed, 0, 2**63 - 1)
         return self
 
@@ -36,7 +42,9 @@ class TrainConfig:
     episodes: int = 5000  # rounded up to a multiple of num_envs
     num_envs: int = 20  # parallel episodes per batch (B); 5000 episodes = 250 batches
     checkpoint_every: int = 1000  # episodes
-    resume: str | None = None  # a checkpoint file, or a run dir holding checkpoints/last.pt
+    # a checkpoint file, a run dir holding checkpoints/last.pt, or auto: this run dir's own
+    # checkpoint if any, and a finished job (its results.json) is skipped
+    resume: str | None = None
     progress: bool = True  # tqdm bar
 
     def validate(self, prefix: str = "train") -> TrainConfig:

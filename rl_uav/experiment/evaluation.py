@@ -42,22 +42,34 @@ def evaluate_deployment(
     return mean_over(m, (0, 1))
 
 
-def fixed_start(task, learner, ev) -> torch.Tensor:
-    """Where greedy evaluation starts: the learner's choice, else waypoints drawn from ``eval.start_seed``."""
+def eval_rollouts(task, ev) -> int:
+    """How many greedy rollouts: one per fading draw, and at least one per start."""
+    draws = 1 if task.channel.fading == "none" else ev.fading_draws
+    return max(draws, ev.starts)
+
+
+def fixed_start(task, learner, ev, rollouts: int | None = None) -> torch.Tensor:
+    """Where greedy evaluation starts: the learner's choice ``[N]``, else ``eval.starts``
+    deployments of N distinct waypoints drawn from ``eval.start_seed``, cycled over the
+    rollouts ``[rollouts, N]``. The starts depend on the graph and the seed only, so every
+    scheme on one graph is scored from the same places."""
     start = learner.eval_start()
-    if start is None:
-        g = torch.Generator().manual_seed(int(ev.start_seed))
-        start = torch.rand(task.graph.num_waypoints, generator=g).argsort()[: task.scenario.cfg.num_uavs]
-    return start
+    if start is not None:
+        return start
+    rollouts = eval_rollouts(task, ev) if rollouts is None else rollouts
+    g = torch.Generator().manual_seed(int(ev.start_seed))
+    m, n = task.graph.num_waypoints, task.scenario.cfg.num_uavs
+    starts = torch.rand(ev.starts, m, generator=g).argsort(-1)[:, :n]  # [S, N]
+    return starts[torch.arange(rollouts) % ev.starts]
 
 
 @torch.no_grad()
 def greedy_evaluation(task, learner, ev, seed: int) -> dict:
-    """Greedy rollouts from the fixed start, one per fading draw: time-averaged and final-slot metrics."""
-    draws = 1 if task.channel.fading == "none" else ev.fading_draws
+    """Greedy rollouts from the fixed starts, one per fading draw: time-averaged and final-slot metrics."""
+    rollouts = eval_rollouts(task, ev)
     # the observations the learner needs; the global reward (metrics come from the info keys)
     options = {k: v for k, v in learner.env_options().items() if k != "reward"}
-    env = task.env(draws, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev), **options)
+    env = task.env(rollouts, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev, rollouts), **options)
     td = env.rollout(env.horizon, policy=learner.as_module(explore=False), break_when_any_done=False)
     nxt = td.get("next")
     per_user = nxt.get("per_user_mbps")  # [D, T, K]
@@ -75,5 +87,5 @@ def greedy_evaluation(task, learner, ev, seed: int) -> dict:
         "final": to_jsonable({k: v.float().mean(0) for k, v in final.items()}),
         "per_slot_total_mbps": per_slot["total_mbps"].mean(0).tolist(),
         "per_slot_utility": per_slot["utility"].mean(0).tolist(),
-        "trajectory": waypoints[0].tolist(),  # waypoint ids of draw 0, [T+1, N]
+        "trajectory": waypoints[0].tolist(),  # waypoint ids of rollout 0 (the first start), [T+1, N]
     }

@@ -9,6 +9,8 @@ point from the saved results.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,19 +46,52 @@ class Task:
         return EnvInfo(sc.cfg.num_uavs, g.num_waypoints, g.max_degree, sc.cfg.horizon, g.deployment, sc.num_users)
 
 
-def resume_state_for(cfg: DictConfig, log=print) -> dict | None:
+def resume_state_for(cfg: DictConfig, out: Path | None = None, log=print) -> dict | None:
     """The checkpoint ``train.resume`` names, refused unless it is of this very configuration.
 
+    ``train.resume=auto`` resumes from this run dir's own checkpoint when there is one
+    (and starts afresh when there is none): what a rerun of a multirun uses.
     Called before stage 1, so a refused resume costs nothing.
     """
     tc: TrainConfig = OmegaConf.to_object(cfg.train).validate()
     if not tc.resume:
         return None
-    state = load_checkpoint(tc.resume)
+    resume = tc.resume
+    if resume == "auto":
+        if out is None or not (out / CHECKPOINT).is_file():
+            return None
+        resume = str(out / CHECKPOINT)
+    state = load_checkpoint(resume)
     if state.get("fingerprint") != fingerprint(cfg):
         raise ConfigError("train.resume", "holds a checkpoint of a different configuration (scenario, users CSV, graph, algo, seed or train.num_envs differ)")
-    log(f"resuming from {tc.resume} at episode {int(state['episodes'])}")
+    log(f"resuming from {resume} at episode {int(state['episodes'])}")
     return state
+
+
+def config_sha256(cfg: DictConfig) -> str:
+    """The whole resolved configuration but its bookkeeping (resume, progress bar): same hash, same job."""
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    resolved["train"] = {k: v for k, v in resolved["train"].items() if k not in ("resume", "progress")}
+    return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def finished_results(cfg: DictConfig, out: Path) -> dict | None:
+    """With ``train.resume=auto``: this run dir's results.json when it is of this very
+    configuration (the job is done and a rerun skips it), else None."""
+    path = out / "results.json"
+    if cfg.train.get("resume") != "auto" or not path.is_file():
+        return None
+    try:
+        results = json.loads(path.read_text())
+    except ValueError:
+        return None  # unreadable: the job is rerun (from its checkpoint if it has one)
+    return results if results.get("config_sha256") == config_sha256(cfg) else None
+
+
+def scheme_of(cfg: DictConfig) -> str:
+    """The named scheme (``+experiment=<scheme>``), else ``<algo>@<graph>``."""
+    scheme = cfg.get("scheme")
+    return str(scheme) if scheme else f"{cfg.algo.name}@{cfg.graph.name}"
 
 
 def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path, resume_state: dict | None = None, log=print) -> dict:
@@ -74,6 +109,8 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
 
     evaluation = greedy_evaluation(task, learner, ev, seed)
     results = {
+        "scheme": scheme_of(cfg),
+        "config_sha256": config_sha256(cfg),
         "algo": cfg.algo.name,
         "graph": cfg.graph.name,
         "seed": seed,
@@ -82,8 +119,14 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
         **{k: evaluation[k] for k in ("time_avg", "final")},
         "train_seconds": progress.train_seconds,
         **{k: evaluation[k] for k in ("per_slot_total_mbps", "per_slot_utility", "trajectory")},
+        "trajectory_xy": task.graph.waypoints[torch.tensor(evaluation["trajectory"])].tolist(),  # [T+1, N, 2] m
         "num_waypoints": task.graph.num_waypoints,
+        "priority": task.scenario.priority.int().tolist(),  # per user, for the per-tier statistics
+        "users_xy": task.scenario.users[0].tolist(),  # first snapshot, [K, 2] m
     }
+    if task.scenario.users.shape[0] > 1:  # moving users: where they are in each slot, [T, K, 2] m
+        slots = task.scenario.snapshot_index(torch.arange(1, task.scenario.cfg.horizon + 1))
+        results["users_xy_slots"] = task.scenario.users[slots].tolist()
     write_json_atomic(out / "results.json", results)
     log_final(logger, cfg, results)
     logger.experiment.flush()

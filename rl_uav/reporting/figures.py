@@ -94,3 +94,96 @@ def training_figures(scenario, graph, results: dict) -> dict:
         "rate_cdf": rate_cdf(results["time_avg"]["per_user_mbps"], scenario.priority, "Per-user rate CDF (time-averaged, greedy)"),
         "trajectories": trajectories(scenario.users[0], scenario.priority, graph.waypoints, graph.waypoints[traj], scenario.cfg.area_m),
     }
+
+
+# -- the comparison's figures (paper Figs. 1-6 and learning curves), from saved results ------
+
+
+def throughput_bars(rows: list[dict], metric: str, title: str, ylabel: str = "throughput [Mbps]"):
+    """Figs. 1 and 5 style: one bar per scheme (IQM), its 95 % interval, the paper's value as a tick."""
+    rows = [r for r in rows if r["metric"] == metric]
+    settings = sorted({r["setting"] for r in rows})
+    fig, axes = plt.subplots(len(settings), 1, figsize=(max(6, 0.9 * len(rows) / max(len(settings), 1) + 2), 3.6 * len(settings)), squeeze=False)
+    for ax, setting in zip(axes[:, 0], settings):
+        rs = [r for r in rows if r["setting"] == setting]
+        x = np.arange(len(rs))
+        iqm = np.array([r["iqm"] for r in rs])
+        err = np.array([[r["iqm"] - r["ci_low"] for r in rs], [r["ci_high"] - r["iqm"] for r in rs]])
+        ax.bar(x, iqm, yerr=err, capsize=4, color="tab:blue", alpha=0.8, label="ours (IQM, 95 % CI)")
+        paper = [(i, r["paper"]) for i, r in enumerate(rs) if r["paper"] != ""]
+        if paper:
+            ax.scatter([i for i, _ in paper], [p for _, p in paper], marker="_", s=400, c="tab:red", zorder=3, label="paper")
+        ax.set_xticks(x, [r["name"] for r in rs], rotation=30, ha="right", fontsize=8)
+        ax.set(ylabel=ylabel, title=f"{title}" + (f" — {setting}" if setting else ""))
+        ax.grid(axis="y", alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def deployment_panels(examples: dict[str, dict], area_m: float = 1000.0):
+    """Fig. 2 style: each scheme's final UAV positions over the users (one run per scheme)."""
+    names = list(examples)
+    cols = min(4, max(len(names), 1))
+    rows_ = (len(names) + cols - 1) // cols
+    fig, axes = plt.subplots(rows_, cols, figsize=(3.2 * cols, 3.2 * rows_), squeeze=False)
+    for ax in axes.ravel():
+        ax.set_axis_off()
+    for ax, name in zip(axes.ravel(), names):
+        r = examples[name]
+        ax.set_axis_on()
+        users, prio = np.asarray(r["users_xy"]), np.asarray(r["priority"], dtype=bool)
+        final = np.asarray(r["trajectory_xy"])[-1]
+        ax.scatter(users[~prio, 0], users[~prio, 1], s=6, c="tab:green", alpha=0.6)
+        ax.scatter(users[prio, 0], users[prio, 1], s=14, c="tab:red", marker="*")
+        ax.scatter(final[:, 0], final[:, 1], s=90, c="k", marker="^")
+        ax.set(xlim=(0, area_m), ylim=(0, area_m), aspect="equal", title=name)
+        ax.tick_params(labelsize=6)
+    fig.suptitle("Final UAV positions (^) over priority (*) and normal users, scenario seed of the first run")
+    fig.tight_layout()
+    return fig
+
+
+def rate_cdf_by_scheme(per_scheme: dict[str, tuple[np.ndarray, np.ndarray]]):
+    """Fig. 3 style: per-user rate CDF by tier, pooled over runs, one curve per scheme.
+
+    ``per_scheme``: name -> (rates ``[R, K]``, priority ``[R, K]`` bool)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, tier, want in [(axes[0], "priority users", True), (axes[1], "normal users", False)]:
+        for name, (rates, prio) in per_scheme.items():
+            x = np.sort(np.asarray(rates)[np.asarray(prio) == want])
+            if len(x):
+                ax.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=name)
+        ax.set(xlabel="time-averaged rate [Mbps]", title=tier, ylim=(0, 1))
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("CDF")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def curves_with_bands(curves: dict[str, tuple], xlabel: str, ylabel: str, title: str):
+    """Figs. 4 and the learning curves: IQM per x with its 95 % band, one line per scheme.
+
+    ``curves``: name -> (x ``[T]``, iqm ``[T]``, low ``[T]``, high ``[T]``)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, (x, mid, low, high) in curves.items():
+        (line,) = ax.plot(x, mid, label=name)
+        ax.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
+    ax.set(xlabel=xlabel, ylabel=ylabel, title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def trajectory_of_results(results: dict, area_m: float = 1000.0, title: str = "Trajectories"):
+    """Fig. 6 style from a results.json: the greedy paths of the first evaluation rollout."""
+    paths = np.asarray(results["trajectory_xy"])
+    users = np.asarray(results["users_xy"])
+    fig = trajectories(users, results["priority"], paths.reshape(-1, 2), paths, area_m, title)
+    if "users_xy_slots" in results:  # moving users: their positions over the cycle, faint
+        moving = np.asarray(results["users_xy_slots"]).reshape(-1, 2)
+        fig.axes[0].scatter(moving[:, 0], moving[:, 1], s=1, c="0.6", alpha=0.25, zorder=0, label="users over the cycle")
+        fig.axes[0].legend(loc="upper right", fontsize=7)
+    return fig

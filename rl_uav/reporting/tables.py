@@ -1,74 +1,245 @@
-"""Tables made from saved ``results.json`` files (never from live objects)."""
+"""The comparison's tables, made from saved jobs (``runs.RunSet``), never from live objects.
+
+One row per group and metric: a group is a scheme plus every swept setting that is not
+a seed (so two channel models are never averaged into one row); runs are stratified by
+scenario seed for the intervals (``stats``).
+"""
 
 from __future__ import annotations
 
-import json
-import statistics
+import csv
+import io
+import math
 from collections import defaultdict
-from pathlib import Path
 
-# the paper's reported numbers (Section V), shown beside ours, never tuned to
-PAPER_MBPS = {
-    "RA-QAGC": (59.4, 23.9),
-    "GC-km": (51.7, 17.9),
-    "K-means": (45.2, 15.4),
-    "GC-SNRP": (37.8, 12.6),
-    "iGCVis (GVis&Comm)": (36.7, 11.6),
-    "Random": (33.9, 9.7),
-    "JUTAP": (28.2, 8.4),
+import numpy as np
+
+from rl_uav.reporting.runs import RunSet
+from rl_uav.reporting.stats import iqm_interval, probability_of_improvement
+
+# scheme id (conf/experiment/<id>.yaml) -> (the paper's row name, algo, graph name)
+SCHEMES = {
+    "ra_qagc": ("RA-QAGC", "iql", "ra_qagc"),
+    "gc_kmeans": ("GC-km", "iql", "kmeans"),
+    "kmeans": ("K-means", "static", "kmeans_static"),
+    "gc_snrp": ("GC-SNRP", "iql", "snr"),
+    "igcvis": ("iGCVis (GVis&Comm)", "gnn_ac", "grid"),
+    "random": ("Random", "static", "random"),
+    "jutap": ("JUTAP", "dqn", "grid"),
+    "optimal": ("extra: optimal static", "static", "optimal"),
+    "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
+    "iql_grid": ("extra: IQL on grid", "iql", "grid"),
+    "igcvis_ra_qagc": ("extra: iGCVis on RA-QAGC", "gnn_ac", "ra_qagc"),
+}
+ORDER = list(SCHEMES)
+
+# the paper's reported numbers (Section V), shown beside ours, never tuned to; the
+# paper does not say whether they are final-slot or time-averaged, so both rows get them
+PAPER = {
+    "ra_qagc": {"total_mbps": 59.4, "priority_mbps": 23.9, "median_rate_priority_mbps": 0.85, "median_rate_normal_mbps": 0.55},
+    "gc_kmeans": {"total_mbps": 51.7, "priority_mbps": 17.9},
+    "kmeans": {"total_mbps": 45.2, "priority_mbps": 15.4},
+    "gc_snrp": {"total_mbps": 37.8, "priority_mbps": 12.6},
+    "igcvis": {"total_mbps": 36.7, "priority_mbps": 11.6},
+    "random": {"total_mbps": 33.9, "priority_mbps": 9.7},
+    "jutap": {"total_mbps": 28.2, "priority_mbps": 8.4},
 }
 
+# the paper's pairwise conclusions (Section V): scheme a beats scheme b
+PAPER_CLAIMS = [("ra_qagc", "gc_kmeans"), ("gc_kmeans", "kmeans"), ("kmeans", "gc_snrp"), ("gc_snrp", "random"),
+                ("ra_qagc", "igcvis"), ("ra_qagc", "jutap")]
 
-# (algo, graph) -> the paper's row name; "GC-x" is IQL on the x graph (paper Section V)
-PAPER_SCHEMES = {
-    ("iql", "ra_qagc"): "RA-QAGC",
-    ("iql", "kmeans"): "GC-km",
-    ("iql", "snr"): "GC-SNRP",
-    ("static", "kmeans_static"): "K-means",
-    ("static", "random"): "Random",
-}
+# results.json paths (and three derived from the per-user rates and tiers)
+METRICS = [
+    "final.total_mbps", "final.priority_mbps", "time_avg.total_mbps", "time_avg.priority_mbps",
+    "time_avg.median_rate_priority_mbps", "time_avg.median_rate_normal_mbps", "time_avg.rate_p5_mbps",
+    "final.outage_fraction", "final.jain", "time_avg.outage_fraction", "time_avg.jain", "train_seconds",
+]
+HEADLINE = "time_avg.total_mbps"
+
+
+def paper_name(scheme: str) -> str:
+    """The paper's name of a scheme id, or of ``<algo>@<graph>`` (a run without +experiment)."""
+    if scheme in SCHEMES:
+        return SCHEMES[scheme][0]
+    if "@" in scheme:
+        return scheme_name(*scheme.split("@", 1))
+    return f"extra: {scheme}"
 
 
 def scheme_name(algo: str, graph: str) -> str:
-    """The paper's name of a row, or ``extra: <algo> on <graph>`` for rows the paper does not have."""
-    return PAPER_SCHEMES.get((algo, graph), f"extra: {algo} on {graph}")
+    """The paper's name of an (algo, graph) pair, or ``extra: <algo> on <graph>``."""
+    for name, a, g in SCHEMES.values():
+        if (a, g) == (algo, graph) and not name.startswith("extra"):
+            return name
+    return f"extra: {algo} on {graph}"
 
 
-def collect(root: str | Path) -> list[dict]:
-    """Every results.json under ``root``."""
-    return [json.loads(p.read_text()) | {"_path": str(p.parent)} for p in sorted(Path(root).rglob("results.json"))]
+def metric(results: dict, path: str) -> float:
+    """One metric of a results.json: a dotted path, or a statistic of the per-user rates."""
+    part, _, key = path.partition(".")
+    if key.startswith(("median_rate_", "rate_p5")):
+        rates = np.asarray(results[part]["per_user_mbps"], dtype=float)
+        if key == "rate_p5_mbps":
+            return float(np.quantile(rates, 0.05))
+        prio = np.asarray(results.get("priority", []), dtype=bool)
+        if prio.shape != rates.shape:
+            return math.nan  # older results.json without the tiers
+        tier = rates[prio] if key == "median_rate_priority_mbps" else rates[~prio]
+        return float(np.median(tier)) if len(tier) else math.nan
+    value = results
+    for p in path.split("."):
+        value = value[p]
+    return float(value)
 
 
-def summary_rows(runs: list[dict]) -> list[dict]:
-    """Mean (and count) over seeds of each (algo, graph) pair."""
+def paper_value(scheme: str, path: str):
+    key = path.partition(".")[2] or path
+    return PAPER.get(scheme, {}).get(key, "")
+
+
+def _sort_key(group):
+    scheme, setting = group
+    return (setting, ORDER.index(scheme) if scheme in ORDER else len(ORDER), scheme)
+
+
+def grouped(runs: RunSet) -> dict[tuple[str, str], list[dict]]:
+    """(scheme, setting) -> the finished jobs' results, in the report's order."""
+    swept = runs.swept_keys()
     groups = defaultdict(list)
-    for r in runs:
-        groups[(r["algo"], r["graph"])].append(r)
+    for job in runs.finished:
+        groups[runs.group_of(job, swept)].append(job.results)
+    return dict(sorted(groups.items(), key=lambda kv: _sort_key(kv[0])))
+
+
+def by_task(results: list[dict], path: str) -> dict[int, list[float]]:
+    """Scenario seed (the stratum) -> the runs' values of ``path``."""
+    tasks = defaultdict(list)
+    for r in results:
+        v = metric(r, path)
+        if not math.isnan(v):
+            tasks[int(r.get("scenario_seed", 0))].append(v)
+    return dict(tasks)
+
+
+def summary_rows(runs: RunSet, metrics=METRICS) -> list[dict]:
+    """One row per group and metric: IQM and its 95 % stratified-bootstrap interval."""
     rows = []
-    order = list(PAPER_SCHEMES)
-    for (algo, graph), rs in sorted(groups.items(), key=lambda kv: (order.index(kv[0]) if kv[0] in order else len(order), kv[0])):
-        row = {"scheme": scheme_name(algo, graph), "algo": algo, "graph": graph, "runs": len(rs)}
-        for part in ("time_avg", "final"):
-            for k in ("total_mbps", "priority_mbps", "utility", "outage_fraction", "jain"):
-                values = [r[part][k] for r in rs]
-                row[f"{part}.{k}"] = statistics.fmean(values)
-                row[f"{part}.{k}.std"] = statistics.stdev(values) if len(values) > 1 else 0.0
-        row["train_seconds"] = statistics.fmean(r["train_seconds"] for r in rs)
-        rows.append(row)
+    for (scheme, setting), results in grouped(runs).items():
+        for path in metrics:
+            tasks = by_task(results, path)
+            if not tasks:
+                continue
+            values = np.concatenate([np.asarray(v) for v in tasks.values()])
+            point, low, high = iqm_interval(list(tasks.values()))
+            rows.append({
+                "scheme": scheme, "name": paper_name(scheme), "setting": setting, "metric": path,
+                "runs": len(values), "tasks": len(tasks), "iqm": float(point), "ci_low": float(low), "ci_high": float(high),
+                "mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
+                "paper": paper_value(scheme, path),
+            })
     return rows
 
 
-def markdown(rows: list[dict]) -> str:
-    cols = ["scheme", "algo", "graph", "runs", "time_avg.total_mbps", "time_avg.priority_mbps", "final.total_mbps", "final.priority_mbps",
-            "final.utility", "final.outage_fraction", "final.jain", "train_seconds"]
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+def improvement_rows(runs: RunSet, reference: str = "ra_qagc", metrics=("time_avg.total_mbps", "final.total_mbps")) -> list[dict]:
+    """P(reference > other) for every other scheme in the same setting, per metric."""
+    groups = grouped(runs)
+    rows = []
+    for (scheme, setting), results in groups.items():
+        if scheme == reference or (reference, setting) not in groups:
+            continue
+        for path in metrics:
+            p, low, high, tasks = probability_of_improvement(by_task(groups[reference, setting], path), by_task(results, path))
+            rows.append({"setting": setting, "metric": path, "x": reference, "y": scheme, "p": p, "ci_low": low, "ci_high": high, "tasks": tasks})
+    return rows
 
-    def cell(r, c):
-        if not isinstance(r[c], float):
-            return str(r[c])
-        spread = r.get(f"{c}.std", 0.0)
-        return f"{r[c]:.2f} ± {spread:.2f}" if r["runs"] > 1 and c.endswith("_mbps") else f"{r[c]:.2f}"
 
+def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
+    """Each of the paper's pairwise conclusions under each setting: holds, reversed or unclear."""
+    groups = grouped(runs)
+    settings = sorted({s for _, s in groups})
+    rows = []
+    for setting in settings:
+        for a, b in PAPER_CLAIMS:
+            if (a, setting) not in groups or (b, setting) not in groups:
+                continue
+            p, low, high, tasks = probability_of_improvement(by_task(groups[a, setting], path), by_task(groups[b, setting], path))
+            verdict = "holds" if low > 0.5 else "reversed" if high < 0.5 else "unclear"
+            rows.append({"setting": setting, "claim": f"{paper_name(a)} > {paper_name(b)}", "p": p, "ci_low": low, "ci_high": high,
+                         "tasks": tasks, "verdict": verdict})
+    return rows
+
+
+def to_csv(rows: list[dict]) -> str:
+    cols = ["scheme", "name", "setting", "metric", "runs", "tasks", "iqm", "ci_low", "ci_high", "mean", "std", "paper"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
     for r in rows:
-        lines.append("| " + " | ".join(cell(r, c) for c in cols) + " |")
-    return "\n".join(lines) + "\n(mean ± sample standard deviation over runs)"
+        w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in cols})
+    return buf.getvalue()
+
+
+def _fmt(x: float) -> str:
+    return "—" if x is None or (isinstance(x, float) and math.isnan(x)) else (f"{x:.3g}" if abs(x) < 1 else f"{x:.2f}")
+
+
+MD_COLUMNS = [
+    ("time_avg.total_mbps", "total, time-avg [Mbps]"), ("time_avg.priority_mbps", "priority, time-avg [Mbps]"),
+    ("final.total_mbps", "total, final [Mbps]"), ("final.priority_mbps", "priority, final [Mbps]"),
+    ("time_avg.median_rate_priority_mbps", "median rate, priority [Mbps]"), ("time_avg.median_rate_normal_mbps", "median rate, normal [Mbps]"),
+    ("time_avg.rate_p5_mbps", "5 % rate [Mbps]"), ("time_avg.outage_fraction", "outage"), ("time_avg.jain", "Jain"),
+    ("train_seconds", "training [s]"),
+]
+
+
+def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
+    """results.md: per setting, one line per scheme (IQM [95 % CI], paper's value), then the
+    probability of improvement of RA-QAGC, the paper's claims, and the jobs that did not finish."""
+    rows = summary_rows(runs) if rows is None else rows
+    cell = {(r["scheme"], r["setting"], r["metric"]): r for r in rows}
+    out = ["# Comparison", "",
+           "IQM over runs with its 95 % stratified-bootstrap interval (runs resampled within each scenario seed; "
+           f"rliable's protocol); *paper* is the value the paper reports. {len(runs.finished)} finished jobs, "
+           f"{len(runs.unfinished)} failed or missing.", ""]
+    settings = sorted({r["setting"] for r in rows})
+    for setting in settings:
+        out += [f"## {setting or 'default settings'}", ""]
+        head = ["scheme", "runs"] + [label for _, label in MD_COLUMNS]
+        out += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        schemes = sorted({r["scheme"] for r in rows if r["setting"] == setting}, key=lambda s: _sort_key((s, "")))
+        for s in schemes:
+            line = [paper_name(s), str(cell.get((s, setting, HEADLINE), {}).get("runs", ""))]
+            for path, _ in MD_COLUMNS:
+                r = cell.get((s, setting, path))
+                if r is None:
+                    line.append("")
+                    continue
+                text = f"{_fmt(r['iqm'])} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]"
+                if r["paper"] != "" and path.startswith("time_avg"):
+                    text += f" (paper {r['paper']})"
+                line.append(text)
+            out.append("| " + " | ".join(line) + " |")
+        out.append("")
+    poi = improvement_rows(runs)
+    if poi:
+        out += ["## Probability of improvement of RA-QAGC", "",
+                "P(RA-QAGC > scheme) on a random pair of runs of one scenario seed, averaged over seeds, with its 95 % bootstrap interval.", "",
+                "| setting | scheme | metric | P(RA-QAGC > scheme) | 95 % CI | scenario seeds |", "|---|---|---|---|---|---|"]
+        for r in poi:
+            out.append(f"| {r['setting'] or 'default'} | {paper_name(r['y'])} | {r['metric']} | {r['p']:.2f} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {r['tasks']} |")
+        out.append("")
+    claims = claim_rows(runs)
+    if claims:
+        out += ["## The paper's conclusions under each setting", "",
+                f"On {HEADLINE}: *holds* when the interval of P(a > b) lies above 0.5, *reversed* when below, else *unclear*.", "",
+                "| setting | claim | P(a > b) | 95 % CI | verdict |", "|---|---|---|---|---|"]
+        for r in claims:
+            out.append(f"| {r['setting'] or 'default'} | {r['claim']} | {r['p']:.2f} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {r['verdict']} |")
+        out.append("")
+    if runs.unfinished:
+        out += ["## Jobs that did not finish", "", "| status | scheme | overrides | why |", "|---|---|---|---|"]
+        for j in runs.unfinished:
+            out.append(f"| {j.status} | {j.scheme} | `{' '.join(j.overrides)}` | {j.error.replace('|', '/')} |")
+        out.append("")
+    return "\n".join(out)

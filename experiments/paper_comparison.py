@@ -1,0 +1,120 @@
+"""The paper's comparison end to end: every scheme over seeds, the robustness sweeps, the report.
+
+    python experiments/paper_comparison.py --out experiments/results/paper
+    python experiments/paper_comparison.py --out /tmp/smoke --smoke           # minutes: tiny budgets
+    python experiments/paper_comparison.py --out D --parts main deep --launcher submitit_slurm
+
+Each part is one Hydra multirun (``python -m rl_uav.train -m ...``) into ``OUT/<part>``
+with ``train.resume=auto``: rerunning the same command skips finished jobs and resumes
+interrupted ones from their checkpoints, so a comparison too long for one sitting is
+done in several. Then ``python -m rl_uav.report OUT/<part> ...`` pools every part
+into ``OUT/results.md``, ``results.csv`` and ``figures/``.
+
+Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
+
+- ``main``: the cheap schemes (static and tabular) over ``--seeds`` learning seeds and
+  ``--scenario-seeds`` scenarios;
+- ``deep``: the deep-RL schemes (minutes per run) over ``--deep-seeds`` x ``--deep-scenario-seeds``;
+- ``robust_<name>``: the paper's pairwise conclusions under the choices it leaves open
+  (each part changes one setting from its default; the default is the ``main`` part);
+- ``mobility``: RA-QAGC with users on ``hotspot_cycle`` loops (the paper's Fig. 6).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+CHEAP = ["ra_qagc", "gc_kmeans", "kmeans", "gc_snrp", "random", "optimal", "static_ra_qagc", "iql_grid"]
+DEEP = ["igcvis", "jutap", "igcvis_ra_qagc"]
+CLAIMED = ["ra_qagc", "gc_kmeans", "kmeans", "gc_snrp", "random"]  # the schemes of the paper's ordering
+# one setting changed from its default per part; the defaults (inter_cell, 0.9, nominate, 32) are the main part
+ROBUST = {
+    "robust_co_channel": ["channel.interference=co_channel"],
+    "robust_alpha_0.8": ["channel.alpha_ol=0.8"],
+    "robust_alpha_1.0": ["channel.alpha_ol=1.0"],
+    "robust_prescreen_global": ["graph.prescreen=global"],
+    "robust_chains_1": ["graph.chains=1"],
+}
+SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
+
+
+def seeds(n: int, first: int = 0) -> str:
+    return ",".join(str(first + i) for i in range(n))
+
+
+def parts(args) -> dict[str, list[str]]:
+    """part name -> the overrides of its multirun."""
+    main_seeds = [f"seed={seeds(args.seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
+    robust_seeds = [f"seed={seeds(args.robust_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
+    out = {
+        "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
+        "deep": [f"+experiment={','.join(DEEP)}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
+        "mobility": ["+experiment=ra_qagc", "scenario.mobility=hotspot_cycle", "algo.state=waypoint_time", "seed=0", "scenario.seed=0"],
+    }
+    for name, setting in ROBUST.items():
+        out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
+    return out
+
+
+def launcher_overrides(args) -> list[str]:
+    if args.launcher == "basic":
+        return []
+    extra = [f"hydra.launcher.n_jobs={args.jobs}"] if args.launcher == "joblib" else []
+    if args.launcher == "submitit_local":
+        extra = [f"hydra.launcher.tasks_per_node=1", f"hydra.launcher.timeout_min={args.timeout_min}"]
+    return [f"hydra/launcher={args.launcher}", *extra]
+
+
+def run_part(name: str, overrides: list[str], args) -> int:
+    cmd = [sys.executable, "-m", "rl_uav.train", "-m", *overrides, *(SMOKE if args.smoke else []), *args.extra,
+           "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={args.out / name}", *launcher_overrides(args)]
+    print(f"[{name}] {' '.join(cmd[1:])}", flush=True)
+    env = dict(os.environ)
+    if args.launcher in ("joblib", "submitit_local"):
+        env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: jobs, not threads, fill the cores
+    t0 = time.perf_counter()
+    rc = subprocess.call(cmd, env=env)
+    print(f"[{name}] exit {rc} after {time.perf_counter() - t0:.0f} s", flush=True)
+    return rc
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
+    p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(["main", "deep", *ROBUST, "mobility"]))
+    p.add_argument("--seeds", type=int, default=5, help="learning seeds of the main part")
+    p.add_argument("--scenario-seeds", type=int, default=3)
+    p.add_argument("--robust-seeds", type=int, default=3, help="learning seeds of each robustness part")
+    p.add_argument("--deep-seeds", type=int, default=3)
+    p.add_argument("--deep-scenario-seeds", type=int, default=1)
+    p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])
+    p.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="joblib: parallel jobs")
+    p.add_argument("--timeout-min", type=int, default=60, help="submitit_local: per-job limit")
+    p.add_argument("--smoke", action="store_true", help="tiny budgets: checks the pipeline in minutes, numbers mean nothing")
+    p.add_argument("--no-report", action="store_true")
+    p.add_argument("extra", nargs="*", help="more overrides for every job, e.g. channel.fading=none")
+    args = p.parse_args(argv)
+    table = parts(args)
+    chosen = args.parts or list(table)
+    unknown = [c for c in chosen if c not in table]
+    if unknown:
+        p.error(f"--parts: unknown {', '.join(unknown)}; choose from {', '.join(table)}")
+    failed = [name for name in chosen if run_part(name, table[name], args) != 0]
+    if not args.no_report:
+        dirs = [str(args.out / name) for name in table if (args.out / name).is_dir()]
+        report_dir = args.out / "report"
+        report_dir.mkdir(parents=True, exist_ok=True)
+        # the report writes into its first dir: a folder of its own, with every part after it
+        subprocess.call([sys.executable, "-m", "rl_uav.report", str(report_dir), *dirs])
+    if failed:
+        print(f"parts with failed jobs: {', '.join(failed)} (rerun the same command to retry them)", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

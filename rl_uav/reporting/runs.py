@@ -1,0 +1,137 @@
+"""The jobs of one or more run directories (Hydra multiruns or single runs), read from disk.
+
+A job is a folder with Hydra's ``.hydra/overrides.yaml`` or a ``results.json``. A job
+folder without ``results.json`` is *failed* (it started and did not finish); a job that
+the multirun's sweep asks for and that has no folder at all is *missing*. Both are
+listed by the report, never dropped.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+# override keys that never split groups: seeds are what the statistics run over; the
+# rest is bookkeeping or already in the scheme's name
+NOT_A_GROUP_KEY = {"seed", "+experiment", "experiment", "+algo", "algo", "graph", "train.resume", "train.progress"}
+
+
+def is_seed_key(key: str) -> bool:
+    return key.lstrip("+~") == "seed" or key.endswith(".seed")
+
+
+@dataclass
+class Job:
+    path: Path
+    overrides: list[str]
+    results: dict | None = None
+    error: str = ""  # why a failed or missing job has no results
+    status: str = "ok"  # ok | failed | missing
+
+    @property
+    def assignments(self) -> dict[str, str]:
+        return dict(o.split("=", 1) for o in self.overrides if "=" in o)
+
+    @property
+    def scheme(self) -> str:
+        if self.results is not None:
+            r = self.results
+            return r.get("scheme") or f"{r['algo']}@{r['graph']}"
+        a = self.assignments
+        return a.get("+experiment") or a.get("experiment") or "unknown"
+
+
+@dataclass
+class RunSet:
+    jobs: list[Job] = field(default_factory=list)
+
+    @property
+    def finished(self) -> list[Job]:
+        return [j for j in self.jobs if j.status == "ok"]
+
+    @property
+    def unfinished(self) -> list[Job]:
+        return [j for j in self.jobs if j.status != "ok"]
+
+    def swept_keys(self) -> list[str]:
+        """Override keys with more than one value over all jobs, seeds and scheme keys excepted."""
+        values: dict[str, set] = {}
+        for j in self.jobs:
+            for k, v in j.assignments.items():
+                values.setdefault(k, set()).add(v)
+        keys = set(values) | {k for j in self.jobs for k in j.assignments}
+        swept = []
+        for k in sorted(keys):
+            absent = any(k not in j.assignments for j in self.jobs)
+            if k in NOT_A_GROUP_KEY or is_seed_key(k) or k.startswith("hydra"):
+                continue
+            if len(values.get(k, ())) + absent > 1:
+                swept.append(k)
+        return swept
+
+    def group_of(self, job: Job, swept: list[str]) -> tuple[str, str]:
+        """(scheme, the swept non-seed settings the job sets, as ``key=value, ...``; empty when it
+        sets none: a job that leaves a key at its default joins the default setting)."""
+        a = job.assignments
+        return job.scheme, ", ".join(f"{k.lstrip('+')}={a[k]}" for k in swept if k in a)
+
+
+def _last_log_line(folder: Path) -> str:
+    for log in sorted(folder.glob("*.log")):
+        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
+        if lines:
+            return lines[-1][-200:]
+    return ""
+
+
+def _expected_jobs(root: Path) -> list[frozenset] | None:
+    """The override sets a basic-sweeper multirun at ``root`` launches, or None when unknown."""
+    meta = root / "multirun.yaml"
+    if not meta.exists():
+        return None
+    cfg = yaml.safe_load(meta.read_text()) or {}
+    hydra = cfg.get("hydra", {})
+    if "BasicSweeper" not in str(hydra.get("sweeper", {}).get("_target_", "BasicSweeper")):
+        return None  # an optimiser (Optuna) chooses its jobs as it goes
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides(hydra.get("overrides", {}).get("task", []))
+    axes = []
+    for o in parsed:
+        key = o.get_key_element()
+        if o.is_sweep_override():
+            axes.append([f"{key}={v}" for v in o.sweep_string_iterator()])
+        else:
+            axes.append([f"{key}={o.get_value_element_as_str()}"])
+    return [frozenset(c) for c in itertools.product(*axes)]
+
+
+def collect_runs(*roots: str | Path) -> RunSet:
+    """Every job under each root, plus the sweep's jobs that never started (missing)."""
+    runs = RunSet()
+    for root in map(Path, roots):
+        if not root.is_dir():
+            raise FileNotFoundError(f"{root}: not a directory")
+        folders = {p.parent.parent for p in root.rglob(".hydra/overrides.yaml")}
+        folders |= {p.parent for p in root.rglob("results.json")}
+        if (root / "multirun.yaml").exists():
+            folders.discard(root)  # the sweep's own .hydra is not a job
+        seen = set()
+        for folder in sorted(folders):
+            ov_file = folder / ".hydra" / "overrides.yaml"
+            overrides = list(yaml.safe_load(ov_file.read_text()) or []) if ov_file.exists() else []
+            res_file = folder / "results.json"
+            if res_file.exists():
+                job = Job(folder, overrides, json.loads(res_file.read_text()))
+            else:
+                job = Job(folder, overrides, None, _last_log_line(folder) or "no results.json", "failed")
+            runs.jobs.append(job)
+            seen.add(frozenset(overrides))
+        for expected in _expected_jobs(root) or []:
+            if expected not in seen:
+                runs.jobs.append(Job(root, sorted(expected), None, "never started", "missing"))
+    return runs
