@@ -1,0 +1,64 @@
+"""Named schemes, multiruns under the parallel and cluster launchers, resumable reruns."""
+
+import json
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_module
+
+from rl_uav.reporting.tables import SCHEMES
+
+CONF = Path(__file__).resolve().parents[1] / "conf" / "experiment"
+# tiny budgets: these tests check the plumbing, not the numbers
+TINY = ["scenario.num_users=20", "scenario.horizon=5", "graph.n0=200", "graph.n_cand=20", "graph.m=12", "graph.i_max=100",
+        "graph.chains=2", "eval.fading_draws=2", "train.num_envs=4", "train.episodes=8", "train.progress=false", "logger.figures=false"]
+
+
+@pytest.mark.parametrize("scheme", sorted(SCHEMES))
+def test_each_scheme_config_sets_its_algo_graph_and_name(scheme):
+    from rl_uav.experiment.configs import register
+
+    register()
+    _, algo, graph = SCHEMES[scheme]
+    with initialize_config_module(config_module="rl_uav.conf", version_base="1.3"):
+        cfg = compose("train", overrides=[f"+experiment={scheme}"])
+    assert cfg.scheme == scheme and cfg.algo.name == algo and cfg.graph.name == graph
+    if scheme in ("igcvis", "jutap", "iql_grid"):
+        assert cfg.graph.grid_spacing_m == 100.0  # the deep learners' 100 m grid, for the ablation too
+    assert {p.stem for p in CONF.glob("*.yaml")} == set(SCHEMES)
+
+
+def multirun(run, tmp_path, launcher, name):
+    sweep = tmp_path / name
+    r = run("rl_uav.train", "-m", f"hydra/launcher={launcher}", "+experiment=random,gc_kmeans", "seed=0,1", *TINY,
+            "train.resume=auto", f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return sweep
+
+
+@pytest.mark.parametrize("launcher", ["local", "slurm_local"])
+def test_two_schemes_by_two_seeds_under_a_launcher_end_with_a_report(tmp_path, run, launcher):
+    sweep = multirun(run, tmp_path, launcher, launcher)
+    done = sorted(sweep.rglob("results.json"))
+    assert len(done) == 4
+    assert {json.loads(p.read_text())["scheme"] for p in done} == {"random", "gc_kmeans"}
+    r = run("rl_uav.report", str(sweep), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    md = (sweep / "results.md").read_text()
+    assert "| GC-km | 2 |" in md and "| Random | 2 |" in md and "0 failed or missing" in md
+
+
+def test_a_rerun_with_resume_auto_skips_finished_jobs(tmp_path, run):
+    sweep = multirun(run, tmp_path, "basic", "basic")
+    first = {p: p.read_bytes() for p in sweep.rglob("results.json")}
+    stamp = {p: p.stat().st_mtime_ns for p in first}
+    victim = next(p for p in first if "gc_kmeans" in str(p) and "seed=1" in str(p))
+    victim.unlink()  # as if that job had been killed before it finished
+    again = multirun(run, tmp_path, "basic", "basic")
+    assert again == sweep
+    for p, content in first.items():
+        assert p.read_bytes() == content  # the rerun job ends with the same results (resumed from its checkpoint)
+        if p != victim:
+            assert p.stat().st_mtime_ns == stamp[p]  # finished jobs were skipped, not rewritten
+    skipped = next(d for d in sweep.iterdir() if "random" in d.name and "seed=0" in d.name)
+    assert "already finished" in (skipped / "train.log").read_text()
