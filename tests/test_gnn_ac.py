@@ -67,7 +67,8 @@ def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task):
 def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
     learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, minibatch_size=80), task.env_info(), seed=seed)
     torch.manual_seed(seed)
-    train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=400, num_envs=8, progress=False))
+    # 800 episodes: from 8 evaluation starts, 400 left seed 0 only 7 % above random (2.5x at 800)
+    train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=800, num_envs=8, progress=False))
     greedy, walked = greedy_and_random_utility(task, learner, seed)
-    # margin: at least 25 % above the random policy's time-averaged utility from the same start
+    # margin: at least 25 % above the random policy's time-averaged utility from the same starts
     assert greedy > 1.25 * walked, (greedy, walked)

@@ -117,7 +117,8 @@ class UAVUserGNN(nn.Module):
         dist = (u - here.unsqueeze(-2)).norm(dim=-1, keepdim=True)
         return torch.cat([gain_feature(gain_db), dist], -1)
 
-    def forward(self, position, slot, gain_db, nb_position, nb_gain_db, users):
+    def forward(self, position, slot, gain_db, nb_position, nb_gain_db, users, candidates: bool = True):
+        """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
         b, n, _ = position.shape
         uav = self.uav_in(torch.cat([position, slot.float() / self.horizon], -1))  # [B, N, H]
         usr = self.user_in(users)  # [B, K, H]
@@ -129,6 +130,8 @@ class UAVUserGNN(nn.Module):
         )
         others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
         uav = uav + (self.uav_uav(pair) * others.view(1, n, n, 1)).sum(2) / max(n - 1, 1)
+        if not candidates:
+            return uav, None
         # each candidate move, seen from its own waypoint: the users there, through the same kind of attention
         d = nb_position.shape[2]
         uav_d = uav.unsqueeze(2).expand(b, n, d, -1)
@@ -168,7 +171,7 @@ class CriticHead(nn.Module):
 
     def forward(self, *inputs):
         lead, xs = flat_inputs(*inputs)
-        uav, _ = self.gnn(*xs)
+        uav, _ = self.gnn(*xs, candidates=False)
         pooled = torch.cat([uav.mean(-2), uav.amax(-2)], -1)
         value = self.value(pooled).unsqueeze(-2).expand(*uav.shape[:-1], 1)
         return value.reshape(*lead, *value.shape[1:])
