@@ -65,7 +65,7 @@ def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
-    learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, minibatch_size=80), task.env_info(), seed=seed)
+    learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, entropy_coef=0.01, minibatch_size=80), task.env_info(), seed=seed)
     torch.manual_seed(seed)
     # 800 episodes: from 8 evaluation starts, 400 left seed 0 only 7 % above random (2.5x at 800)
     train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=800, num_envs=8, progress=False))

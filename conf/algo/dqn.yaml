@@ -8,7 +8,7 @@ defaults:
 name: dqn
 hidden: 256
 layers: 2
-lr: 5.0e-4
+lr: 2.5e-4    # swept: 2.5e-4, 5e-4, 1e-3 (README)
 gamma: 0.95
 batch_size: 128
 buffer_size: 20000
@@ -17,7 +17,7 @@ updates_per_slot: 1
 tau: 0.01
 eps_start: 1.0
 eps_end: 0.05
-eps_decay_episodes: 5000
+eps_decay_episodes: 2500   # swept: 2500, 5000
 reward_scale: 0.01
 grad_clip: 10.0
 max_joint_actions: 4096

@@ -7,11 +7,11 @@ defaults:
 
 name: gnn_ac
 hidden: 64
-lr: 1.0e-3
+lr: 1.0e-3   # swept
 gamma: 0.95
 gae_lambda: 0.95
 clip_epsilon: 0.2
-entropy_coef: 0.01
+entropy_coef: 0.001   # swept: 0.001, 0.01 (and lr 3e-4, 1e-3; README)
 critic_coef: 0.5
 epochs: 4
 minibatch_size: 500

@@ -37,7 +37,7 @@ class DQNConfig:
     name: str = "dqn"
     hidden: int = 256
     layers: int = 2
-    lr: float = 5e-4
+    lr: float = 2.5e-4
     gamma: float = 0.95
     batch_size: int = 128
     buffer_size: int = 20_000  # transitions (one per environment and slot)
@@ -46,7 +46,7 @@ class DQNConfig:
     tau: float = 0.01  # SoftUpdate of the target network
     eps_start: float = 1.0
     eps_end: float = 0.05
-    eps_decay_episodes: int = 5000
+    eps_decay_episodes: int = 2500
     reward_scale: float = 0.01  # utility [Mbps] x this = the regression target's reward
     grad_clip: float = 10.0
     max_joint_actions: int = 4096  # D^N above this is refused (a condensed graph's D is dozens)

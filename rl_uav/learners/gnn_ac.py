@@ -41,7 +41,7 @@ class GNNACConfig:
     gamma: float = 0.95
     gae_lambda: float = 0.95
     clip_epsilon: float = 0.2
-    entropy_coef: float = 0.01
+    entropy_coef: float = 0.001
     critic_coef: float = 0.5
     epochs: int = 4  # PPO passes over each batch of episodes
     minibatch_size: int = 500  # transitions (environment x slot) per gradient step
