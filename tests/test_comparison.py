@@ -62,3 +62,17 @@ def test_a_rerun_with_resume_auto_skips_finished_jobs(tmp_path, run):
             assert p.stat().st_mtime_ns == stamp[p]  # finished jobs were skipped, not rewritten
     skipped = next(d for d in sweep.iterdir() if "random" in d.name and "seed=0" in d.name)
     assert "already finished" in (skipped / "train.log").read_text()
+
+
+@pytest.mark.parametrize("preset, interference", [("scale", "co_channel"), ("scale_inter_cell", "inter_cell")])
+def test_scale_presets_compose_beyond_the_paper(preset, interference):
+    from rl_uav.experiment.cli import typed
+    from rl_uav.experiment.configs import register
+
+    register()
+    with initialize_config_module(config_module="rl_uav.conf", version_base="1.3"):
+        cfg = compose("train", overrides=[f"+preset={preset}", "+experiment=ra_qagc"])
+    sc = typed(cfg.scenario, "scenario")
+    assert (sc.num_uavs, sc.num_users, sc.area_m) == (10, 1000, 3000.0)
+    assert cfg.channel.interference == interference and cfg.graph.m == 500 and not cfg.graph.compute_optimum
+    typed(cfg.graph, "graph", num_uavs=sc.num_uavs)  # a valid graph config for 10 UAVs
