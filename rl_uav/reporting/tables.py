@@ -203,6 +203,14 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
            f"rliable's protocol); *paper* is the value the paper reports. {len(runs.finished)} finished jobs, "
            f"{len(runs.unfinished)} failed or missing.", ""]
     settings = sorted({r["setting"] for r in rows})
+    if len(settings) > 1:  # a sweep: every setting on one line per scheme first
+        out += ["## Every setting at a glance", "", "| setting | scheme | runs | total, time-avg | priority, time-avg | total, final |", "|---|---|---|---|---|---|"]
+        for (scheme, setting) in sorted({(r["scheme"], r["setting"]) for r in rows}, key=lambda g: _sort_key(g)):
+            cells = [cell.get((scheme, setting, m)) for m in ("time_avg.total_mbps", "time_avg.priority_mbps", "final.total_mbps")]
+            text = [f"{_fmt(c['iqm'])} [{_fmt(c['ci_low'])}, {_fmt(c['ci_high'])}]" if c else "" for c in cells]
+            runs_ = cells[0]["runs"] if cells[0] else ""
+            out.append(f"| {setting or 'default'} | {paper_name(scheme)} | {runs_} | " + " | ".join(text) + " |")
+        out.append("")
     for setting in settings:
         out += [f"## {setting or 'default settings'}", ""]
         head = ["scheme", "runs"] + [label for _, label in MD_COLUMNS]
