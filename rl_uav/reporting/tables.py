@@ -54,6 +54,7 @@ METRICS = [
     "final.total_mbps", "final.priority_mbps", "time_avg.total_mbps", "time_avg.priority_mbps",
     "time_avg.median_rate_priority_mbps", "time_avg.median_rate_normal_mbps", "time_avg.rate_p5_mbps",
     "final.outage_fraction", "final.jain", "time_avg.outage_fraction", "time_avg.jain", "train_seconds",
+    "env_steps_per_second",
 ]
 HEADLINE = "time_avg.total_mbps"
 
@@ -77,6 +78,9 @@ def scheme_name(algo: str, graph: str) -> str:
 
 def metric(results: dict, path: str) -> float:
     """One metric of a results.json: a dotted path, or a statistic of the per-user rates."""
+    if path == "env_steps_per_second":  # of the training loop: one step of one environment
+        steps = results["episodes"] * len(results["per_slot_total_mbps"])
+        return steps / results["train_seconds"] if steps and results["train_seconds"] > 0 else math.nan
     part, _, key = path.partition(".")
     if key.startswith(("median_rate_", "rate_p5")):
         rates = np.asarray(results[part]["per_user_mbps"], dtype=float)
@@ -189,7 +193,7 @@ MD_COLUMNS = [
     ("final.total_mbps", "total, final [Mbps]"), ("final.priority_mbps", "priority, final [Mbps]"),
     ("time_avg.median_rate_priority_mbps", "median rate, priority [Mbps]"), ("time_avg.median_rate_normal_mbps", "median rate, normal [Mbps]"),
     ("time_avg.rate_p5_mbps", "5 % rate [Mbps]"), ("time_avg.outage_fraction", "outage"), ("time_avg.jain", "Jain"),
-    ("train_seconds", "training [s]"),
+    ("train_seconds", "training [s]"), ("env_steps_per_second", "env-steps/s"),
 ]
 
 
