@@ -66,7 +66,7 @@ def launcher_overrides(args) -> list[str]:
         return []
     extra = [f"hydra.launcher.n_jobs={args.jobs}"] if args.launcher == "joblib" else []
     if args.launcher == "submitit_local":
-        extra = [f"hydra.launcher.tasks_per_node=1", f"hydra.launcher.timeout_min={args.timeout_min}"]
+        extra = ["hydra.launcher.tasks_per_node=1", f"hydra.launcher.timeout_min={args.timeout_min}"]
     return [f"hydra/launcher={args.launcher}", *extra]
 
 
