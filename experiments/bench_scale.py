@@ -75,7 +75,7 @@ def costs(k: int, n: int, m: int) -> dict[str, float]:
 def cost_table() -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; stage 1 = RA-QAGC with {STAGE1['chains']} chains x {STAGE1['i_max']} iterations")
     for axis, sizes in SIZES.items():
-        rows = [(s, costs(**{**BASE, axis: s})) for s in sizes]
+        rows = [(s, costs(**{k.lower(): v for k, v in {**BASE, axis: s}.items()})) for s in sizes]
         names = list(rows[0][1])
         print(f"\n{axis:>5} | " + " | ".join(f"{c:>18}" for c in names) + "   [seconds]")
         for s, c in rows:
