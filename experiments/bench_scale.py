@@ -33,7 +33,7 @@ from rl_uav.learners import LEARNERS
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario, rayleigh_fading, uplink_rates
 
 BASE = {"K": 100, "N": 3, "M": 100}
-SIZES = {"K": [100, 300, 1000, 3000], "N": [3, 5, 10, 20], "M": [50, 100, 200, 500]}
+SIZES = {"K": [100, 300, 1000], "N": [3, 5, 10], "M": [100, 200, 500]}  # up to the scale preset
 STAGE1 = {"chains": 4, "i_max": 500, "compute_optimum": False, "cache_dir": None}
 
 
