@@ -162,11 +162,11 @@ def test_multirun_sweep_writes_results_per_job(tmp_path, run):
     assert seen == {(a, g, s) for a in ("iql", "static") for g in ("ra_qagc", "kmeans") for s in (0, 1)}
     table = run("rl_uav.report", str(tmp_path / "sweep"))
     assert table.returncode == 0, table.stderr
-    for algo in ("iql", "static"):
-        for graph in ("ra_qagc", "kmeans"):
-            assert f"| {algo} | {graph} | 2 |" in table.stdout
+    # jobs without +experiment are named <algo>@<graph>, shown by the paper's row names
+    for name in ("RA-QAGC", "GC-km", "extra: static on ra_qagc", "extra: static on kmeans"):
+        assert f"| {name} | 2 |" in table.stdout
     empty = run("rl_uav.report", str(tmp_path / "nothing-here"))
-    assert empty.returncode == 2 and empty.stderr.startswith("error: no results.json under")
+    assert empty.returncode == 2 and empty.stderr.startswith("error: ") and "nothing-here: not a directory" in empty.stderr
 
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
