@@ -139,3 +139,10 @@ def test_scheme_names_follow_the_paper():
     assert scheme_name("static", "kmeans") == "extra: static on kmeans"  # the snapped-centroid row is not the paper's K-means
     assert paper_name("jutap") == "JUTAP" and paper_name("iql@ra_qagc") == "RA-QAGC" and paper_name("x") == "extra: x"
     assert not math.isnan(iqm([1.0]))
+
+
+def test_a_claim_with_one_run_per_scenario_only_leans(tmp_path):
+    jobs = [([f"+experiment={s}", f"scenario.seed={t}"], results_of(s, 0, t, v + t)) for s, v in [("ra_qagc", 60.0), ("gc_kmeans", 50.0)] for t in range(3)]
+    make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc,gc_kmeans", "scenario.seed=0,1,2"], curves=False)
+    (claim,) = claim_rows(collect_runs(tmp_path / "mr"))
+    assert claim["p"] == pytest.approx(1.0) and claim["verdict"] == "leans holds (1 run per scenario)"

@@ -167,8 +167,13 @@ def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
         for a, b in PAPER_CLAIMS:
             if (a, setting) not in groups or (b, setting) not in groups:
                 continue
-            p, low, high, tasks = probability_of_improvement(by_task(groups[a, setting], path), by_task(groups[b, setting], path))
-            verdict = "holds" if low > 0.5 else "reversed" if high < 0.5 else "unclear"
+            xa, xb = by_task(groups[a, setting], path), by_task(groups[b, setting], path)
+            p, low, high, tasks = probability_of_improvement(xa, xb)
+            few = min(min(len(v) for v in xa.values()), min(len(v) for v in xb.values())) < 2
+            if few:  # one run per scenario: resampling within a scenario cannot spread, so no interval
+                verdict = "leans holds (1 run per scenario)" if p > 0.5 else "leans reversed (1 run per scenario)" if p < 0.5 else "tie"
+            else:
+                verdict = "holds" if low > 0.5 else "reversed" if high < 0.5 else "unclear"
             rows.append({"setting": setting, "claim": f"{paper_name(a)} > {paper_name(b)}", "p": p, "ci_low": low, "ci_high": high,
                          "tasks": tasks, "verdict": verdict})
     return rows
@@ -244,13 +249,17 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
     claims = claim_rows(runs)
     if claims:
         out += ["## The paper's conclusions under each setting", "",
-                f"On {HEADLINE}: *holds* when the interval of P(a > b) lies above 0.5, *reversed* when below, else *unclear*.", "",
+                f"On {HEADLINE}: *holds* when the interval of P(a > b) lies above 0.5, *reversed* when below, else *unclear*; "
+                "with one run per scenario the interval says nothing, so only the side of 0.5 is given (*leans*).", "",
                 "| setting | claim | P(a > b) | 95 % CI | verdict |", "|---|---|---|---|---|"]
         for r in claims:
             out.append(f"| {r['setting'] or 'default'} | {r['claim']} | {r['p']:.2f} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {r['verdict']} |")
         out.append("")
     if runs.unfinished:
-        out += ["## Jobs that did not finish", "", "| status | scheme | overrides | why |", "|---|---|---|---|"]
+        out += ["## Jobs that did not finish", "",
+                "*failed*: a job folder without results.json (the job failed, was killed, or is still running); "
+                "*missing*: asked for by the sweep and never started. The last line of the job's log is shown.", "",
+                "| status | scheme | overrides | why |", "|---|---|---|---|"]
         for j in runs.unfinished:
             out.append(f"| {j.status} | {j.scheme} | `{' '.join(j.overrides)}` | {j.error.replace('|', '/')} |")
         out.append("")
