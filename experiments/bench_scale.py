@@ -33,7 +33,7 @@ from rl_uav.learners import LEARNERS
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario, rayleigh_fading, uplink_rates
 
 BASE = {"K": 100, "N": 3, "M": 100}
-SIZES = {"K": [100, 300, 1000], "N": [3, 5, 10], "M": [100, 200, 500]}  # up to the scale preset
+SIZES = {"K": [100, 1000, 10000], "N": [3, 10, 30], "M": [100, 500, 2000]}  # the scale preset and beyond
 STAGE1 = {"chains": 4, "i_max": 500, "compute_optimum": False, "cache_dir": None}
 
 
