@@ -81,7 +81,7 @@ def main():
     if unknown:
         raise SystemExit(f"error: --variants: unknown {','.join(unknown)}; known: {','.join(VARIANTS)}")
     tc = TrainConfig(episodes=episodes, num_envs=num_envs, checkpoint_every=10**9, progress=False)
-    ev = EvalConfig(fading_draws=1)
+    ev = EvalConfig(fading_draws=1, starts=1)  # one rollout from the single fixed start
     per_variant = {v: [] for v in variants}
     print(f"scenario {args.scenario}: {episodes} episodes x {num_envs} parallel; fraction of the best static utility over the last {TAIL} slots")
     print(f"{'seed':>4} {'variant':<28} {'best':>7} {'median':>6} {'min':>6} {'max':>6} {'cyc':>4} {'coloc':>5} {'s/run':>6}")
