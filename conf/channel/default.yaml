@@ -1,4 +1,4 @@
-# Paper Table 1 channel; alpha_ol, the LoS pair and the weights are SPEC 2 defaults.
+# Paper Table 1 channel; alpha_ol, the LoS pair and the weights are our defaults (README: Interpretations).
 defaults:
   - schema
   - _self_

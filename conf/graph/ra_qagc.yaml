@@ -1,4 +1,4 @@
-# RA-QAGC (paper Algorithm 1, SPEC 3): pre-screen 1000 -> 200, anneal, extract M=100.
+# RA-QAGC (paper Algorithm 1): pre-screen 1000 -> 200, anneal, extract M=100.
 defaults:
   - schema
   - _self_

@@ -1,4 +1,4 @@
-"""Stage 1: the continuous area -> a small waypoint graph (SPEC section 3)."""
+"""Stage 1: the continuous area -> a small waypoint graph."""
 
 from rl_uav.condensation.condensers import CONDENSERS, GraphConfig, condense
 from rl_uav.condensation.graph import WaypointGraph

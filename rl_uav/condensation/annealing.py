@@ -1,4 +1,4 @@
-"""Quantum-inspired annealing over deployments (paper Algorithm 1 lines 2-10; SPEC 3.4).
+"""Quantum-inspired annealing over deployments (paper Algorithm 1 lines 2-10).
 
 Several independent chains run as one tensor program: the state is ``[chains, N]``
 distinct candidate ids; each step n_swap random agents take random candidates not

@@ -1,4 +1,4 @@
-"""Every way rl_uav turns the continuous area into a waypoint graph (SPEC section 3).
+"""Every way rl_uav turns the continuous area into a waypoint graph.
 
 A condenser is ``fn(ctx) -> WaypointGraph``, registered in ``CONDENSERS`` under the
 name that ``graph=<name>`` selects. The shared context draws the N0 candidate pool
@@ -30,7 +30,7 @@ CONDENSER_VERSION = 3
 
 @dataclass
 class GraphConfig:
-    """Stage-1 settings; defaults are the paper's Algorithm 1 and SPEC 3."""
+    """Stage-1 settings; defaults are the paper's Algorithm 1 (README: Interpretations)."""
 
     name: str = "ra_qagc"
     n0: int = 1000

@@ -1,4 +1,4 @@
-"""The rate-aware energy J of a deployment (paper Eq. 5; SPEC 3.3).
+"""The rate-aware energy J of a deployment (paper Eq. 5).
 
 J(s) = -(w_pr R_pri + w_nr R_nr) [Mbps] + lambda * mean_k 10 log10(I_k + 1e-12),
 on the mean channel or a fixed set of common fading samples, averaged over the

@@ -1,4 +1,4 @@
-"""Pre-screening of the N0 random candidates by user nomination (SPEC 3.2).
+"""Pre-screening of the N0 random candidates by user nomination.
 
 The same mechanics serve RA-QAGC (votes weighted by tier, ties by rate) and the
 GC-SNRP baseline (every vote equal, ties by SNR): only what is scored differs.

@@ -1,6 +1,6 @@
 """``GraphEnv``: N UAVs moving on a waypoint graph, as a batched multi-agent TorchRL env.
 
-SPEC 4: agent n's state is its waypoint; its action is an index into the padded
+Agent n's state is its waypoint; its action is an index into the padded
 neighbour list of that waypoint (masked); the next waypoint is the chosen
 neighbour. ``reward="global"`` (the paper): every agent gets the weighted utility
 T[t] in Mbps at the new positions. ``reward="difference"``: agent n gets

@@ -1,4 +1,4 @@
-"""Uplink air-to-ground channel of the RA-QAGC paper (Section II; SPEC section 2).
+"""Uplink air-to-ground channel of the RA-QAGC paper (Section II).
 
 Pure physics: torch only, no RL. Every function works on a leading batch of
 deployments. Internally links are laid out ``[..., N, K]`` (UAV before user) so the
@@ -37,7 +37,7 @@ LOS_PRESETS: dict[str, tuple[float, float]] = {
 
 @dataclass
 class ChannelConfig:
-    """Channel and utility parameters (paper Table 1; defaults fixed by SPEC 2)."""
+    """Channel and utility parameters (paper Table 1; the defaults where it is silent: README, Interpretations)."""
 
     carrier_ghz: float = 2.0
     bandwidth_mhz: float = 20.0

@@ -1,4 +1,4 @@
-"""Ground users: layouts, the priority tier and mobility (SPEC section 1).
+"""Ground users: layouts, the priority tier and mobility.
 
 A scenario is made from its own seed (``scenario.seed``), separate from the
 learning seed, so every algorithm in a comparison sees the same users.
