@@ -32,19 +32,16 @@ from rl_uav.experiment.training import Task
 from rl_uav.learners import LEARNERS
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario, rayleigh_fading, uplink_rates
 
+from bench_channel import rate_per_s  # run as a script: experiments/ is on sys.path
+
 BASE = {"K": 100, "N": 3, "M": 100}
 SIZES = {"K": [100, 1000, 10000], "N": [3, 10, 30], "M": [100, 500, 2000]}  # the scale preset and beyond
 STAGE1 = {"chains": 4, "i_max": 500, "compute_optimum": False, "cache_dir": None}
 
 
 def timed(fn, repeat: int = 3) -> float:
-    fn()  # warm-up
-    best = float("inf")
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
+    """Best-of-``repeat`` seconds per call, after a warm-up (bench_channel's timer)."""
+    return 1.0 / rate_per_s(fn, 1, repeat)
 
 
 def costs(k: int, n: int, m: int) -> dict[str, float]:

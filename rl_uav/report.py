@@ -100,8 +100,9 @@ def make_figures(runs: RunSet, rows: list[dict]) -> dict:
         cycle = " over one mobility cycle" if "users_xy_slots" in fig6 else " (static users)"
         made["fig6_trajectories"] = figures.trajectory_of_results(fig6, title=f"{paper_name(fig6.get('scheme', ''))} trajectories{cycle}")
     learning = {}
+    swept = runs.swept_keys()
     for job in runs.finished:
-        scheme, s = runs.group_of(job, runs.swept_keys())
+        scheme, s = runs.group_of(job, swept)
         if s != setting or job.results.get("episodes", 0) == 0:
             continue
         curve = learning_curve(job.path)

@@ -63,9 +63,8 @@ class RunSet:
         for j in self.jobs:
             for k, v in j.assignments.items():
                 values.setdefault(k, set()).add(v)
-        keys = set(values) | {k for j in self.jobs for k in j.assignments}
         swept = []
-        for k in sorted(keys):
+        for k in sorted(values):
             absent = any(k not in j.assignments for j in self.jobs)
             if k in NOT_A_GROUP_KEY or is_seed_key(k) or k.startswith("hydra"):
                 continue
