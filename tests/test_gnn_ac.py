@@ -39,6 +39,36 @@ def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task
     assert torch.equal(value, value[:, :1].expand_as(value))  # one team value
 
 
+def plain_candidates(gnn, position, slot, gain_db, nb_position, nb_gain_db, users):
+    """The candidate embeddings written the obvious way: every link's features
+    materialised, one query per candidate, one concatenation into ``cand_out``."""
+    b, n, _ = position.shape
+    uav, _ = gnn(position, slot, gain_db, nb_position, nb_gain_db, users, candidates=False)
+    usr = gnn.user_in(users)
+    keys, values = gnn.key(usr), gnn.value(usr)
+    d, k = nb_position.shape[2], users.shape[1]
+    dist = (users[:, None, None, :, :2] - nb_position.unsqueeze(-2)).norm(dim=-1)
+    edge = torch.stack([(nb_gain_db + 100.0) / 10.0, dist], -1)  # [B, N, D, K, 2]
+    q = gnn.query_c(uav).unsqueeze(2).expand(b, n, d, -1)
+    score = torch.einsum("bndh,bkh->bndk", q, keys) * gnn.scale + gnn.edge_score_c(edge).squeeze(-1)
+    w = torch.softmax(score, -1)
+    seen = torch.einsum("bndk,bkh->bndh", w, values) + gnn.edge_value_c(torch.einsum("bndk,bndkc->bndc", w, edge))
+    team = ((uav.sum(1, keepdim=True) - uav) / (n - 1)).unsqueeze(2).expand(b, n, d, -1)
+    return gnn.cand_out(torch.cat([uav.unsqueeze(2).expand(b, n, d, -1), seen, team, nb_position - position.unsqueeze(2)], -1))
+
+
+def test_factored_candidate_attention_equals_the_plain_form(task):
+    learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
+    env = task.env(4, seed=0, **learner.env_options())
+    x = inputs(env.rollout(3, break_when_any_done=False)[:, -1])
+    gnn = learner.actor_net.module.gnn
+    with torch.no_grad():  # random weights, so every term counts (a zero bias would hide a dropped one)
+        for p in gnn.parameters():
+            p.normal_(0, 0.5)
+    _, cand = gnn(*x)
+    torch.testing.assert_close(cand, plain_candidates(gnn, *x), rtol=1e-4, atol=1e-4)
+
+
 def test_exploring_actor_never_takes_an_illegal_move(task):
     from torchrl.collectors import Collector
 

@@ -86,12 +86,18 @@ class UAVUserGNN(nn.Module):
     attention-weighted edge features. Cost is linear in users x links, so the same
     attention runs from every candidate waypoint. Equivariant in the UAVs (shared
     weights, symmetric mean over the others) and invariant to the order of the users.
+
+    The per-link work is what dominates on wide graphs (``B N D K`` links, D = 55 on
+    the RA-QAGC graph against 9 on the grid), so the link terms are written out rather
+    than materialised: f is linear, a candidate's query is its UAV's (one query-key
+    product per UAV, not per move) and the first layer of ``cand_out`` is split into
+    its per-UAV and per-move parts. The function is the same as the plain form.
     """
 
     def __init__(self, hidden: int, horizon: int):
         super().__init__()
         h = hidden
-        self.horizon, self.scale = horizon, h**-0.5
+        self.hidden, self.horizon, self.scale = h, horizon, h**-0.5
         self.uav_in = mlp(3, h, h)  # position, slot
         self.user_in = mlp(3, h, h)  # position, tier
         self.key, self.value = nn.Linear(h, h), nn.Linear(h, h)
@@ -101,29 +107,36 @@ class UAVUserGNN(nn.Module):
         self.uav_uav = mlp(2 * h + 2, h, h)  # [self, other, relative position]
         self.cand_out = mlp(3 * h + 2, h, h)  # [uav, users seen from the candidate, its score context, move vector]
 
-    def attend(self, query, keys, values, edge, edge_score, edge_value):
-        """query [B, *Q, H], keys/values [B, K, H], edge [B, *Q, K, 2] -> [B, *Q, H]."""
-        b, k, h = keys.shape
-        q = query.reshape(b, -1, h)
-        score = torch.einsum("bqh,bkh->bqk", q, keys) * self.scale + edge_score(edge).squeeze(-1).reshape(b, -1, k)
+    def attend(self, query, keys, values, gain, dist, edge_score, edge_value):
+        """query [B, N, H] (one per UAV), keys/values [B, K, H], link features gain/dist
+        [B, N, *D, K] -> [B, N, *D, H]: every row of a UAV's links shares its query."""
+        b, n, h = query.shape
+        k = keys.shape[1]
+        extra = gain.dim() - 3  # 0 for the UAVs' own links, 1 for their candidate moves
+        qk = torch.einsum("bnh,bkh->bnk", query, keys) * self.scale
+        w_s = edge_score.weight[0]
+        score = qk.view(b, n, *([1] * extra), k) + gain * w_s[0] + dist * w_s[1] + edge_score.bias[0]
         w = torch.softmax(score, -1)
-        out = torch.einsum("bqk,bkh->bqh", w, values) + edge_value(torch.einsum("bqk,bqkc->bqc", w, edge.reshape(b, -1, k, 2)))
-        return out.view(*query.shape)
+        mixed = torch.einsum("bqk,bkh->bqh", w.reshape(b, -1, k), values).view(*w.shape[:-1], h)
+        edge_mean = torch.stack([(w * gain).sum(-1), (w * dist).sum(-1)], -1)  # the weighted (gain, distance)
+        return mixed + edge_value(edge_mean)
 
     @staticmethod
     def edges(gain_db, here, users):
-        """(gain feature, distance / area) of every link from ``here`` [B, *Q, 2] to the users [B, K, 3]."""
-        u = users[..., :2].view(users.shape[0], *([1] * (here.dim() - 2)), users.shape[1], 2)
-        dist = (u - here.unsqueeze(-2)).norm(dim=-1, keepdim=True)
-        return torch.cat([gain_feature(gain_db), dist], -1)
+        """(gain feature, distance / area) of every link from ``here`` [B, N, *D, 2] to the users [B, K, 3],
+        each [B, N, *D, K]. Observations, not parameters: no gradient flows here."""
+        b = here.shape[0]
+        dist = torch.cdist(here.reshape(b, -1, 2), users[..., :2], compute_mode="donot_use_mm_for_euclid_dist")
+        return gain_feature(gain_db).squeeze(-1), dist.view(*gain_db.shape)
 
     def forward(self, position, slot, gain_db, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
         b, n, _ = position.shape
+        h = self.hidden
         uav = self.uav_in(torch.cat([position, slot.float() / self.horizon], -1))  # [B, N, H]
         usr = self.user_in(users)  # [B, K, H]
         keys, values = self.key(usr), self.value(usr)
-        uav = uav + self.attend(self.query(uav), keys, values, self.edges(gain_db, position, users), self.edge_score, self.edge_value)
+        uav = uav + self.attend(self.query(uav), keys, values, *self.edges(gain_db, position, users), self.edge_score, self.edge_value)
         # UAV -> UAV: mean over the others of a message on the relative position
         pair = torch.cat(
             [uav.unsqueeze(2).expand(b, n, n, -1), uav.unsqueeze(1).expand(b, n, n, -1), position.unsqueeze(1) - position.unsqueeze(2)], -1
@@ -133,13 +146,16 @@ class UAVUserGNN(nn.Module):
         if not candidates:
             return uav, None
         # each candidate move, seen from its own waypoint: the users there, through the same kind of attention
-        d = nb_position.shape[2]
-        uav_d = uav.unsqueeze(2).expand(b, n, d, -1)
-        seen = self.attend(self.query_c(uav_d), keys, values, self.edges(nb_gain_db, nb_position, users), self.edge_score_c, self.edge_value_c)
+        seen = self.attend(self.query_c(uav), keys, values, *self.edges(nb_gain_db, nb_position, users), self.edge_score_c, self.edge_value_c)
         # what the other UAVs are doing, from this UAV's point of view (already in uav), and the move itself
-        team = (uav.sum(1, keepdim=True) - uav).unsqueeze(2).expand(b, n, d, -1) / max(n - 1, 1)
+        team = (uav.sum(1, keepdim=True) - uav) / max(n - 1, 1)
         move = nb_position - position.unsqueeze(2)
-        return uav, self.cand_out(torch.cat([uav_d, seen, team, move], -1))
+        # cand_out's first layer on [uav, seen, team, move], split: the per-UAV half once per UAV
+        first, rest = self.cand_out[0], self.cand_out[1:]
+        wt = first.weight
+        per_uav = nn.functional.linear(uav, wt[:, :h]) + nn.functional.linear(team, wt[:, 2 * h:3 * h], first.bias)
+        per_move = nn.functional.linear(seen, wt[:, h:2 * h]) + nn.functional.linear(move, wt[:, 3 * h:])
+        return uav, rest(per_uav.unsqueeze(2) + per_move)
 
 
 def flat_inputs(position, slot, gain_db, nb_position, nb_gain_db, users):
