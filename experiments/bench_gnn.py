@@ -24,21 +24,17 @@ the dense column is printed.
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
 
 from rl_uav.learners.gnn_ac import UAVUserGNN
 
+from bench_channel import rate_per_s  # run as a script: experiments/ is on sys.path
+
 
 def best_ms(fn, repeat: int) -> float:
-    fn()  # warm-up
-    best = float("inf")
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best * 1e3
+    """Best-of-``repeat`` milliseconds per call, after a warm-up (bench_channel's timer)."""
+    return 1e3 / rate_per_s(fn, 1, repeat)
 
 
 def case(b: int, n: int, d: int, k: int, h: int, seed: int = 0):

@@ -15,6 +15,8 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
 - ``main``: the cheap schemes (static and tabular) over ``--seeds`` learning seeds and
   ``--scenario-seeds`` scenarios;
 - ``deep``: the deep-RL schemes (minutes per run) over ``--deep-seeds`` x ``--deep-scenario-seeds``;
+- ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
+  55-wide neighbour table makes it the slowest scheme) over ``--ablation-seeds`` on scenario 0;
 - ``robust_<name>``: the paper's pairwise conclusions under the choices it leaves open
   (each part changes one setting from its default; the default is the ``main`` part);
 - ``mobility``: RA-QAGC with users on ``hotspot_cycle`` loops (the paper's Fig. 6).
@@ -30,7 +32,7 @@ import time
 from pathlib import Path
 
 CHEAP = ["ra_qagc", "gc_kmeans", "kmeans", "gc_snrp", "random", "optimal", "static_ra_qagc", "iql_grid"]
-DEEP = ["igcvis", "jutap", "igcvis_ra_qagc"]
+DEEP = ["igcvis", "jutap"]
 CLAIMED = ["ra_qagc", "gc_kmeans", "kmeans", "gc_snrp", "random"]  # the schemes of the paper's ordering
 # one setting changed from its default per part; the defaults (inter_cell, 0.9, nominate, 32) are the main part
 ROBUST = {
@@ -54,6 +56,7 @@ def parts(args) -> dict[str, list[str]]:
     out = {
         "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
         "deep": [f"+experiment={','.join(DEEP)}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
+        "deep_ra_qagc": ["+experiment=igcvis_ra_qagc", f"seed={seeds(args.ablation_seeds)}", "scenario.seed=0"],
         "mobility": ["+experiment=ra_qagc", "scenario.mobility=hotspot_cycle", "algo.state=waypoint_time", "seed=0", "scenario.seed=0"],
     }
     for name, setting in ROBUST.items():
@@ -86,12 +89,13 @@ def run_part(name: str, overrides: list[str], args) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
-    p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(["main", "deep", *ROBUST, "mobility"]))
+    p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(["main", "deep", "deep_ra_qagc", *ROBUST, "mobility"]))
     p.add_argument("--seeds", type=int, default=5, help="learning seeds of the main part")
     p.add_argument("--scenario-seeds", type=int, default=3)
     p.add_argument("--robust-seeds", type=int, default=3, help="learning seeds of each robustness part")
-    p.add_argument("--deep-seeds", type=int, default=3)
-    p.add_argument("--deep-scenario-seeds", type=int, default=1)
+    p.add_argument("--deep-seeds", type=int, default=5)
+    p.add_argument("--deep-scenario-seeds", type=int, default=3)
+    p.add_argument("--ablation-seeds", type=int, default=3, help="learning seeds of deep_ra_qagc")
     p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])
     p.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="joblib: parallel jobs")
     p.add_argument("--timeout-min", type=int, default=60, help="submitit_local: per-job limit")
