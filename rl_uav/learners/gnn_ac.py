@@ -75,7 +75,7 @@ def mlp(*sizes: int) -> nn.Sequential:
 
 
 def gain_feature(gain_db: torch.Tensor) -> torch.Tensor:
-    return ((gain_db + 100.0) / 10.0).unsqueeze(-1)  # ~[-1, 2] for -110..-80 dB
+    return (gain_db + 100.0) / 10.0  # ~[-1, 2] for -110..-80 dB
 
 
 class UAVUserGNN(nn.Module):
@@ -127,7 +127,7 @@ class UAVUserGNN(nn.Module):
         each [B, N, *D, K]. Observations, not parameters: no gradient flows here."""
         b = here.shape[0]
         dist = torch.cdist(here.reshape(b, -1, 2), users[..., :2], compute_mode="donot_use_mm_for_euclid_dist")
-        return gain_feature(gain_db).squeeze(-1), dist.view(*gain_db.shape)
+        return gain_feature(gain_db), dist.view(*gain_db.shape)
 
     def forward(self, position, slot, gain_db, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
