@@ -19,6 +19,8 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   55-wide neighbour table makes it the slowest scheme) over ``--ablation-seeds`` on scenario 0;
 - ``robust_<name>``: the paper's pairwise conclusions under the choices it leaves open
   (each part changes one setting from its default; the default is the ``main`` part);
+- ``robust_deep_<name>``: the deep schemes under the channel settings of ``robust_<name>``
+  over ``--robust-deep-seeds`` x ``--scenario-seeds``;
 - ``mobility``: RA-QAGC with users on ``hotspot_cycle`` loops (the paper's Fig. 6).
 """
 
@@ -42,6 +44,11 @@ ROBUST = {
     "robust_prescreen_global": ["graph.prescreen=global"],
     "robust_chains_1": ["graph.chains=1"],
 }
+# the deep schemes under the channel settings: their grid graph reads neither graph.prescreen
+# nor graph.chains, so under those two settings their runs are the default ones (the report
+# borrows them, and says so)
+ROBUST_DEEP = {name.replace("robust_", "robust_deep_"): setting for name, setting in ROBUST.items()
+               if setting[0].startswith("channel.")}
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
 
 
@@ -61,6 +68,8 @@ def parts(args) -> dict[str, list[str]]:
     }
     for name, setting in ROBUST.items():
         out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
+    for name, setting in ROBUST_DEEP.items():
+        out[name] = [f"+experiment={','.join(DEEP)}", *setting, f"seed={seeds(args.robust_deep_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
     return out
 
 
@@ -89,10 +98,11 @@ def run_part(name: str, overrides: list[str], args) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
-    p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(["main", "deep", "deep_ra_qagc", *ROBUST, "mobility"]))
+    p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(["main", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility"]))
     p.add_argument("--seeds", type=int, default=5, help="learning seeds of the main part")
     p.add_argument("--scenario-seeds", type=int, default=3)
     p.add_argument("--robust-seeds", type=int, default=3, help="learning seeds of each robustness part")
+    p.add_argument("--robust-deep-seeds", type=int, default=1, help="learning seeds of each robust_deep part")
     p.add_argument("--deep-seeds", type=int, default=5)
     p.add_argument("--deep-scenario-seeds", type=int, default=3)
     p.add_argument("--ablation-seeds", type=int, default=3, help="learning seeds of deep_ra_qagc")
