@@ -131,6 +131,22 @@ def test_every_condenser_graph_is_connected_short_and_holds_its_deployment(name,
         assert graph.deployment.unique().numel() == SMALL.num_uavs
 
 
+def test_the_grid_graph_reads_no_prescreen_or_chains_setting(small_scenario):
+    # the report compares grid-graph schemes under these settings through their default runs
+    from rl_uav.reporting.tables import IGNORED_BY_GRAPH
+
+    assert set(IGNORED_BY_GRAPH["grid"]) == {"graph.prescreen", "graph.chains"}
+    base, _ = condense(small_scenario, ChannelConfig(), GraphConfig(name="grid", **FAST))
+    for changed in ({"prescreen": "global"}, {"chains": 1}):
+        other, _ = condense(small_scenario, ChannelConfig(), GraphConfig(name="grid", **(FAST | changed)))
+        assert torch.equal(base.waypoints, other.waypoints) and torch.equal(base.neighbours, other.neighbours)
+        assert torch.equal(base.mask, other.mask) and other.deployment is None
+    # ...whereas the condensed graph does read them
+    ra, _ = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", **FAST))
+    ra_global, _ = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", **(FAST | {"prescreen": "global"})))
+    assert not torch.equal(ra.waypoints, ra_global.waypoints)
+
+
 def test_ra_qagc_deployment_is_at_least_as_good_as_its_chains_and_m_is_respected(small_scenario):
     graph, ctx = condense(small_scenario, ChannelConfig(), GraphConfig(name="ra_qagc", **FAST))
     assert graph.num_waypoints == FAST["m"] + graph.meta["bridging_added"]

@@ -46,7 +46,7 @@ def plain_candidates(gnn, position, slot, gain_db, nb_position, nb_gain_db, user
     uav, _ = gnn(position, slot, gain_db, nb_position, nb_gain_db, users, candidates=False)
     usr = gnn.user_in(users)
     keys, values = gnn.key(usr), gnn.value(usr)
-    d, k = nb_position.shape[2], users.shape[1]
+    d = nb_position.shape[2]
     dist = (users[:, None, None, :, :2] - nb_position.unsqueeze(-2)).norm(dim=-1)
     edge = torch.stack([(nb_gain_db + 100.0) / 10.0, dist], -1)  # [B, N, D, K, 2]
     q = gnn.query_c(uav).unsqueeze(2).expand(b, n, d, -1)

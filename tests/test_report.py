@@ -146,3 +146,23 @@ def test_a_claim_with_one_run_per_scenario_only_leans(tmp_path):
     make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc,gc_kmeans", "scenario.seed=0,1,2"], curves=False)
     (claim,) = claim_rows(collect_runs(tmp_path / "mr"))
     assert claim["p"] == pytest.approx(1.0) and claim["verdict"] == "leans holds (1 run per scenario)"
+
+
+def test_a_grid_graph_scheme_absent_under_a_graph_setting_is_compared_through_its_default_runs(tmp_path):
+    # the grid graph reads no graph.prescreen: iGCVis's default runs stand for it there, said so;
+    # a channel setting changes every scheme, so there nothing is borrowed
+    main = [([f"+experiment={s}", f"seed={i}", f"scenario.seed={t}"], results_of(s, i, t, v + i))
+            for s, v in [("ra_qagc", 60.0), ("igcvis", 40.0)] for i in range(2) for t in range(2)]
+    make_multirun(tmp_path / "main", main, ["+experiment=ra_qagc,igcvis", "seed=0,1", "scenario.seed=0,1"], curves=False)
+    for name, setting, v in [("pre", "graph.prescreen=global", 30.0), ("co", "channel.interference=co_channel", 90.0)]:
+        jobs = [(["+experiment=ra_qagc", setting, f"seed={i}", f"scenario.seed={t}"], results_of("ra_qagc", i, t, v + i)) for i in range(2) for t in range(2)]
+        make_multirun(tmp_path / name, jobs, ["+experiment=ra_qagc", setting, "seed=0,1", "scenario.seed=0,1"], curves=False)
+    runs = collect_runs(tmp_path / "main", tmp_path / "pre", tmp_path / "co")
+    claims = {(c["setting"], c["claim"]): c for c in claim_rows(runs)}
+    assert set(claims) == {("", "RA-QAGC > iGCVis (GVis&Comm)"), ("graph.prescreen=global", "RA-QAGC > iGCVis (GVis&Comm)")}
+    assert claims["", "RA-QAGC > iGCVis (GVis&Comm)"]["verdict"] == "holds"
+    borrowed = claims["graph.prescreen=global", "RA-QAGC > iGCVis (GVis&Comm)"]
+    assert borrowed["p"] == pytest.approx(0.0) and borrowed["verdict"].startswith("reversed (iGCVis (GVis&Comm): the default runs")
+    poi = {(r["setting"], r["y"]): r for r in improvement_rows(runs) if r["metric"] == "time_avg.total_mbps"}
+    assert poi["graph.prescreen=global", "igcvis"]["borrowed"] and not poi["", "igcvis"]["borrowed"]
+    assert ("channel.interference=co_channel", "igcvis") not in poi

@@ -58,6 +58,11 @@ METRICS = [
 ]
 HEADLINE = "time_avg.total_mbps"
 
+# settings a graph does not read: a scheme on that graph, absent under such a setting, is
+# compared through its default-setting runs, which are the same jobs (the grid condenser
+# uses only the area, the hop and graph.grid_spacing_m; test_condense checks it)
+IGNORED_BY_GRAPH = {"grid": ("graph.prescreen", "graph.chains")}
+
 
 def paper_name(scheme: str) -> str:
     """The paper's name of a scheme id, or of ``<algo>@<graph>`` (a run without +experiment)."""
@@ -149,13 +154,31 @@ def improvement_rows(runs: RunSet, reference: str = "ra_qagc", metrics=("time_av
     """P(reference > other) for every other scheme in the same setting, per metric."""
     groups = grouped(runs)
     rows = []
-    for (scheme, setting), results in groups.items():
-        if scheme == reference or (reference, setting) not in groups:
+    settings = sorted({s for _, s in groups})
+    for setting in settings:
+        if (reference, setting) not in groups:
             continue
-        for path in metrics:
-            p, low, high, tasks = probability_of_improvement(by_task(groups[reference, setting], path), by_task(results, path))
-            rows.append({"setting": setting, "metric": path, "x": reference, "y": scheme, "p": p, "ci_low": low, "ci_high": high, "tasks": tasks})
+        for scheme in ORDER + sorted({s for s, _ in groups} - set(ORDER)):
+            results, borrowed = runs_under(groups, scheme, setting)
+            if scheme == reference or results is None:
+                continue
+            for path in metrics:
+                p, low, high, tasks = probability_of_improvement(by_task(groups[reference, setting], path), by_task(results, path))
+                rows.append({"setting": setting, "metric": path, "x": reference, "y": scheme, "p": p, "ci_low": low, "ci_high": high,
+                             "tasks": tasks, "borrowed": borrowed})
     return rows
+
+
+def runs_under(groups: dict, scheme: str, setting: str) -> tuple[list[dict] | None, bool]:
+    """The scheme's runs under ``setting``, or its default runs where its graph reads none of
+    the setting's keys; the flag says the runs are borrowed from the default."""
+    if (scheme, setting) in groups:
+        return groups[scheme, setting], False
+    keys = [kv.partition("=")[0] for kv in setting.split(", ")] if setting else []
+    ignored = IGNORED_BY_GRAPH.get(SCHEMES.get(scheme, ("", "", ""))[2], ())
+    if keys and all(k in ignored for k in keys) and (scheme, "") in groups:
+        return groups[scheme, ""], True
+    return None, False
 
 
 def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
@@ -165,15 +188,19 @@ def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
     rows = []
     for setting in settings:
         for a, b in PAPER_CLAIMS:
-            if (a, setting) not in groups or (b, setting) not in groups:
+            (ra, borrowed_a), (rb, borrowed_b) = runs_under(groups, a, setting), runs_under(groups, b, setting)
+            if ra is None or rb is None:
                 continue
-            xa, xb = by_task(groups[a, setting], path), by_task(groups[b, setting], path)
+            xa, xb = by_task(ra, path), by_task(rb, path)
             p, low, high, tasks = probability_of_improvement(xa, xb)
             few = min(min(len(v) for v in xa.values()), min(len(v) for v in xb.values())) < 2
             if few:  # one run per scenario: resampling within a scenario cannot spread, so no interval
                 verdict = "leans holds (1 run per scenario)" if p > 0.5 else "leans reversed (1 run per scenario)" if p < 0.5 else "tie"
             else:
                 verdict = "holds" if low > 0.5 else "reversed" if high < 0.5 else "unclear"
+            borrowed = [paper_name(x) for x, flag in ((a, borrowed_a), (b, borrowed_b)) if flag]
+            if borrowed:
+                verdict += f" ({', '.join(borrowed)}: the default runs; its graph reads no {setting.partition('=')[0]})"
             rows.append({"setting": setting, "claim": f"{paper_name(a)} > {paper_name(b)}", "p": p, "ci_low": low, "ci_high": high,
                          "tasks": tasks, "verdict": verdict})
     return rows
@@ -244,7 +271,8 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
                 "P(RA-QAGC > scheme) on a random pair of runs of one scenario seed, averaged over seeds, with its 95 % bootstrap interval.", "",
                 "| setting | scheme | metric | P(RA-QAGC > scheme) | 95 % CI | scenario seeds |", "|---|---|---|---|---|---|"]
         for r in poi:
-            out.append(f"| {r['setting'] or 'default'} | {paper_name(r['y'])} | {r['metric']} | {r['p']:.2f} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {r['tasks']} |")
+            name = paper_name(r["y"]) + (" (default runs)" if r["borrowed"] else "")
+            out.append(f"| {r['setting'] or 'default'} | {name} | {r['metric']} | {r['p']:.2f} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {r['tasks']} |")
         out.append("")
     claims = claim_rows(runs)
     if claims:
