@@ -285,3 +285,22 @@ def test_deep_learner_nonsense_is_one_line(args, message, run, tmp_path):
     r = run("rl_uav.train", *args, "scenario.num_users=20", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2, r.stderr[-2000:]
     assert r.stderr.strip().startswith(message) and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_gnn_ac_diagnosis_reads_a_finished_job(tmp_path):
+    # experiments/diagnose_gnn_ac.py rebuilds the job from its overrides and reloads its checkpoint
+    tiny = [t for t in TINY if not t.startswith("algo.eps")]
+    args = [*ALGO["gnn_ac"], *tiny, "train.episodes=40", "logger.figures=false"]
+    train = subprocess.run([sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'job'}"], cwd=tmp_path,
+                           capture_output=True, text=True, timeout=300)
+    assert train.returncode == 0, train.stderr[-3000:]
+    script = Path(__file__).resolve().parents[1] / "experiments" / "diagnose_gnn_ac.py"
+    r = subprocess.run([sys.executable, str(script), str(tmp_path / "job")], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    rows = [line.split("|")[1:-1] for line in r.stdout.splitlines()[2:]]
+    assert [row[1].strip() for row in rows] == ["initial", "trained"]
+    spread = [float(row[2]) for row in rows]
+    assert all(0 <= s < 1e3 for s in spread) and spread[0] != spread[1]  # the checkpoint's weights were loaded
+    assert all(0 <= float(row[3]) <= 1 for row in rows)
+    bad = subprocess.run([sys.executable, str(script), str(tmp_path)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and bad.stderr.strip().endswith("no checkpoint")
