@@ -52,6 +52,13 @@ ROBUST_DEEP = {name.replace("robust_", "robust_deep_"): setting for name, settin
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
 
 
+def count(text: str) -> int:
+    """argparse type: a whole number >= 1 (a seed count, a job count)."""
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}")
+    return int(text)
+
+
 def seeds(n: int, first: int = 0) -> str:
     return ",".join(str(first + i) for i in range(n))
 
@@ -99,16 +106,16 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(["main", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility"]))
-    p.add_argument("--seeds", type=int, default=5, help="learning seeds of the main part")
-    p.add_argument("--scenario-seeds", type=int, default=3)
-    p.add_argument("--robust-seeds", type=int, default=3, help="learning seeds of each robustness part")
-    p.add_argument("--robust-deep-seeds", type=int, default=1, help="learning seeds of each robust_deep part")
-    p.add_argument("--deep-seeds", type=int, default=5)
-    p.add_argument("--deep-scenario-seeds", type=int, default=3)
-    p.add_argument("--ablation-seeds", type=int, default=3, help="learning seeds of deep_ra_qagc")
+    p.add_argument("--seeds", type=count, default=5, help="learning seeds of the main part")
+    p.add_argument("--scenario-seeds", type=count, default=3)
+    p.add_argument("--robust-seeds", type=count, default=3, help="learning seeds of each robustness part")
+    p.add_argument("--robust-deep-seeds", type=count, default=1, help="learning seeds of each robust_deep part")
+    p.add_argument("--deep-seeds", type=count, default=5)
+    p.add_argument("--deep-scenario-seeds", type=count, default=3)
+    p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")
     p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])
-    p.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="joblib: parallel jobs")
-    p.add_argument("--timeout-min", type=int, default=60, help="submitit_local: per-job limit")
+    p.add_argument("--jobs", type=count, default=max(1, os.cpu_count() or 1), help="joblib: parallel jobs")
+    p.add_argument("--timeout-min", type=count, default=60, help="submitit_local: per-job limit")
     p.add_argument("--smoke", action="store_true", help="tiny budgets: checks the pipeline in minutes, numbers mean nothing")
     p.add_argument("--no-report", action="store_true")
     p.add_argument("extra", nargs="*", help="more overrides for every job, e.g. channel.fading=none")

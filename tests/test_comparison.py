@@ -8,7 +8,8 @@ from hydra import compose, initialize_config_module
 
 from rl_uav.reporting.tables import SCHEMES
 
-CONF = Path(__file__).resolve().parents[1] / "conf" / "experiment"
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf" / "experiment"
 # tiny budgets: these tests check the plumbing, not the numbers
 TINY = ["scenario.num_users=20", "scenario.horizon=5", "graph.n0=200", "graph.n_cand=20", "graph.m=12", "graph.i_max=100",
         "graph.chains=2", "eval.fading_draws=2", "train.num_envs=4", "train.episodes=8", "train.progress=false", "logger.figures=false"]
@@ -76,3 +77,19 @@ def test_scale_presets_compose_beyond_the_paper(preset, interference):
     assert (sc.num_uavs, sc.num_users, sc.area_m) == (10, 1000, 3000.0)
     assert cfg.channel.interference == interference and cfg.graph.m == 500 and not cfg.graph.compute_optimum
     typed(cfg.graph, "graph", num_uavs=sc.num_uavs)  # a valid graph config for 10 UAVs
+
+
+def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_and_checks_its_counts():
+    import argparse
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("paper_comparison", ROOT / "experiments" / "paper_comparison.py")
+    pc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pc)
+    args = argparse.Namespace(seeds=5, scenario_seeds=3, robust_seeds=2, robust_deep_seeds=1, deep_seeds=5, deep_scenario_seeds=3, ablation_seeds=3)
+    deep = {name: ov for name, ov in pc.parts(args).items() if name.startswith("robust_deep_")}
+    assert sorted(deep) == ["robust_deep_alpha_0.8", "robust_deep_alpha_1.0", "robust_deep_co_channel"]
+    assert deep["robust_deep_co_channel"] == ["+experiment=igcvis,jutap", "channel.interference=co_channel", "seed=0", "scenario.seed=0,1,2"]
+    with pytest.raises(SystemExit) as e:
+        pc.main(["--out", "unused", "--robust-deep-seeds", "0"])
+    assert e.value.code == 2

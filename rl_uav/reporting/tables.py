@@ -60,7 +60,8 @@ HEADLINE = "time_avg.total_mbps"
 
 # settings a graph does not read: a scheme on that graph, absent under such a setting, is
 # compared through its default-setting runs, which are the same jobs (the grid condenser
-# uses only the area, the hop and graph.grid_spacing_m; test_condense checks it)
+# uses only the area, the hop and graph.grid_spacing_m;
+# test_the_grid_graph_reads_no_prescreen_or_chains_setting checks it)
 IGNORED_BY_GRAPH = {"grid": ("graph.prescreen", "graph.chains")}
 
 
@@ -158,7 +159,7 @@ def improvement_rows(runs: RunSet, reference: str = "ra_qagc", metrics=("time_av
     for setting in settings:
         if (reference, setting) not in groups:
             continue
-        for scheme in ORDER + sorted({s for s, _ in groups} - set(ORDER)):
+        for scheme in sorted({s for s, _ in groups}, key=lambda s: _sort_key((s, ""))):
             results, borrowed = runs_under(groups, scheme, setting)
             if scheme == reference or results is None:
                 continue
