@@ -27,9 +27,12 @@ from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task, finished_results, resume_state_for, train_and_evaluate
 from rl_uav.learners import LEARNERS
 from rl_uav.physics import make_scenario
+from rl_uav.planners import PLANNERS, without_hop_limit
 from rl_uav.reporting import figures
 
 register()
+#: what ``+algo=<name>`` may choose: the learners, and the planners (yardsticks that know the model)
+POLICIES = {**LEARNERS, **PLANNERS}
 log = logging.getLogger("rl_uav.train")
 
 
@@ -37,7 +40,7 @@ log = logging.getLogger("rl_uav.train")
 def main(cfg: DictConfig) -> float:
     """Returns the time-averaged total throughput: the objective a sweeper (Optuna) maximises."""
     if "algo" not in cfg:
-        raise ConfigError("algo", f"is required: add +algo=<{'|'.join(LEARNERS)}>")
+        raise ConfigError("algo", f"is required: add +algo=<{'|'.join(POLICIES)}>")
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")
     graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
@@ -50,8 +53,14 @@ def main(cfg: DictConfig) -> float:
         return float(done["time_avg"]["total_mbps"])
     resume_state = resume_state_for(cfg, out, log=log.info)
     graph = graph_for(scenario, channel, graph_cfg, log=log.info)
+    planner = PLANNERS.get(algo_cfg.name)
+    if planner is not None and not planner.hop_limited:
+        graph = without_hop_limit(graph)
     task = Task(scenario, channel, graph)
-    learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), int(cfg.seed))
+    if planner is not None:  # a planner knows the model: users, channel and graph
+        learner = planner(algo_cfg, task, int(cfg.seed))
+    else:  # a learner sees the env's observations and specs only
+        learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), int(cfg.seed))
     results = train_and_evaluate(cfg, task, learner, out, resume_state, log=log.info)
     if cfg.logger.figures:
         save_figures(task, results, out, cfg.logger.exp_name)
@@ -67,11 +76,11 @@ def main(cfg: DictConfig) -> float:
 def check_learner(algo_cfg) -> None:
     """``algo.name`` must name the algorithm whose group was chosen (``+algo=<name>``)."""
     name = getattr(algo_cfg, "name", None)
-    if name not in LEARNERS:
-        raise ConfigError("algo.name", f"must be one of {', '.join(LEARNERS)}", name)
-    schema = LEARNERS[name].config_class
+    if name not in POLICIES:
+        raise ConfigError("algo.name", f"must be one of {', '.join(POLICIES)}", name)
+    schema = POLICIES[name].config_class
     if type(algo_cfg) is not schema:
-        chosen = next((n for n, lr in LEARNERS.items() if lr.config_class is type(algo_cfg)), type(algo_cfg).__name__)
+        chosen = next((n for n, lr in POLICIES.items() if lr.config_class is type(algo_cfg)), type(algo_cfg).__name__)
         raise ConfigError("algo.name", f"is {name} but the algo group is {chosen}: choose the algorithm with +algo={name}, not algo.name")
 
 

@@ -76,11 +76,12 @@ SCHEMAS: dict[str, type] = {
 
 
 def register() -> None:
-    """Store every group schema as ``<group>/schema``, each algorithm's as ``algo/<name>_schema``."""
+    """Store every group schema as ``<group>/schema``, each algorithm's (learner or planner) as ``algo/<name>_schema``."""
     from rl_uav.learners import LEARNERS
+    from rl_uav.planners import PLANNERS
 
     cs = ConfigStore.instance()
     for group, node in SCHEMAS.items():
         cs.store(group=group, name="schema", node=node)
-    for name, learner in LEARNERS.items():
+    for name, learner in {**LEARNERS, **PLANNERS}.items():
         cs.store(group="algo", name=f"{name}_schema", node=learner.config_class)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -107,7 +108,9 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     env = task.env(tc.num_envs, seed, **learner.env_options())
     progress = train(learner, env, tc, logger, out / CHECKPOINT, print_, resume_state, log)
 
-    evaluation = greedy_evaluation(task, learner, ev, seed)
+    t0 = time.perf_counter()
+    evaluation = greedy_evaluation(task, learner, ev, seed)  # a planner plans here
+    eval_seconds = time.perf_counter() - t0
     results = {
         "scheme": scheme_of(cfg),
         "config_sha256": config_sha256(cfg),
@@ -118,12 +121,15 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
         "episodes": progress.episodes,
         **{k: evaluation[k] for k in ("time_avg", "final")},
         "train_seconds": progress.train_seconds,
+        "eval_seconds": eval_seconds,
         **{k: evaluation[k] for k in ("per_slot_total_mbps", "per_slot_utility", "trajectory")},
         "trajectory_xy": task.graph.waypoints[torch.tensor(evaluation["trajectory"])].tolist(),  # [T+1, N, 2] m
         "num_waypoints": task.graph.num_waypoints,
         "priority": task.scenario.priority.int().tolist(),  # per user, for the per-tier statistics
         "users_xy": task.scenario.users[0].tolist(),  # first snapshot, [K, 2] m
     }
+    if hasattr(learner, "summary"):  # a planner: what it found (deployment, its mean-channel U, the search)
+        results["planner"] = learner.summary()
     if task.scenario.users.shape[0] > 1:  # moving users: where they are in each slot, [T, K, 2] m
         slots = task.scenario.snapshot_index(torch.arange(1, task.scenario.cfg.horizon + 1))
         results["users_xy_slots"] = task.scenario.users[slots].tolist()

@@ -1,0 +1,11 @@
+# Yardstick: a model-based planner that knows the users `horizon` slots ahead (receding horizon)
+defaults:
+  - tracker_schema
+  - _self_
+
+name: tracker
+horizon: 1          # 1: the best joint legal move for the next slot; H: coordinate ascent over H-slot paths
+joint_limit: 20000  # horizon 1: exhaustive over the D^N joint moves up to this many, else coordinate ascent
+max_rounds: 10
+init: static_best   # start each search from the flight to static_best (hover: from staying put)
+exhaustive_limit: ${graph.exhaustive_limit}

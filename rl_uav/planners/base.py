@@ -1,0 +1,59 @@
+"""The planner interface: a model-based policy that the experiment runs like a learner.
+
+A planner is constructed with the whole task (users, channel, graph), because knowing
+the model is what makes it a yardstick; it does not train (``trains`` is False), and
+it is scored by the same greedy rollouts, fixed starts and fading draws as every
+learner. Its decisions use the mean channel only, so they are the same in every
+fading draw.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+
+from rl_uav.learners.base import Learner
+from rl_uav.planners.utility import SlotUtility
+
+
+class Planner(Learner):
+    #: False: the planner may jump anywhere (the oracle); the experiment then runs it on
+    #: the same waypoints with every pair connected
+    hop_limited = True
+
+    def __init__(self, cfg, task, seed: int):
+        super().__init__(cfg, task.env_info(), seed)
+        self.task = task
+        self.graph = task.graph
+        self.utility = SlotUtility(task.graph, task.scenario, task.channel)
+
+    @property
+    def trains(self) -> bool:
+        return False
+
+    def env_options(self) -> dict:
+        return {"reward": "global"}
+
+    def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
+        """Where the UAVs at ``waypoint`` ``[B, N]`` go for slot ``slot + 1``, ``[B, N]``."""
+        raise NotImplementedError
+
+    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        agents = td.get("agents")
+        waypoint = agents.get("waypoint")
+        slots = agents.get("slot")[..., 0, 0]
+        if not bool((slots == slots[0]).all()):
+            raise ValueError(f"{type(self).__name__}: the parallel episodes must step in lockstep (one slot for all)")
+        # rollouts in the same state take the same decision: plan once per distinct state
+        states, inverse = torch.unique(waypoint, dim=0, return_inverse=True)
+        target = self.next_waypoints(states, int(slots[0]))[inverse]
+        td.set(("agents", "action"), action_towards(agents.get("neighbours"), agents.get("action_mask"), target))
+        return td
+
+
+def action_towards(neighbours: torch.Tensor, mask: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """The action index ``[B, N]`` whose neighbour is ``target`` ``[B, N]`` (it must be legal)."""
+    hit = (neighbours == target.unsqueeze(-1)) & mask
+    if not bool(hit.any(-1).all()):
+        raise ValueError("planner: a target waypoint is not a legal move")
+    return hit.float().argmax(-1)

@@ -1,0 +1,63 @@
+"""``oracle``: the best deployment of every slot, with no hop limit: an upper bound.
+
+In slot t the UAVs are at argmax_D U(D, t) over deployments of N UAVs on the waypoints
+(exhaustive within ``exhaustive_limit``, one pass for every snapshot, else greedy
+additions and swaps per snapshot). It runs on the same waypoints with every pair
+connected, so it is scored by the same greedy rollouts, starts and fading draws as
+everything else; its time average is (1/T) sum_t U(D_t*, t) >= every hop-limited policy's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import torch
+
+from rl_uav.condensation import WaypointGraph
+from rl_uav.condensation.graph import neighbour_table
+from rl_uav.errors import check_range
+from rl_uav.planners.base import Planner
+from rl_uav.planners.utility import best_subsets
+
+
+@dataclass
+class OracleConfig:
+    name: str = "oracle"
+    exhaustive_limit: int = 20_000_000  # C(M + N - 1, N) above this: greedy additions + swaps per snapshot
+
+    def validate(self, prefix: str = "algo") -> OracleConfig:
+        check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
+        return self
+
+
+def without_hop_limit(graph: WaypointGraph) -> WaypointGraph:
+    """The same waypoints (same ids, same deployment) with an edge between every pair."""
+    neighbours, mask = neighbour_table(graph.waypoints, float("inf"))
+    meta = {**graph.meta, "hop_limit": False}
+    return WaypointGraph(graph.waypoints, neighbours, mask, graph.hop_m, graph.deployment, dict(graph.diagnostics), meta)
+
+
+def best_per_snapshot(utility, num_waypoints: int, limit: int) -> tuple[torch.Tensor, torch.Tensor, str]:
+    """(the best deployment of every snapshot ``[S, N]``, its U ``[S]``, the search used)."""
+    s = utility.table.num_snapshots
+    return best_subsets(utility.per_snapshot, num_waypoints, utility.num_uavs, s, limit)
+
+
+class Oracle(Planner):
+    config_class = OracleConfig
+    hop_limited = False
+
+    @cached_property
+    def per_snapshot_best(self) -> torch.Tensor:
+        ids, self.values, self.search = best_per_snapshot(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)
+        return ids
+
+    def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
+        best = self.per_snapshot_best[self.utility.snapshot(slot + 1)]
+        return best.expand_as(waypoint)
+
+    def summary(self) -> dict:
+        weights = self.utility.slot_weights()
+        _ = self.per_snapshot_best
+        return {"mean_channel_utility": float(self.values @ weights), "search": self.search}

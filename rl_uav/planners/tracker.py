@@ -1,0 +1,157 @@
+"""``tracker``: a model-based planner that knows the users ``horizon`` slots ahead.
+
+What a practitioner would try before RL. Every slot t, from the joint position p, it
+plans the UAVs' next H = min(horizon, T - t) positions to maximise
+sum_{h=1..H} U(p_{t+h}, t+h) under the hop limit (each UAV moves to a neighbour of
+its waypoint, or hovers), takes the first move and plans again next slot (a receding
+horizon).
+
+- ``horizon: 1`` with at most ``joint_limit`` joint moves (D^N): exhaustive over them,
+  so the move is the best joint legal move for the next slot.
+- Otherwise, coordinate ascent over UAVs: each UAV in turn takes its best H-slot path
+  against the others' planned paths (exact for one UAV: dynamic programming over the
+  graph, H x M utilities), until a round improves no UAV's path (or ``max_rounds``).
+  The search starts from the better of two plans: the previous slot's plan (its
+  tail, held at the end) and ``init``: ``static_best`` (default) flies the fewest-hop
+  path to the ``static_best`` deployment and holds, so with the whole episode as the
+  horizon the tracker is never below ``static_best`` in mean-channel utility, and
+  every re-plan is at least as good as keeping the old plan; ``hover`` starts from
+  staying put (a weaker local search, kept for comparison).
+
+Decisions use the mean channel, so they do not depend on the fading draw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from rl_uav.errors import check_choice, check_range
+from rl_uav.planners.base import Planner
+from rl_uav.planners.static_best import StaticBest, StaticBestConfig
+
+
+@dataclass
+class TrackerConfig:
+    name: str = "tracker"
+    horizon: int = 1  # slots planned ahead (receding horizon); >= scenario.horizon: the whole remaining episode
+    joint_limit: int = 20_000  # horizon 1: exhaustive over the D^N joint moves up to this many
+    max_rounds: int = 10  # coordinate-ascent rounds per plan
+    init: str = "static_best"  # static_best: start the search from the flight to static_best | hover
+    exhaustive_limit: int = 20_000_000  # init=static_best: its search (exhaustive up to C(M, N) = this)
+
+    def validate(self, prefix: str = "algo") -> TrackerConfig:
+        check_range(f"{prefix}.horizon", self.horizon, 1, 100_000)
+        check_range(f"{prefix}.joint_limit", self.joint_limit, 1, 10**8)
+        check_range(f"{prefix}.max_rounds", self.max_rounds, 1, 10_000)
+        check_choice(f"{prefix}.init", self.init, ["static_best", "hover"])
+        check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
+        return self
+
+
+class Tracker(Planner):
+    config_class = TrackerConfig
+
+    def __init__(self, cfg: TrackerConfig, task, seed: int):
+        super().__init__(cfg, task, seed)
+        self.warm: dict[tuple, torch.Tensor] = {}  # (slot, joint position) -> the plan made for it one slot earlier
+        self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit), task, seed) if cfg.init == "static_best" else None
+
+    def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
+        h = min(self.cfg.horizon, self.info.horizon - slot)
+        if h < 1:  # past the horizon (a rollout longer than T): hover
+            return waypoint
+        n, d = waypoint.shape[1], self.graph.max_degree
+        if h == 1 and d**n <= self.cfg.joint_limit:
+            return self.best_joint_move(waypoint, slot)
+        plan = self.coordinate_ascent(waypoint, slot, h)  # [B, H, N]
+        for path in plan:  # remember each plan's tail for the next slot (one per distinct state)
+            self.warm[(slot + 1, tuple(path[0].tolist()))] = path[1:]
+        return plan[:, 0]
+
+    def best_joint_move(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
+        """The legal joint move ``[B, N]`` with the highest U in slot + 1 (exhaustive)."""
+        b, n = waypoint.shape
+        d = self.graph.max_degree
+        digits = torch.cartesian_prod(*[torch.arange(d)] * n).view(-1, n) if n > 1 else torch.arange(d).unsqueeze(1)
+        agents = torch.arange(n)
+        nb, mask = self.graph.neighbours[waypoint], self.graph.mask[waypoint]  # [B, N, D]
+        joint = nb[:, agents, digits]  # [B, D^N, N]
+        legal = mask[:, agents, digits].all(-1)
+        u = self.utility(joint, slot + 1).masked_fill(~legal, float("-inf"))
+        return joint[torch.arange(b), u.argmax(-1)]
+
+    def initial_plan(self, waypoint: torch.Tensor, slot: int, h: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """(plan ``[B, H, N]``, its value ``[B]``): the better of ``init`` and the tail of last
+        slot's plan for this state (held at the end)."""
+        if self.static is None:
+            plan = waypoint.unsqueeze(1).expand(-1, h, -1).clone()
+        else:  # the flight to static_best, then holding it
+            steps, here = [], waypoint
+            for t in range(slot, slot + h):
+                here = self.static.next_waypoints(here, t)
+                steps.append(here)
+            plan = torch.stack(steps, 1)
+        value = self.plan_value(plan, slot)
+        tails = [self.warm.get((slot, tuple(row.tolist()))) for row in waypoint]
+        have = [i for i, tail in enumerate(tails) if tail is not None and tail.shape[0] > 0]
+        if have:
+            warm = plan[have].clone()
+            for j, i in enumerate(have):
+                tail = tails[i][:h]
+                warm[j] = torch.cat([tail, tail[-1:].expand(h - tail.shape[0], -1)])
+            warm_value = self.plan_value(warm, slot)
+            better = warm_value > value[have]
+            rows = torch.tensor(have)[better]
+            plan[rows], value[rows] = warm[better], warm_value[better]
+        return plan, value
+
+    def plan_value(self, plan: torch.Tensor, slot: int) -> torch.Tensor:
+        slots = slot + 1 + torch.arange(plan.shape[1])
+        return self.utility(plan, slots.unsqueeze(0)).sum(-1)  # [B]
+
+    def coordinate_ascent(self, waypoint: torch.Tensor, slot: int, h: int) -> torch.Tensor:
+        plan, value = self.initial_plan(waypoint, slot, h)
+        for _ in range(self.cfg.max_rounds):
+            improved = torch.zeros(waypoint.shape[0], dtype=torch.bool)
+            # Gauss-Seidel over UAVs: each best-responds to the others' latest paths (a
+            # joint DP is M^N states; one UAV's is M)
+            for agent in range(waypoint.shape[1]):
+                path, new_value = self.best_path(waypoint, plan, agent, slot)
+                better = new_value > value + 1e-6 * value.abs().clamp_min(1.0)
+                plan[better, :, agent] = path[better]
+                value = torch.where(better, new_value, value)
+                improved |= better
+            if not bool(improved.any()):
+                break
+        return plan
+
+    def best_path(self, waypoint: torch.Tensor, plan: torch.Tensor, agent: int, slot: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """UAV ``agent``'s best H-slot path ``[B, H]`` from its waypoint against the others'
+        paths in ``plan`` ``[B, H, N]``, and the plan's value with it ``[B]`` (Viterbi)."""
+        b, h, n = plan.shape
+        m = self.graph.num_waypoints
+        trial = plan.unsqueeze(2).expand(b, h, m, n).clone()
+        trial[..., agent] = torch.arange(m)
+        slots = (slot + 1 + torch.arange(h)).view(1, h, 1)
+        u = self.utility(trial, slots)  # [B, H, M]: U with this UAV at m in slot t+1+h
+        nb, mask = self.graph.neighbours, self.graph.mask  # [M, D]
+        value = u[:, -1]  # best value from slot t+h on, per waypoint there
+        step = []
+        for i in range(h - 2, -1, -1):  # backward over the plan's slots
+            best, arg = value[:, nb].masked_fill(~mask, float("-inf")).max(-1)  # [B, M]
+            step.append(nb[torch.arange(m).unsqueeze(0), arg])  # [B, M]: the next waypoint from each m
+            value = u[:, i] + best
+        step.reverse()
+        rows = torch.arange(b)
+        here = waypoint[:, agent]
+        first = value[rows.unsqueeze(1), nb[here]].masked_fill(~mask[here], float("-inf"))  # [B, D]
+        total, pick = first.max(-1)
+        path = [nb[here, pick]]
+        for nxt in step:
+            path.append(nxt[rows, path[-1]])
+        return torch.stack(path, 1), total
+
+    def summary(self) -> dict:
+        return {"horizon": self.cfg.horizon, "init": self.cfg.init, "plans_cached": len(self.warm)}

@@ -1,0 +1,137 @@
+"""What the planners know and learners never see: the mean-channel utility of any
+deployment in any slot, searches over deployments, and hop distances on the graph.
+
+U(D, t) is the weighted utility T of Section 2 (w_pr sum R_pri + w_nr sum R_nr, Mbps)
+of UAVs at waypoints D during slot t, on the mean channel (no fading draw), with the
+users of slot t's snapshot. A planner optimises U; its result is then scored by the
+same faded greedy rollouts as every learner.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from rl_uav.condensation import WaypointGraph
+from rl_uav.condensation.exhaustive import greedy_swap_best, unrank_combinations
+from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
+
+#: deployments evaluated per call (each [N, K] links): bounds the memory of a search
+CHUNK_LINKS = 2**22
+
+
+class SlotUtility:
+    """U(D, t) of waypoint deployments ``[..., N]``, batched, chunked to bounded memory."""
+
+    def __init__(self, graph: WaypointGraph, scenario: Scenario, channel: ChannelConfig):
+        self.scenario, self.channel = scenario, channel
+        self.table = CandidateGainTable(graph.waypoints, scenario.users, scenario.cfg.altitude_m, channel)
+        self.weights = tier_weights(scenario.priority, channel)
+        self.horizon = scenario.cfg.horizon
+        self.num_uavs = scenario.cfg.num_uavs
+
+    def snapshot(self, slot):
+        return self.scenario.snapshot_index(slot)
+
+    def __call__(self, ids: torch.Tensor, slot: torch.Tensor | int) -> torch.Tensor:
+        """U of ``ids`` ``[..., N]`` in ``slot`` (an int, or a long tensor broadcastable to
+        ``ids.shape[:-1]``), ``[...]``."""
+        snap = self.snapshot(slot)
+        lead = ids.shape[:-1]
+        if isinstance(snap, int):
+            snap_flat = None
+        else:
+            snap_flat = torch.as_tensor(snap).expand(lead).reshape(-1)
+        flat = ids.reshape(-1, ids.shape[-1])
+        step = max(1, CHUNK_LINKS // (flat.shape[1] * self.scenario.num_users))
+        out = []
+        for i in range(0, flat.shape[0], step):  # chunks of deployments, to bound memory
+            s = snap if snap_flat is None else snap_flat[i : i + step]
+            gains = self.table.gains(flat[i : i + step], s)
+            out.append(weighted_utility_mbps(uplink_from_gains(gains, self.channel).rate_bps, self.weights))
+        return torch.cat(out).view(lead) if out else ids.new_zeros(lead, dtype=torch.float32)
+
+    def per_snapshot(self, ids: torch.Tensor) -> torch.Tensor:
+        """U of ``ids`` ``[B, N]`` against every user snapshot, ``[B, S]``."""
+        s = self.table.num_snapshots
+        snaps = torch.arange(s)
+        b = ids.shape[0]
+        return self(ids.unsqueeze(1).expand(b, s, ids.shape[-1]), snaps.unsqueeze(0).expand(b, s))
+
+    def slot_weights(self) -> torch.Tensor:
+        """How often each snapshot is the users' snapshot over slots 1..T, normalised ``[S]``:
+        the time average of U over an episode is ``per_snapshot @ slot_weights``."""
+        snaps = self.snapshot(torch.arange(1, self.horizon + 1))
+        return torch.bincount(snaps, minlength=self.table.num_snapshots).float() / self.horizon
+
+
+def best_subsets(score, num_waypoints: int, num_uavs: int, num_objectives: int, limit: int) -> tuple[torch.Tensor, torch.Tensor, str]:
+    """The best deployment of N UAVs on the waypoints for each of Q objectives at once.
+
+    ``score(ids [B, N]) -> [B, Q]`` (higher is better). A deployment is a multiset: two
+    UAVs may share a waypoint, as they may in the environment (the second then serves
+    nobody), so the result bounds every policy's. Exhaustive over all C(M + N - 1, N)
+    multisets when that is within ``limit`` (one pass serves every objective); else, per
+    objective, greedy additions then best single swaps over distinct waypoints until
+    none improves (a local optimum). Returns (ids ``[Q, N]``, scores ``[Q]``,
+    "exhaustive" or "greedy_swap").
+    """
+    total = math.comb(num_waypoints + num_uavs - 1, num_uavs)
+    if total <= limit:
+        best = torch.full((num_objectives,), float("-inf"))
+        best_ids = torch.zeros(num_objectives, num_uavs, dtype=torch.long)
+        chunk = max(256, 2**16 // num_objectives)  # deployments per call of score
+        shift = torch.arange(num_uavs)
+        for start in range(0, total, chunk):
+            # c_0 < c_1 < ... over M + N - 1 items, minus (0, 1, ..., N-1): a multiset of waypoints
+            ids = unrank_combinations(torch.arange(start, min(total, start + chunk)), num_waypoints + num_uavs - 1, num_uavs) - shift
+            s = score(ids)  # [B, Q]
+            top, arg = s.max(0)
+            better = top > best
+            best = torch.where(better, top, best)
+            best_ids[better] = ids[arg[better]]
+        return best_ids, best, "exhaustive"
+    ids = torch.stack([greedy_swap_best(lambda d, q=q: -score(d)[:, q], num_waypoints, num_uavs) for q in range(num_objectives)])
+    return ids, score(ids).gather(1, torch.arange(num_objectives).unsqueeze(1)).squeeze(1), "greedy_swap"
+
+
+def hop_distances(graph: WaypointGraph) -> torch.Tensor:
+    """Fewest hops between every pair of waypoints ``[M, M]`` (breadth-first, all sources at once)."""
+    m = graph.num_waypoints
+    adj = torch.zeros(m, m, dtype=torch.bool)
+    adj[torch.arange(m).unsqueeze(1).expand_as(graph.neighbours)[graph.mask], graph.neighbours[graph.mask]] = True
+    dist = torch.full((m, m), m, dtype=torch.long)  # m = unreachable (the graphs are connected)
+    reached = torch.eye(m, dtype=torch.bool)
+    dist[reached] = 0
+    hops = 0
+    while True:  # one round per hop: the graph's diameter, a handful
+        hops += 1
+        new = (reached.float() @ adj.float() > 0) & ~reached
+        if not bool(new.any()):
+            return dist
+        dist[new] = hops
+        reached |= new
+
+
+def assign_targets(start: torch.Tensor, targets: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
+    """Which target waypoint each UAV flies to: the assignment of ``targets`` ``[N]`` to the
+    UAVs at ``start`` ``[R, N]`` with the fewest total hops, ``[R, N]`` (first of ties)."""
+    r, n = start.shape
+    if math.factorial(n) <= 40320:  # N <= 8: every permutation at once
+        perms = torch.tensor(list(_permutations(n)), dtype=torch.long)  # [P, N]
+        cost = dist[start.unsqueeze(1), targets[perms].unsqueeze(0)].sum(-1)  # [R, P]
+        return targets[perms[cost.argmin(1)]]
+    from scipy.optimize import linear_sum_assignment
+
+    out = torch.empty_like(start)
+    for i in range(r):  # large fleets: the Hungarian method, one start deployment at a time
+        rows, cols = linear_sum_assignment(dist[start[i].unsqueeze(1), targets.unsqueeze(0)].numpy())
+        out[i, torch.as_tensor(rows)] = targets[torch.as_tensor(cols)]
+    return out
+
+
+def _permutations(n: int):
+    import itertools
+
+    return itertools.permutations(range(n))
