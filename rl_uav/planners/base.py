@@ -21,11 +21,12 @@ class Planner(Learner):
     #: the same waypoints with every pair connected
     hop_limited = True
 
-    def __init__(self, cfg, task, seed: int):
+    def __init__(self, cfg, task, seed: int, utility: SlotUtility | None = None):
+        """``utility``: one to share with other planners on the same task (and its searches)."""
         super().__init__(cfg, task.env_info(), seed)
         self.task = task
         self.graph = task.graph
-        self.utility = SlotUtility(task.graph, task.scenario, task.channel)
+        self.utility = utility or SlotUtility(task.graph, task.scenario, task.channel)
 
     @property
     def trains(self) -> bool:

@@ -36,7 +36,14 @@ class StaticBestConfig:
 
 
 def best_static_deployment(utility, num_waypoints: int, limit: int) -> tuple[torch.Tensor, float, str]:
-    """(D* ``[N]``, its time-averaged U, the search used)."""
+    """(D* ``[N]``, its time-averaged U, the search used); made once per utility and limit."""
+    key = ("static_best", num_waypoints, limit)
+    if key not in utility.searches:
+        utility.searches[key] = _search(utility, num_waypoints, limit)
+    return utility.searches[key]
+
+
+def _search(utility, num_waypoints: int, limit: int) -> tuple[torch.Tensor, float, str]:
     weights = utility.slot_weights()  # [S]
 
     def score(ids):

@@ -53,10 +53,12 @@ class TrackerConfig:
 class Tracker(Planner):
     config_class = TrackerConfig
 
-    def __init__(self, cfg: TrackerConfig, task, seed: int):
-        super().__init__(cfg, task, seed)
+    def __init__(self, cfg: TrackerConfig, task, seed: int, utility=None):
+        super().__init__(cfg, task, seed, utility)
         self.warm: dict[tuple, torch.Tensor] = {}  # (slot, joint position) -> the plan made for it one slot earlier
-        self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit), task, seed) if cfg.init == "static_best" else None
+        self.static = None
+        if cfg.init == "static_best":
+            self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit), task, seed, self.utility)
 
     def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
         h = min(self.cfg.horizon, self.info.horizon - slot)

@@ -17,8 +17,9 @@ from rl_uav.condensation import WaypointGraph
 from rl_uav.condensation.exhaustive import greedy_swap_best, unrank_combinations
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
 
-#: deployments evaluated per call (each [N, K] links): bounds the memory of a search
-CHUNK_LINKS = 2**22
+#: links ([N, K] per deployment) evaluated per call: small enough to stay in cache
+#: (measured here: 0.69 M deployments/s at 2^18 links, N = 3, K = 100, against 0.33 at 2^22)
+CHUNK_LINKS = 2**18
 
 
 class SlotUtility:
@@ -30,6 +31,7 @@ class SlotUtility:
         self.weights = tier_weights(scenario.priority, channel)
         self.horizon = scenario.cfg.horizon
         self.num_uavs = scenario.cfg.num_uavs
+        self.searches: dict = {}  # searches already made on this utility (planners sharing it reuse them)
 
     def snapshot(self, slot):
         return self.scenario.snapshot_index(slot)

@@ -30,6 +30,11 @@ SCHEMES = {
     "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
     "iql_grid": ("extra: IQL on grid", "iql", "grid"),
     "igcvis_ra_qagc": ("extra: iGCVis on RA-QAGC", "gnn_ac", "ra_qagc"),
+    # yardsticks that need no learning (rl_uav.planners), on the RA-QAGC graph by default
+    "static_best": ("extra: static_best", "static_best", "ra_qagc"),
+    "static_best_hold": ("extra: static_best held from slot 0", "static_best", "ra_qagc"),
+    "tracker": ("extra: tracker", "tracker", "ra_qagc"),
+    "oracle": ("extra: oracle", "oracle", "ra_qagc"),
 }
 ORDER = list(SCHEMES)
 
