@@ -315,3 +315,15 @@ def _migrate(cfg, xy, hotspot_of, centres, g) -> torch.Tensor:
     in_hot = hotspot_of >= 0
     shift[:, in_hot] = (along.unsqueeze(-1) * (venue - centres))[:, hotspot_of[in_hot]]
     return (xy.unsqueeze(0) + shift).clamp(0, cfg.area_m)
+
+
+def write_trace_csv(scenario: Scenario, path: str | Path) -> None:
+    """Write the users of ``scenario`` as a trace (``user,x,y,priority,slot``, one row per user and
+    slot, slots 0..horizon-1) that ``mobility=trace`` reads back to the same positions (to 0.01 m)."""
+    from rl_uav.atomic import atomic_write
+
+    snaps = scenario.snapshot_index(torch.arange(scenario.cfg.horizon))
+    lines = ["user,x,y,priority,slot"]
+    for t, s in enumerate(snaps.tolist()):  # one block of K rows per slot
+        lines += [f"{k},{x:.2f},{y:.2f},{int(p)},{t}" for k, ((x, y), p) in enumerate(zip(scenario.users[s].tolist(), scenario.priority.tolist()))]
+    atomic_write(path, lambda tmp: Path(tmp).write_text("\n".join(lines) + "\n"))
