@@ -21,7 +21,11 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   (each part changes one setting from its default; the default is the ``main`` part);
 - ``robust_deep_<name>``: the deep schemes under the channel settings of ``robust_<name>``
   over ``--robust-deep-seeds`` x ``--scenario-seeds``;
-- ``mobility``: RA-QAGC with users on ``hotspot_cycle`` loops (the paper's Fig. 6).
+- ``mobility_<kind>``: moving users, on every mobility preset (``MOBILE``: the paper's Fig. 6
+  cycle, migrating crowds, walkers, vehicles) over ``--mobility-seeds`` x ``--scenario-seeds``:
+  ``mobility_yardsticks`` (static_best, its hold from slot 0, the tracker, the oracle),
+  ``mobility_static`` (the static schemes), ``mobility_tabular`` (the IQL schemes with the
+  slot in the state) and ``mobility_deep`` (over ``--robust-deep-seeds``).
 """
 
 from __future__ import annotations
@@ -49,6 +53,10 @@ ROBUST = {
 # borrows them, and says so)
 ROBUST_DEEP = {name.replace("robust_", "robust_deep_"): setting for name, setting in ROBUST.items()
                if setting[0].startswith("channel.")}
+MOBILE = ["paper_mobile", "migration", "walk", "vehicle"]  # conf/scenario/<preset>.yaml
+YARDSTICKS = ["static_best", "static_best_hold", "tracker", "oracle"]
+TABULAR = ["ra_qagc", "gc_kmeans", "gc_snrp", "iql_grid"]
+STATIC = ["kmeans", "random", "static_ra_qagc"]
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
 
 
@@ -71,8 +79,13 @@ def parts(args) -> dict[str, list[str]]:
         "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
         "deep": [f"+experiment={','.join(DEEP)}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
         "deep_ra_qagc": ["+experiment=igcvis_ra_qagc", f"seed={seeds(args.ablation_seeds)}", "scenario.seed=0"],
-        "mobility": ["+experiment=ra_qagc", "scenario.mobility=hotspot_cycle", "algo.state=waypoint_time", "seed=0", "scenario.seed=0"],
     }
+    mobile = [f"scenario={','.join(MOBILE)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
+    out["mobility_yardsticks"] = [f"+experiment={','.join(YARDSTICKS)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]
+    out["mobility_static"] = [f"+experiment={','.join(STATIC)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]
+    # the slot in the state: with moving users the best move depends on the time
+    out["mobility_tabular"] = [f"+experiment={','.join(TABULAR)}", "algo.state=waypoint_time", *mobile, f"seed={seeds(args.mobility_seeds)}"]
+    out["mobility_deep"] = [f"+experiment={','.join(DEEP)}", *mobile, f"seed={seeds(args.robust_deep_seeds)}"]
     for name, setting in ROBUST.items():
         out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
     for name, setting in ROBUST_DEEP.items():
@@ -105,11 +118,13 @@ def run_part(name: str, overrides: list[str], args) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
-    p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(["main", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility"]))
+    p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
+        ["main", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep"]))
     p.add_argument("--seeds", type=count, default=5, help="learning seeds of the main part")
     p.add_argument("--scenario-seeds", type=count, default=3)
     p.add_argument("--robust-seeds", type=count, default=3, help="learning seeds of each robustness part")
     p.add_argument("--robust-deep-seeds", type=count, default=1, help="learning seeds of each robust_deep part")
+    p.add_argument("--mobility-seeds", type=count, default=3, help="learning seeds of each mobility part but the deep one")
     p.add_argument("--deep-seeds", type=count, default=5)
     p.add_argument("--deep-scenario-seeds", type=count, default=3)
     p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")

@@ -29,7 +29,7 @@ from rl_uav.atomic import atomic_write
 from rl_uav.reporting import figures
 from rl_uav.reporting.runs import RunSet, collect_runs
 from rl_uav.reporting.stats import iqm_interval
-from rl_uav.reporting.tables import grouped, markdown, paper_name, summary_rows, to_csv
+from rl_uav.reporting.tables import HEADLINE, YARDSTICKS, grouped, markdown, paper_name, summary_rows, to_csv, without_algo_keys
 
 FIG4_SCHEMES = ("ra_qagc", "igcvis", "jutap")
 CURVE_TAG = "train/total_mbps"
@@ -65,6 +65,27 @@ def _primary_setting(groups) -> str:
     return counts.most_common(1)[0][0]
 
 
+def best_learner_and_tracker(groups, rows: list[dict]) -> dict[str, dict] | None:
+    """{title: results} of the learner with the best time-averaged IQM in a moving-users setting
+    that has a tracker, and of the tracker, on the same (first) scenario seed; None if there is none."""
+    best = None
+    for r in rows:
+        if r["metric"] != HEADLINE or r["scheme"] in YARDSTICKS or ("tracker", without_algo_keys(r["setting"])) not in groups:
+            continue
+        res = groups[r["scheme"], r["setting"]]
+        if "users_xy_slots" in res[0] and res[0].get("episodes", 0) > 0 and (best is None or r["iqm"] > best["iqm"]):
+            best = r
+    if best is None:
+        return None
+    learner, tracker = groups[best["scheme"], best["setting"]], groups["tracker", without_algo_keys(best["setting"])]
+    seed = min(int(r.get("scenario_seed", 0)) for r in tracker)
+    pick = [next((r for r in res if int(r.get("scenario_seed", 0)) == seed), None) for res in (learner, tracker)]
+    if None in pick:
+        return None
+    where = f"{without_algo_keys(best['setting']) or 'default'}, scenario seed {seed}"
+    return {f"{paper_name(best['scheme'])} (best learner; {where})": pick[0], f"tracker ({where})": pick[1]}
+
+
 def make_figures(runs: RunSet, rows: list[dict]) -> dict:
     groups = grouped(runs)
     setting = _primary_setting(groups)
@@ -93,10 +114,14 @@ def make_figures(runs: RunSet, rows: list[dict]) -> dict:
             slot_curves[paper_name(s)] = (np.arange(1, len(mid) + 1), mid, low, high)
     if slot_curves:
         made["fig4_sum_rate_over_slots"] = figures.curves_with_bands(slot_curves, "slot", "total throughput [Mbps]", "Sum rate over the slots (greedy)" + note)
-    # Fig. 6: RA-QAGC with moving users if any setting has them, else the primary setting's
+    # Fig. 6: with moving users and a tracker, the best learner's paths beside the tracker's over
+    # one cycle; else RA-QAGC with moving users if any setting has them, else the primary setting's
+    pair = best_learner_and_tracker(groups, rows)
     moving = [r for (scheme, _), res in groups.items() if scheme == "ra_qagc" for r in res if "users_xy_slots" in r]
     fig6 = moving[0] if moving else (mine.get("ra_qagc") or next(iter(mine.values())))[0]
-    if "trajectory_xy" in fig6:
+    if pair:
+        made["fig6_trajectories"] = figures.trajectories_side_by_side(pair)
+    elif "trajectory_xy" in fig6:
         cycle = " over one mobility cycle" if "users_xy_slots" in fig6 else " (static users)"
         made["fig6_trajectories"] = figures.trajectory_of_results(fig6, title=f"{paper_name(fig6.get('scheme', ''))} trajectories{cycle}")
     learning = {}

@@ -124,14 +124,23 @@ def test_static_best_flies_the_fewest_hops_to_its_deployment_then_holds():
 
 def test_yardsticks_run_as_named_schemes_and_report_beside_the_learners(tmp_path, run):
     tiny = ["scenario.num_users=30", "scenario.horizon=6", "scenario.mobility=hotspot_cycle", "graph.n0=300", "graph.n_cand=30",
-            "graph.m=20", "graph.i_max=200", "graph.chains=4", "eval.fading_draws=4", "logger.figures=false", "train.progress=false"]
-    r = run("rl_uav.train", "-m", "+experiment=static_best,static_best_hold,tracker,oracle", *tiny, f"hydra.sweep.dir={tmp_path / 'y'}", cwd=tmp_path)
+            "graph.m=20", "graph.i_max=200", "graph.chains=4", "eval.fading_draws=4", "logger.figures=false", "train.progress=false",
+            "train.episodes=8", "train.num_envs=4"]
+    r = run("rl_uav.train", "-m", "+experiment=static_best,static_best_hold,tracker,oracle", *tiny, f"hydra.sweep.dir={tmp_path / 'y' / 'plan'}", "hydra.sweep.subdir=${hydra.job.num}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    r = run("rl_uav.train", "-m", "+experiment=ra_qagc", "algo.state=waypoint_phase", *tiny,
+            f"hydra.sweep.dir={tmp_path / 'y' / 'learn'}", "hydra.sweep.subdir=${hydra.job.num}", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     by = {r_["scheme"]: r_ for r_ in (json.loads(p.read_text()) for p in (tmp_path / "y").rglob("results.json"))}
-    assert set(by) == {"static_best", "static_best_hold", "tracker", "oracle"}
+    assert set(by) == {"static_best", "static_best_hold", "tracker", "oracle", "ra_qagc"}
     assert by["tracker"]["planner"]["horizon"] == 1 and by["static_best"]["planner"]["search"] == "exhaustive"
     rep = run("rl_uav.report", str(tmp_path / "y"), cwd=tmp_path)
     assert rep.returncode == 0, rep.stderr[-2000:]
     md = (tmp_path / "y" / "results.md").read_text()
     for name in ("extra: static_best", "extra: static_best held from slot 0", "extra: tracker", "extra: oracle"):
         assert f"| {name} |" in md
+    # the learner, with its own algo.state, is judged against the yardsticks of its scenario
+    against = md.split("## Against the yardsticks")[1].split("\n## ")[0]
+    assert "| default | extra: static_best | 1 |" in against and "| 1.00 |" in against.split("extra: static_best |")[1].split("\n")[0]
+    assert "| algo.state=waypoint_phase | RA-QAGC | 1 |" in against
+    assert (tmp_path / "y" / "figures" / "fig6_trajectories.png").is_file()

@@ -6,8 +6,10 @@ neighbour. ``reward="global"`` (the paper): every agent gets the weighted utilit
 T[t] in Mbps at the new positions. ``reward="difference"``: agent n gets
 T - T(without UAV n), computed exactly from N+1 deployments that share the slot's
 fading draw; T stays the potential of the game (a unilateral move changes both by
-the same amount) and a UAV co-located with another earns 0. An episode is
-``horizon`` slots and ends there.
+the same amount) and a UAV co-located with another earns 0. ``reward_channel="mean"``
+computes the reward on the mean channel (no fading draw) while the reported metrics
+stay faded: a learner then learns from the expected utility of its positions instead
+of one noisy draw of it. An episode is ``horizon`` slots and ends there.
 
 Keys (batch ``[B]``, group ``"agents"`` with shape ``[B, N]``):
     ("agents", "waypoint")      long [B, N]     current waypoint ids
@@ -55,6 +57,7 @@ from rl_uav.errors import check_choice
 
 INFO_KEYS = ("total_mbps", "priority_mbps", "outage_fraction", "utility")
 REWARDS = ("global", "difference")
+REWARD_CHANNELS = ("faded", "mean")
 
 
 class GraphEnv(EnvBase):
@@ -70,8 +73,11 @@ class GraphEnv(EnvBase):
         fixed_start: torch.Tensor | None = None,
         reward: str = "global",
         user_features: bool = False,
+        reward_channel: str = "faded",
     ):
         check_choice("algo.reward", reward, REWARDS)
+        check_choice("algo.reward_channel", reward_channel, REWARD_CHANNELS)
+        self.reward_channel = reward_channel
         super().__init__(batch_size=torch.Size([batch_size]), device="cpu")
         self.reward_mode = reward
         self.user_features = user_features
@@ -186,6 +192,9 @@ class GraphEnv(EnvBase):
         up = uplink_from_gains(gains, self.channel, fading)
         metrics = uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights, with_jain=False)
         utility = metrics["utility"]
+        if self.reward_channel == "mean" and fading is not None:  # the reward on the mean channel
+            fading = None
+            utility = weighted_utility_mbps(uplink_from_gains(gains, self.channel).rate_bps, self.weights)
         if self.reward_mode == "global":
             return metrics, utility.unsqueeze(-1).expand(-1, self.num_agents).clone()
         return metrics, utility.unsqueeze(-1) - self.utility_without_each(gains, fading)

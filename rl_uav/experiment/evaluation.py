@@ -68,7 +68,7 @@ def greedy_evaluation(task, learner, ev, seed: int) -> dict:
     """Greedy rollouts from the fixed starts, one per fading draw: time-averaged and final-slot metrics."""
     rollouts = eval_rollouts(task, ev)
     # the observations the learner needs; the global reward (metrics come from the info keys)
-    options = {k: v for k, v in learner.env_options().items() if k != "reward"}
+    options = {k: v for k, v in learner.env_options().items() if k not in ("reward", "reward_channel")}
     env = task.env(rollouts, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev, rollouts), **options)
     td = env.rollout(env.horizon, policy=learner.as_module(explore=False), break_when_any_done=False)
     nxt = td.get("next")

@@ -31,6 +31,17 @@ each agent's signal. ``explore: round_robin`` is a final phase: from
 ``round_robin_start`` of the epsilon schedule on, one agent at a time explores
 (agent n for ``explore_block`` episodes, then agent n+1) while the others act
 greedily, so an agent improves against a fixed team instead of a moving one.
+
+For moving users (``state``, ``step_size``, ``reward_channel``; beyond the paper):
+``state: waypoint_phase`` puts the slot in the state coarsely, as one of ``phases``
+equal phases of the horizon (M x P states instead of M x (T+1): time dependence
+learnt from P times fewer samples per state); like ``waypoint_time`` it treats T
+as terminal. ``step_size: visits`` steps each Q cell by
+max(alpha_min, n^-omega) on its n-th update (n^-omega with omega in (1/2, 1] is the
+classic schedule under which tabular Q-learning converges with noisy rewards;
+Even-Dar and Mansour 2003), instead of the constant alpha that keeps Q noisy.
+``reward_channel: mean`` asks the environment for the reward on the mean channel
+(the metrics stay faded).
 """
 
 from __future__ import annotations
@@ -52,13 +63,18 @@ class IQLConfig:
     eps_start: float = 1.0
     eps_end: float = 0.05
     eps_decay_episodes: int = 5000  # linear decay from eps_start to eps_end
-    state: str = "waypoint"  # waypoint | waypoint_time
+    state: str = "waypoint"  # waypoint | waypoint_time | waypoint_phase
+    phases: int = 10  # waypoint_phase: the horizon in this many equal phases
     q_init: float = 0.0
     update: str = "slot"  # slot (online, Algorithm 1) | episode (policy frozen per batch of episodes)
     reward: str = "global"  # global (the paper: T) | difference (T - T without the agent)
     explore: str = "independent"  # independent (every agent) | round_robin (one agent at a time)
     explore_block: int = 20  # round_robin: episodes per agent's turn
     round_robin_start: float = 0.5  # round_robin: from this fraction of eps_decay_episodes on (before: independent)
+    step_size: str = "constant"  # constant (alpha, the paper) | visits (max(alpha_min, n^-omega) on a cell's n-th update)
+    omega: float = 0.7
+    alpha_min: float = 0.01
+    reward_channel: str = "faded"  # faded (the paper) | mean: the reward on the mean channel
 
     def validate(self, prefix: str = "algo") -> IQLConfig:
         check_range(f"{prefix}.alpha", self.alpha, 0, 1, lo_open=True)
@@ -66,13 +82,18 @@ class IQLConfig:
         check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)
         check_range(f"{prefix}.eps_end", self.eps_end, 0, self.eps_start)
         check_range(f"{prefix}.eps_decay_episodes", self.eps_decay_episodes, 1, 10**9)
-        check_choice(f"{prefix}.state", self.state, ["waypoint", "waypoint_time"])
+        check_choice(f"{prefix}.state", self.state, ["waypoint", "waypoint_time", "waypoint_phase"])
+        check_range(f"{prefix}.phases", self.phases, 1, 100_000)
         check_range(f"{prefix}.q_init", self.q_init, -1e9, 1e9)
         check_choice(f"{prefix}.update", self.update, ["slot", "episode"])
         check_choice(f"{prefix}.reward", self.reward, ["global", "difference"])
         check_choice(f"{prefix}.explore", self.explore, ["independent", "round_robin"])
         check_range(f"{prefix}.explore_block", self.explore_block, 1, 10**9)
         check_range(f"{prefix}.round_robin_start", self.round_robin_start, 0, 1)
+        check_choice(f"{prefix}.step_size", self.step_size, ["constant", "visits"])
+        check_range(f"{prefix}.omega", self.omega, 0.5, 1, lo_open=True)
+        check_range(f"{prefix}.alpha_min", self.alpha_min, 0, 1)
+        check_choice(f"{prefix}.reward_channel", self.reward_channel, ["faded", "mean"])
         return self
 
 
@@ -81,11 +102,15 @@ class IQL(Learner):
 
     def __init__(self, cfg: IQLConfig, info: EnvInfo, seed: int):
         super().__init__(cfg, info, seed)
-        states = info.num_waypoints * (info.horizon + 1 if cfg.state == "waypoint_time" else 1)
-        self.q = torch.full((info.num_agents, states, info.max_degree), float(cfg.q_init))
+        times = {"waypoint": 1, "waypoint_time": info.horizon + 1, "waypoint_phase": cfg.phases}[cfg.state]
+        self.q = torch.full((info.num_agents, info.num_waypoints * times, info.max_degree), float(cfg.q_init))
+        self.visits = torch.zeros_like(self.q) if cfg.step_size == "visits" else None
         self.epsilon = cfg.eps_start
         self._agents = torch.arange(info.num_agents)
         self.explorer = None  # round_robin: the one agent that explores now
+
+    def env_options(self) -> dict:
+        return {"reward": self.cfg.reward, "reward_channel": self.cfg.reward_channel}
 
     def slots_per_batch(self, horizon: int) -> int:
         return 1 if self.cfg.update == "slot" else horizon
@@ -95,6 +120,9 @@ class IQL(Learner):
         s = agents_td.get("waypoint")
         if self.cfg.state == "waypoint_time":
             s = agents_td.get("slot").squeeze(-1) * self.info.num_waypoints + s
+        elif self.cfg.state == "waypoint_phase":  # slot 0..T -> phase 0..P-1 (slot T joins the last phase)
+            phase = (agents_td.get("slot").squeeze(-1) * self.cfg.phases // self.info.horizon).clamp_max(self.cfg.phases - 1)
+            s = phase * self.info.num_waypoints + s
         return s
 
     def q_values(self, agents_td: TensorDictBase) -> torch.Tensor:
@@ -136,7 +164,7 @@ class IQL(Learner):
         r = nxt.get(("agents", "reward")).squeeze(-1)  # [B, N] (the same for every agent)
         q_next = self.q_values(nxt.get("agents")).masked_fill(~nxt.get(("agents", "action_mask")), float("-inf")).amax(-1)
         end = nxt.get("terminated")
-        if self.cfg.state == "waypoint_time":
+        if self.cfg.state != "waypoint":  # the slot is in the state: the horizon is terminal
             end = end | nxt.get("truncated")
         alive = ~end.expand_as(r)
         target = r + self.cfg.gamma * torch.where(alive, q_next, torch.zeros_like(q_next))
@@ -149,13 +177,23 @@ class IQL(Learner):
         cells = counts.nonzero().squeeze(-1)
         error = target.reshape(-1) - q_flat[flat]
         k = counts[cells]
-        q_flat[cells] += (1.0 - (1.0 - self.cfg.alpha) ** k) * (sums[cells] / k - q_flat[cells])
+        alpha = self.cfg.alpha
+        if self.visits is not None:  # the cell's step size at its next update, from its visit count
+            seen = self.visits.view(-1)
+            alpha = (seen[cells] + 1).pow(-self.cfg.omega).clamp_min(self.cfg.alpha_min)
+            seen[cells] += k
+        q_flat[cells] += (1.0 - (1.0 - alpha) ** k) * (sums[cells] / k - q_flat[cells])
         return error
 
     def state_dict(self) -> dict[str, torch.Tensor]:
-        return {**super().state_dict(), "q": self.q.clone(), "epsilon": torch.tensor(self.epsilon, dtype=torch.float64)}
+        state = {**super().state_dict(), "q": self.q.clone(), "epsilon": torch.tensor(self.epsilon, dtype=torch.float64)}
+        if self.visits is not None:
+            state["visits"] = self.visits.clone()
+        return state
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
         super().load_state_dict(state)
         self.q.copy_(state["q"])
+        if self.visits is not None:
+            self.visits.copy_(state["visits"])
         self.epsilon = float(state["epsilon"])

@@ -53,9 +53,15 @@ def rate_cdf(per_user_mbps, priority, title="Per-user rate CDF"):
 
 def trajectories(users, priority, waypoints, paths_xy, area_m=1000.0, title="Learned trajectories"):
     """Fig. 6 style: each UAV's path over one episode (start o, end ^)."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    _draw_paths(ax, users, priority, waypoints, paths_xy, area_m, title)
+    fig.tight_layout()
+    return fig
+
+
+def _draw_paths(ax, users, priority, waypoints, paths_xy, area_m, title):
     users, priority, wp = np.asarray(users), np.asarray(priority, dtype=bool), np.asarray(waypoints)
     paths = np.asarray(paths_xy)  # [T, N, 2]
-    fig, ax = plt.subplots(figsize=(6, 6))
     ax.scatter(wp[:, 0], wp[:, 1], s=6, c="0.75", label="waypoints")
     ax.scatter(users[~priority, 0], users[~priority, 1], s=10, c="tab:green", alpha=0.6, label="normal users")
     ax.scatter(users[priority, 0], users[priority, 1], s=24, c="tab:red", marker="*", alpha=0.8, label="priority users")
@@ -65,6 +71,22 @@ def trajectories(users, priority, waypoints, paths_xy, area_m=1000.0, title="Lea
         ax.plot(paths[-1, n, 0], paths[-1, n, 1], "^", ms=10, color=line.get_color())
     ax.set(xlim=(0, area_m), ylim=(0, area_m), xlabel="x [m]", ylabel="y [m]", title=title, aspect="equal")
     ax.legend(loc="upper right", fontsize=7)
+
+
+def _draw_results(ax, results: dict, area_m: float, title: str):
+    paths = np.asarray(results["trajectory_xy"])
+    _draw_paths(ax, results["users_xy"], results["priority"], paths.reshape(-1, 2), paths, area_m, title)
+    if "users_xy_slots" in results:  # moving users: their positions over the cycle, faint
+        moving = np.asarray(results["users_xy_slots"]).reshape(-1, 2)
+        ax.scatter(moving[:, 0], moving[:, 1], s=1, c="0.6", alpha=0.25, zorder=0, label="users over the cycle")
+        ax.legend(loc="upper right", fontsize=7)
+
+
+def trajectories_side_by_side(panels: dict[str, dict], area_m: float = 1000.0):
+    """Fig. 6 over one cycle: title -> results.json, one panel each (e.g. the best learner and the tracker)."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 6), squeeze=False)
+    for ax, (title, results) in zip(axes[0], panels.items()):
+        _draw_results(ax, results, area_m, title)
     fig.tight_layout()
     return fig
 
@@ -179,11 +201,7 @@ def curves_with_bands(curves: dict[str, tuple], xlabel: str, ylabel: str, title:
 
 def trajectory_of_results(results: dict, area_m: float = 1000.0, title: str = "Trajectories"):
     """Fig. 6 style from a results.json: the greedy paths of the first evaluation rollout."""
-    paths = np.asarray(results["trajectory_xy"])
-    users = np.asarray(results["users_xy"])
-    fig = trajectories(users, results["priority"], paths.reshape(-1, 2), paths, area_m, title)
-    if "users_xy_slots" in results:  # moving users: their positions over the cycle, faint
-        moving = np.asarray(results["users_xy_slots"]).reshape(-1, 2)
-        fig.axes[0].scatter(moving[:, 0], moving[:, 1], s=1, c="0.6", alpha=0.25, zorder=0, label="users over the cycle")
-        fig.axes[0].legend(loc="upper right", fontsize=7)
+    fig, ax = plt.subplots(figsize=(6, 6))
+    _draw_results(ax, results, area_m, title)
+    fig.tight_layout()
     return fig

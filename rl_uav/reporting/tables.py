@@ -212,6 +212,41 @@ def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
     return rows
 
 
+YARDSTICKS = ("static_best", "static_best_hold", "tracker", "oracle")
+
+
+def without_algo_keys(setting: str) -> str:
+    """A setting less the algorithm's own keys (``algo.*``), which no yardstick reads: the
+    setting whose yardsticks a scheme is judged against."""
+    return ", ".join(kv for kv in setting.split(", ") if kv and not kv.startswith("algo.")) if setting else ""
+
+
+def yardstick_rows(rows: list[dict], path: str = HEADLINE) -> list[dict]:
+    """Every scheme of a setting that has ``static_best`` as a fraction of it and of the
+    ``tracker`` (IQMs of ``path``), and the share of the gap from static_best to the
+    tracker that it closes (1 = as good as the tracker, < 0 = below static_best). A
+    learner's own settings (``algo.*``) do not separate it from the yardsticks."""
+    iqm = {(r["scheme"], r["setting"]): r for r in rows if r["metric"] == path}
+    final = {(r["scheme"], r["setting"]): r for r in rows if r["metric"] == "final.total_mbps"}
+    out = []
+    for base in sorted({without_algo_keys(s) for _, s in iqm}):
+        if ("static_best", base) not in iqm:
+            continue
+        sb = iqm["static_best", base]["iqm"]
+        tr = iqm["tracker", base]["iqm"] if ("tracker", base) in iqm else math.nan
+        members = [g for g in iqm if without_algo_keys(g[1]) == base]
+        for scheme, setting in sorted(members, key=lambda g: (_sort_key((g[0], "")), g[1])):
+            r = iqm[scheme, setting]
+            out.append({"setting": setting, "scheme": scheme, "runs": r["runs"], "tasks": r["tasks"], "time_avg": r,
+                        "final": final.get((scheme, setting)), "of_static_best": r["iqm"] / sb, "of_tracker": r["iqm"] / tr,
+                        "gap_closed": (r["iqm"] - sb) / (tr - sb) if tr > sb else math.nan})
+    return out
+
+
+def _ci(r: dict | None) -> str:
+    return f"{_fmt(r['iqm'])} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]" if r else ""
+
+
 def to_csv(rows: list[dict]) -> str:
     cols = ["scheme", "name", "setting", "metric", "runs", "tasks", "iqm", "ci_low", "ci_high", "mean", "std", "paper"]
     buf = io.StringIO()
@@ -270,6 +305,18 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
                     text += f" (paper {r['paper']})"
                 line.append(text)
             out.append("| " + " | ".join(line) + " |")
+        out.append("")
+    against = yardstick_rows(rows)
+    if against:
+        out += ["## Against the yardsticks", "",
+                "Every scheme beside the ones that need no learning (`static_best`: the best single deployment for the whole "
+                "cycle, flown to from the fixed starts; `tracker`: a planner that knows the users ahead; `oracle`: the best "
+                "deployment of every slot, no hop limit). Fractions are of the IQMs of the time-averaged total; *gap closed* "
+                "= (scheme - static_best) / (tracker - static_best).", "",
+                "| setting | scheme | runs | total, time-avg | total, final | of static_best | of tracker | gap closed |", "|---|---|---|---|---|---|---|---|"]
+        for r in against:
+            out.append(f"| {r['setting'] or 'default'} | {paper_name(r['scheme'])} | {r['runs']} | {_ci(r['time_avg'])} | {_ci(r['final'])} | "
+                       f"{_fmt(r['of_static_best'])} | {_fmt(r['of_tracker'])} | {_fmt(r['gap_closed'])} |")
         out.append("")
     poi = improvement_rows(runs)
     if poi:
