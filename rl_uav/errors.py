@@ -1,5 +1,7 @@
 """One error type for bad user input, so every entry point can print it as one line."""
 
+import math
+
 
 class ConfigError(ValueError):
     """A configuration value outside its allowed range.
@@ -20,6 +22,8 @@ def check_range(field: str, value, lo=None, hi=None, *, lo_open=False, hi_open=F
     """Raise ConfigError unless lo <= value <= hi (open ends where asked)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(field, "must be a number", value)
+    if isinstance(value, float) and not math.isfinite(value):  # NaN passes every comparison
+        raise ConfigError(field, "must be a finite number", value)
     bad = (lo is not None and (value <= lo if lo_open else value < lo)) or (
         hi is not None and (value >= hi if hi_open else value > hi)
     )

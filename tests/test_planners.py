@@ -133,7 +133,7 @@ def test_yardsticks_run_as_named_schemes_and_report_beside_the_learners(tmp_path
     assert r.returncode == 0, r.stderr[-3000:]
     by = {r_["scheme"]: r_ for r_ in (json.loads(p.read_text()) for p in (tmp_path / "y").rglob("results.json"))}
     assert set(by) == {"static_best", "static_best_hold", "tracker", "oracle", "ra_qagc"}
-    assert by["tracker"]["planner"]["horizon"] == 1 and by["static_best"]["planner"]["search"] == "exhaustive"
+    assert by["tracker"]["planner"]["horizon"] == 10 and by["static_best"]["planner"]["search"] == "exhaustive"
     rep = run("rl_uav.report", str(tmp_path / "y"), cwd=tmp_path)
     assert rep.returncode == 0, rep.stderr[-2000:]
     md = (tmp_path / "y" / "results.md").read_text()

@@ -178,3 +178,13 @@ def test_hydra_composition_errors_start_with_one_summary_line(run, tmp_path):
     first = r.stderr.strip().splitlines()[0]
     assert first.startswith("error: Could not override 'channel.nosuch'.") and "not in 'ChannelConfig'" in first
     assert "Traceback" not in r.stderr
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), float("-inf")])
+def test_non_finite_numbers_are_refused_even_where_a_side_is_open_ended(value):
+    from rl_uav.errors import check_range
+
+    with pytest.raises(ConfigError, match="scenario.area_m must be a finite number"):
+        check_range("scenario.area_m", value, 0, None, lo_open=True)
+    with pytest.raises(ConfigError, match="channel.alpha_ol must be a finite number"):
+        check_range("channel.alpha_ol", value, 0, 1)

@@ -23,7 +23,12 @@ ALGO = {
     "dqn": ["+algo=dqn", "algo.eps_decay_episodes=40", "algo.hidden=32", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
     "gnn_ac": ["+algo=gnn_ac", "algo.hidden=8", "algo.epochs=1", "algo.minibatch_size=20"],
 }
-EPISODES = {"iql": 1200, "dqn": 400, "gnn_ac": 200}
+EPISODES = {"iql": 1200, "dqn": 400, "gnn_ac": 200, "iql_moving": 1200}
+# moving users (crowds migrating between venues), IQL with the slot's phase in its state and the
+# step sizes and mean-channel reward of the moving-users variants: the SIGKILL test runs it too
+MOVING = ["+algo=iql", "algo.eps_decay_episodes=40", "scenario.mobility=migration", "scenario.venue_distance_m=300",
+          "scenario.user_speed_mps=1.4", "scenario.slot_s=60", "scenario.v_max_mps=2.5", "algo.state=waypoint_phase", "algo.phases=3",
+          "algo.step_size=visits", "algo.reward_channel=mean"]
 
 
 def results(d):
@@ -127,9 +132,9 @@ def wait_for_checkpoint(path: Path, after_episode: int = 0, timeout: float = 180
     raise AssertionError(f"no checkpoint past episode {after_episode} at {path}")
 
 
-@pytest.mark.parametrize("algo", list(ALGO))
+@pytest.mark.parametrize("algo", [*ALGO, "iql_moving"])
 def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, run, algo):
-    args = [*ALGO[algo], *TINY[:-1], f"train.episodes={EPISODES[algo]}", "train.checkpoint_every=8", "train.progress=false"]
+    args = [*{**ALGO, "iql_moving": MOVING}[algo], *TINY[:-1], f"train.episodes={EPISODES[algo]}", "train.checkpoint_every=8", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "killed", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / "killed" / "checkpoints" / "last.pt"
     first = wait_for_checkpoint(ckpt)
