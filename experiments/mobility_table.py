@@ -27,13 +27,15 @@ from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
 from rl_uav.planners import PLANNERS, OracleConfig, SlotUtility, StaticBestConfig, TrackerConfig, without_hop_limit
 
 # setting -> ScenarioConfig overrides of the paper scenario (the presets in conf/scenario/ and candidates)
+# (named as the presets are, so their stage-1 graphs are the presets' cached ones)
 SETTINGS = {
-    "paper_mobile (hotspot_cycle 150 m)": {"mobility": "hotspot_cycle"},
+    "paper_mobile (hotspot_cycle 150 m)": {"name": "paper_mobile", "mobility": "hotspot_cycle"},
     "hotspot_cycle 300 m": {"mobility": "hotspot_cycle", "cycle_radius_m": 300.0},
-    "walk (random_waypoint 1.5 m/s)": {"mobility": "random_waypoint", "user_speed_mps": 1.5},
-    "vehicle (random_waypoint 10 m/s)": {"mobility": "random_waypoint", "user_speed_mps": 10.0},
+    "walk (random_waypoint 1.5 m/s)": {"name": "walk", "mobility": "random_waypoint", "user_speed_mps": 1.5},
+    "vehicle (random_waypoint 10 m/s)": {"name": "vehicle", "mobility": "random_waypoint", "user_speed_mps": 10.0},
     **{
-        f"migration_{d}": {"mobility": "migration", "venue_distance_m": float(d), "user_speed_mps": 1.4, "slot_s": 30.0, "v_max_mps": 5.0}
+        f"migration_{d}": {"name": "migration", "mobility": "migration", "venue_distance_m": float(d), "user_speed_mps": 1.4, "slot_s": 30.0,
+                           "v_max_mps": 5.0}
         for d in (300, 500, 700)
     },
 }
@@ -43,7 +45,9 @@ def yardsticks(overrides: dict, scenario_seed: int, horizons, graph: str, fading
     """name -> (time-averaged total Mbps, time-averaged utility) of every yardstick."""
     sc = make_scenario(ScenarioConfig(**overrides, seed=scenario_seed))
     ch = ChannelConfig(fading=fading)
-    g = graph_for(sc, ch, GraphConfig(name=graph), log=lambda *_: None)
+    # stage 1 on the default channel config: J is on the mean channel either way, and so the
+    # graph is the one (cached) that `python -m rl_uav.train` uses on this scenario
+    g = graph_for(sc, ChannelConfig(), GraphConfig(name=graph), log=lambda *_: None)
     ev = EvalConfig(fading_draws=draws)
     planners = {"static_best": ("static_best", StaticBestConfig(), g), "oracle": ("oracle", OracleConfig(), without_hop_limit(g))}
     for h in horizons:

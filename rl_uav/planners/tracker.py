@@ -11,12 +11,12 @@ horizon).
 - Otherwise, coordinate ascent over UAVs: each UAV in turn takes its best H-slot path
   against the others' planned paths (exact for one UAV: dynamic programming over the
   graph, H x M utilities), until a round improves no UAV's path (or ``max_rounds``).
-  The search starts from the better of two plans: the previous slot's plan (its
-  tail, held at the end) and ``init``: ``static_best`` (default) flies the fewest-hop
-  path to the ``static_best`` deployment and holds, so with the whole episode as the
-  horizon the tracker is never below ``static_best`` in mean-channel utility, and
-  every re-plan is at least as good as keeping the old plan; ``hover`` starts from
-  staying put (a weaker local search, kept for comparison).
+  The search starts from the best of three plans: the previous slot's plan (its
+  tail, held at the end), the one-step tracker rolled over the window, and ``init``:
+  ``static_best`` (default) flies the fewest-hop path to the ``static_best``
+  deployment and holds, so with the whole episode as the horizon the tracker is never
+  below ``static_best`` in mean-channel utility, and every re-plan is at least as good
+  as keeping the old plan; ``hover`` starts from staying put (a weaker local search).
 
 Decisions use the mean channel, so they do not depend on the fading draw.
 """
@@ -96,6 +96,15 @@ class Tracker(Planner):
                 steps.append(here)
             plan = torch.stack(steps, 1)
         value = self.plan_value(plan, slot)
+        if h > 1:  # the one-step tracker rolled over the window: the H-slot plan is never worse than it
+            steps, here = [], waypoint
+            for t in range(slot, slot + h):
+                here = self.best_joint_move(here, t) if self.graph.max_degree ** here.shape[1] <= self.cfg.joint_limit else self.coordinate_ascent(here, t, 1)[:, 0]
+                steps.append(here)
+            greedy = torch.stack(steps, 1)
+            greedy_value = self.plan_value(greedy, slot)
+            better = greedy_value > value
+            plan[better], value[better] = greedy[better], greedy_value[better]
         tails = [self.warm.get((slot, tuple(row.tolist()))) for row in waypoint]
         have = [i for i, tail in enumerate(tails) if tail is not None and tail.shape[0] > 0]
         if have:
