@@ -83,7 +83,8 @@ def best_learner_and_tracker(groups, rows: list[dict]) -> dict[str, dict] | None
     if None in pick:
         return None
     where = f"{without_algo_keys(best['setting']) or 'default'}, scenario seed {seed}"
-    return {f"{paper_name(best['scheme'])} (best learner; {where})": pick[0], f"tracker ({where})": pick[1]}
+    own = ", ".join(kv for kv in best["setting"].split(", ") if kv.startswith("algo."))
+    return {f"{paper_name(best['scheme'])} {own} (best learner; {where})": pick[0], f"tracker ({where})": pick[1]}
 
 
 def make_figures(runs: RunSet, rows: list[dict]) -> dict:
