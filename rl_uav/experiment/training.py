@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -108,9 +107,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     env = task.env(tc.num_envs, seed, **learner.env_options())
     progress = train(learner, env, tc, logger, out / CHECKPOINT, print_, resume_state, log)
 
-    t0 = time.perf_counter()
     evaluation = greedy_evaluation(task, learner, ev, seed)  # a planner plans here
-    eval_seconds = time.perf_counter() - t0
     results = {
         "scheme": scheme_of(cfg),
         "config_sha256": config_sha256(cfg),
@@ -121,7 +118,6 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
         "episodes": progress.episodes,
         **{k: evaluation[k] for k in ("time_avg", "final")},
         "train_seconds": progress.train_seconds,
-        "eval_seconds": eval_seconds,
         **{k: evaluation[k] for k in ("per_slot_total_mbps", "per_slot_utility", "trajectory")},
         "trajectory_xy": task.graph.waypoints[torch.tensor(evaluation["trajectory"])].tolist(),  # [T+1, N, 2] m
         "num_waypoints": task.graph.num_waypoints,
