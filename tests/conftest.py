@@ -1,4 +1,11 @@
 import os
+
+# one thread per test process: the suite runs on two xdist workers, and torch's two
+# threads per process on two cores make OpenMP threads wait on each other (measured:
+# the channel ran about 70x slower); set before anything imports torch
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
 import subprocess
 import sys
 from pathlib import Path

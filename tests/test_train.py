@@ -23,7 +23,7 @@ ALGO = {
     "dqn": ["+algo=dqn", "algo.eps_decay_episodes=40", "algo.hidden=32", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
     "gnn_ac": ["+algo=gnn_ac", "algo.hidden=8", "algo.epochs=1", "algo.minibatch_size=20"],
 }
-EPISODES = {"iql": 1200, "dqn": 400, "gnn_ac": 200, "iql_moving": 1200}
+EPISODES = {"iql": 1200, "dqn": 400, "gnn_ac": 200, "iql_moving": 400}
 # moving users (crowds migrating between venues), IQL with the slot's phase in its state and the
 # step sizes and mean-channel reward of the moving-users variants: the SIGKILL test runs it too
 MOVING = ["+algo=iql", "algo.eps_decay_episodes=40", "scenario.mobility=migration", "scenario.venue_distance_m=300",
@@ -86,7 +86,7 @@ def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path,
 def test_missing_algo_is_one_line(run, tmp_path):
     r = run("rl_uav.train", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2
-    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|gnn_ac|static>"
+    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|gnn_ac|static|static_best|tracker|oracle>"
 
 
 def test_algo_name_must_match_its_group(run, tmp_path):
@@ -96,7 +96,7 @@ def test_algo_name_must_match_its_group(run, tmp_path):
     r = run("rl_uav.train", "+algo=iql", "algo.name=dqn", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.strip().startswith("error: algo.name is dqn but the algo group is iql")
     r = run("rl_uav.train", "+algo=iql", "algo.name=sarsa", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
-    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, got 'sarsa'"
+    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, static_best, tracker, oracle, got 'sarsa'"
 
 
 def test_bad_algo_value_is_one_line(run, tmp_path):
