@@ -49,15 +49,14 @@ class Oracle(Planner):
     hop_limited = False
 
     @cached_property
-    def per_snapshot_best(self) -> torch.Tensor:
-        ids, self.values, self.search = best_per_snapshot(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)
-        return ids
+    def searched(self) -> tuple[torch.Tensor, torch.Tensor, str]:
+        """(the best deployment of every snapshot [S, N], its U [S], the search used)."""
+        return best_per_snapshot(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)
 
     def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
-        best = self.per_snapshot_best[self.utility.snapshot(slot + 1)]
+        best = self.searched[0][self.utility.snapshot(slot + 1)]
         return best.expand_as(waypoint)
 
     def summary(self) -> dict:
-        weights = self.utility.slot_weights()
-        _ = self.per_snapshot_best
-        return {"mean_channel_utility": float(self.values @ weights), "search": self.search}
+        _, values, search = self.searched
+        return {"mean_channel_utility": float(values @ self.utility.slot_weights()), "search": search}

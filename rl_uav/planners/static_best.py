@@ -56,10 +56,10 @@ def _search(utility, num_waypoints: int, limit: int) -> tuple[torch.Tensor, floa
 class StaticBest(Planner):
     config_class = StaticBestConfig
 
-    @cached_property
+    @property
     def deployment(self) -> torch.Tensor:
-        ids, self.value, self.search = best_static_deployment(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)
-        return ids
+        # best_static_deployment searches once per utility, and planners sharing it share the search
+        return best_static_deployment(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)[0]
 
     @cached_property
     def hops(self) -> torch.Tensor:
@@ -76,4 +76,5 @@ class StaticBest(Planner):
         return nb.gather(-1, left.argmin(-1, keepdim=True)).squeeze(-1)
 
     def summary(self) -> dict:
-        return {"deployment": self.deployment.tolist(), "mean_channel_utility": self.value, "search": self.search}
+        ids, value, search = best_static_deployment(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)
+        return {"deployment": ids.tolist(), "mean_channel_utility": value, "search": search}

@@ -64,13 +64,19 @@ class Tracker(Planner):
         h = min(self.cfg.horizon, self.info.horizon - slot)
         if h < 1:  # past the horizon (a rollout longer than T): hover
             return waypoint
-        n, d = waypoint.shape[1], self.graph.max_degree
-        if h == 1 and d**n <= self.cfg.joint_limit:
-            return self.best_joint_move(waypoint, slot)
+        if h == 1:
+            return self.one_step(waypoint, slot)
         plan = self.coordinate_ascent(waypoint, slot, h)  # [B, H, N]
         for path in plan:  # remember each plan's tail for the next slot (one per distinct state)
             self.warm[(slot + 1, tuple(path[0].tolist()))] = path[1:]
         return plan[:, 0]
+
+    def one_step(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
+        """The one-step tracker's move: exhaustive over the D^N joint moves within
+        ``joint_limit``, else coordinate ascent over UAVs for the next slot."""
+        if self.graph.max_degree ** waypoint.shape[1] <= self.cfg.joint_limit:
+            return self.best_joint_move(waypoint, slot)
+        return self.coordinate_ascent(waypoint, slot, 1)[:, 0]
 
     def best_joint_move(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
         """The legal joint move ``[B, N]`` with the highest U in slot + 1 (exhaustive)."""
@@ -99,7 +105,7 @@ class Tracker(Planner):
         if h > 1:  # the one-step tracker rolled over the window: the H-slot plan is never worse than it
             steps, here = [], waypoint
             for t in range(slot, slot + h):
-                here = self.best_joint_move(here, t) if self.graph.max_degree ** here.shape[1] <= self.cfg.joint_limit else self.coordinate_ascent(here, t, 1)[:, 0]
+                here = self.one_step(here, t)
                 steps.append(here)
             greedy = torch.stack(steps, 1)
             greedy_value = self.plan_value(greedy, slot)

@@ -9,6 +9,7 @@ same faded greedy rollouts as every learner.
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import torch
@@ -121,7 +122,7 @@ def assign_targets(start: torch.Tensor, targets: torch.Tensor, dist: torch.Tenso
     UAVs at ``start`` ``[R, N]`` with the fewest total hops, ``[R, N]`` (first of ties)."""
     r, n = start.shape
     if math.factorial(n) <= 40320:  # N <= 8: every permutation at once
-        perms = torch.tensor(list(_permutations(n)), dtype=torch.long)  # [P, N]
+        perms = torch.tensor(list(itertools.permutations(range(n))), dtype=torch.long)  # [P, N]
         cost = dist[start.unsqueeze(1), targets[perms].unsqueeze(0)].sum(-1)  # [R, P]
         return targets[perms[cost.argmin(1)]]
     from scipy.optimize import linear_sum_assignment
@@ -131,9 +132,3 @@ def assign_targets(start: torch.Tensor, targets: torch.Tensor, dist: torch.Tenso
         rows, cols = linear_sum_assignment(dist[start[i].unsqueeze(1), targets.unsqueeze(0)].numpy())
         out[i, torch.as_tensor(rows)] = targets[torch.as_tensor(cols)]
     return out
-
-
-def _permutations(n: int):
-    import itertools
-
-    return itertools.permutations(range(n))
