@@ -74,7 +74,7 @@ def seeds(n: int, first: int = 0) -> str:
 def parts(args) -> dict[str, list[str]]:
     """part name -> the overrides of its multirun."""
     main_seeds = [f"seed={seeds(args.seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
-    robust_seeds = [f"seed={seeds(args.robust_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
+    robust_seeds = [f"seed={seeds(args.robust_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     out = {
         "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
         "deep": [f"+experiment={','.join(DEEP)}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
@@ -89,7 +89,7 @@ def parts(args) -> dict[str, list[str]]:
     for name, setting in ROBUST.items():
         out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
     for name, setting in ROBUST_DEEP.items():
-        out[name] = [f"+experiment={','.join(DEEP)}", *setting, f"seed={seeds(args.robust_deep_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
+        out[name] = [f"+experiment={','.join(DEEP)}", *setting, f"seed={seeds(args.robust_deep_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     return out
 
 
@@ -123,6 +123,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=count, default=5, help="learning seeds of the main part")
     p.add_argument("--scenario-seeds", type=count, default=3)
     p.add_argument("--robust-seeds", type=count, default=3, help="learning seeds of each robustness part")
+    p.add_argument("--robust-scenario-seeds", type=count, default=5, help="scenario seeds of each robustness part")
     p.add_argument("--robust-deep-seeds", type=count, default=1, help="learning seeds of each robust_deep part")
     p.add_argument("--mobility-seeds", type=count, default=3, help="learning seeds of each mobility part but the deep one")
     p.add_argument("--deep-seeds", type=count, default=5)

@@ -1,9 +1,10 @@
 """``python -m rl_uav.report DIR [DIR ...]``: the comparison of every job under the dirs.
 
 Writes into the first DIR: ``results.csv`` (one row per group and metric: IQM and 95 %
-stratified-bootstrap interval, the paper's value), ``results.md`` (the readable table,
-the probability of improvement of RA-QAGC over every scheme, the paper's pairwise
-conclusions under each swept setting, and every failed or missing job), and the
+two-level bootstrap interval over scenario seeds and runs, the paper's value),
+``results.md`` (the readable table, the probability of improvement of RA-QAGC over every
+scheme, the paper's pairwise conclusions under each swept setting with the scenario
+seeds won, and every failed, missing, stale or invalid job), and the
 figures under ``figures/`` as PNG and in the TensorBoard run ``report_tb/``:
 
 - ``fig1_total_throughput``, ``fig5_priority_throughput``: bars with intervals;
@@ -27,7 +28,7 @@ import numpy as np
 
 from rl_uav.atomic import atomic_write
 from rl_uav.reporting import figures
-from rl_uav.reporting.runs import RunSet, collect_runs
+from rl_uav.reporting.runs import ResultsError, RunSet, collect_runs
 from rl_uav.reporting.stats import iqm_interval
 from rl_uav.reporting.tables import HEADLINE, YARDSTICKS, grouped, markdown, paper_name, summary_rows, to_csv, without_algo_keys
 
@@ -151,7 +152,7 @@ def main(argv=None) -> int:
         return 2
     try:
         runs = collect_runs(*argv)
-    except FileNotFoundError as e:
+    except (FileNotFoundError, ResultsError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     if not runs.finished:

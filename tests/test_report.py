@@ -10,8 +10,9 @@ import yaml
 from scipy.stats import bootstrap, trim_mean
 
 from rl_uav.reporting.runs import collect_runs
+from rl_uav.reporting.schemes import SCHEMES
 from rl_uav.reporting.stats import iqm, iqm_interval, probability_of_improvement
-from rl_uav.reporting.tables import claim_rows, improvement_rows, paper_name, scheme_name, summary_rows
+from rl_uav.reporting.tables import claim_rows, improvement_rows, markdown, paper_name, scheme_name, summary_rows, to_csv
 
 K, T, N = 6, 5, 3
 FIGURES = ["fig1_total_throughput", "fig2_deployments", "fig3_rate_cdf", "fig4_sum_rate_over_slots", "fig5_priority_throughput",
@@ -21,7 +22,8 @@ FIGURES = ["fig1_total_throughput", "fig2_deployments", "fig3_rate_cdf", "fig4_s
 def results_of(scheme, seed, scenario_seed, total, moving=False):
     part = {"total_mbps": total, "priority_mbps": total / 4, "utility": total, "outage_fraction": 0.1, "jain": 0.5,
             "per_user_mbps": [total / K] * K}
-    r = {"scheme": scheme, "algo": "iql", "graph": "g", "seed": seed, "scenario_seed": scenario_seed, "episodes": 40,
+    _, algo, graph = SCHEMES.get(scheme, ("", "iql", "g"))
+    r = {"scheme": scheme, "algo": algo, "graph": graph, "seed": seed, "scenario_seed": scenario_seed, "episodes": 40,
          "time_avg": part, "final": part, "train_seconds": 1.0, "per_slot_total_mbps": [total] * T,
          "trajectory_xy": [[[100.0 * n, 100.0 + t] for n in range(N)] for t in range(T + 1)],
          "priority": [1, 1, 0, 0, 0, 0], "users_xy": [[50.0 * k, 60.0] for k in range(K)]}
@@ -63,11 +65,31 @@ def test_iqm_is_the_mean_of_the_middle_half_and_its_interval_matches_scipys_boot
     assert low < 4.5 < high
 
 
-def test_the_bootstrap_is_stratified_by_scenario():
-    # no spread within a scenario: every stratified resample is the same set of runs, so the
-    # interval collapses onto the IQM (a pooled bootstrap would mix 10s and 20s and spread)
+def test_the_bootstrap_resamples_scenarios_too():
+    # no spread within a scenario, but the scenarios differ: resampling runs within fixed
+    # scenarios would print a zero-width [15, 15]; drawing the scenarios spans 10 to 20
     point, low, high = iqm_interval([np.full(3, 10.0), np.full(3, 20.0)])
-    assert point == pytest.approx(15.0) and low == pytest.approx(15.0) and high == pytest.approx(15.0)
+    assert point == pytest.approx(15.0) and low == pytest.approx(10.0) and high == pytest.approx(20.0)
+    # one scenario: runs only; a single run: no interval at all
+    assert iqm_interval([np.array([1.0, 2.0, 3.0, 4.0])])[1] < 2.5
+    assert all(np.isnan(iqm_interval([np.array([7.0])])[1:]))
+
+
+def test_the_two_level_iqm_matches_a_plain_loop_over_replicates():
+    rng = np.random.default_rng(3)
+    strata = [rng.normal(size=n) + 3 * i for i, n in enumerate([3, 5, 4])]  # unequal runs per scenario
+    from rl_uav.reporting.stats import _nan_iqm, two_level_samples
+
+    samples = two_level_samples(strata, 50, np.random.default_rng(0))
+    by_loop = [iqm(row[~np.isnan(row)]) for row in samples]
+    assert np.allclose(_nan_iqm(samples), by_loop)
+    assert all((~np.isnan(row)).sum() >= 9 for row in samples)  # three strata drawn, each whole
+
+
+def test_iqm_trims_whole_runs_as_rliable_computes_it():
+    # int(n / 4) runs from each end: n = 3 keeps every run (the plain mean), n = 7 keeps the middle 5
+    assert iqm([1.0, 2.0, 30.0]) == pytest.approx(11.0)
+    assert iqm([1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 700.0]) == pytest.approx(4.0)
 
 
 def test_probability_of_improvement_counts_ties_as_half_and_averages_over_tasks():
@@ -141,11 +163,65 @@ def test_scheme_names_follow_the_paper():
     assert not math.isnan(iqm([1.0]))
 
 
-def test_a_claim_with_one_run_per_scenario_only_leans(tmp_path):
+def test_a_claim_with_one_run_per_scenario_is_na_and_no_zero_width_interval_is_printed(tmp_path):
     jobs = [([f"+experiment={s}", f"scenario.seed={t}"], results_of(s, 0, t, v + t)) for s, v in [("ra_qagc", 60.0), ("gc_kmeans", 50.0)] for t in range(3)]
-    make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc,gc_kmeans", "scenario.seed=0,1,2"], curves=False)
-    (claim,) = claim_rows(collect_runs(tmp_path / "mr"))
-    assert claim["p"] == pytest.approx(1.0) and claim["verdict"] == "leans holds (1 run per scenario)"
+    jobs.append((["+experiment=random", "scenario.seed=0"], results_of("random", 0, 0, 20.0)))  # a single run
+    make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc,gc_kmeans,random", "scenario.seed=0,1,2"], curves=False)
+    runs = collect_runs(tmp_path / "mr")
+    (claim,) = [c for c in claim_rows(runs) if c["claim"] == "RA-QAGC > GC-km"]
+    assert claim["p"] == pytest.approx(1.0) and claim["verdict"] == "n/a" and (claim["wins"], claim["tasks"]) == (3, 3)
+    md = markdown(runs)
+    assert "| RA-QAGC > GC-km | 1.00 | n/a | 3 of 3 | n/a |" in md
+    assert "| Random | 1 | 20.00 (no interval) (paper 33.9) |" in md
+    lone = [r for r in summary_rows(runs) if r["scheme"] == "random"]
+    assert lone and all(math.isnan(r["ci_low"]) for r in lone)
+    assert ",20," in to_csv(lone).splitlines()[1] and "nan" not in to_csv(lone)  # empty bounds, never NaN or 20 twice
+
+
+def claim_case(tmp_path, margins, runs_per_scenario=3):
+    """RA-QAGC against GC-km on len(margins) scenario seeds: RA-QAGC's runs are GC-km's plus the
+    scenario's margin (run-to-run noise of 1 Mbps either way)."""
+    rng = np.random.default_rng(0)
+    jobs = []
+    for t, margin in enumerate(margins):
+        base = 50.0 + 5 * t
+        for i in range(runs_per_scenario):
+            for scheme, v in [("gc_kmeans", base + rng.normal()), ("ra_qagc", base + margin + rng.normal())]:
+                jobs.append(([f"+experiment={scheme}", f"seed={i}", f"scenario.seed={t}"], results_of(scheme, i, t, v)))
+    sweep = ["+experiment=ra_qagc,gc_kmeans", f"seed={','.join(map(str, range(runs_per_scenario)))}",
+             f"scenario.seed={','.join(map(str, range(len(margins))))}"]
+    make_multirun(tmp_path, jobs, sweep, curves=False)
+    (claim,) = claim_rows(collect_runs(tmp_path))
+    return claim
+
+
+def test_a_claim_won_on_two_scenarios_and_lost_on_the_third_is_split(tmp_path):
+    claim = claim_case(tmp_path / "three", [10.0, 10.0, -10.0])
+    # within each scenario the outcome is certain: resampling runs only would give [0.67, 0.67], "holds"
+    assert claim["p"] == pytest.approx(2 / 3) and (claim["wins"], claim["losses"], claim["tasks"]) == (2, 1, 3)
+    assert claim["ci_low"] < 0.5 < claim["ci_high"] and claim["verdict"] == "split"
+
+
+def test_a_claim_won_on_all_ten_scenarios_by_a_clear_margin_holds(tmp_path):
+    claim = claim_case(tmp_path / "ten", [10.0] * 10)
+    assert claim["p"] == pytest.approx(1.0) and claim["wins"] == 10 and claim["verdict"] == "holds"
+    assert claim_case(tmp_path / "none", [0.0] * 4)["verdict"] in ("split", "unclear")
+
+
+@pytest.mark.parametrize("scenarios, runs_per_scenario", [(10, 3), (5, 2)])  # the comparison's and the robustness parts' sizes
+def test_the_verdict_rule_rarely_separates_equal_schemes(scenarios, runs_per_scenario):
+    # equal schemes with run-to-run noise and a scheme-by-scenario interaction (equal on average
+    # over scenarios, not on each): a verdict other than split / unclear is a false one
+    rng = np.random.default_rng(7)
+    sims, false = 400, 0
+    for k in range(sims):
+        tau = (0.0, 1.0, 3.0)[k % 3]  # interaction sd, in units of the run-to-run sd
+        effect = rng.normal(0, tau, size=(2, scenarios))
+        x = {t: effect[0, t] + rng.normal(size=runs_per_scenario) for t in range(scenarios)}
+        y = {t: effect[1, t] + rng.normal(size=runs_per_scenario) for t in range(scenarios)}
+        p, low, high, _ = probability_of_improvement(x, y, reps=1000, seed=k)
+        false += low > 0.5 or high < 0.5
+    assert false / sims <= 0.06, false / sims
 
 
 def test_a_grid_graph_scheme_absent_under_a_graph_setting_is_compared_through_its_default_runs(tmp_path):
@@ -166,3 +242,76 @@ def test_a_grid_graph_scheme_absent_under_a_graph_setting_is_compared_through_it
     poi = {(r["setting"], r["y"]): r for r in improvement_rows(runs) if r["metric"] == "time_avg.total_mbps"}
     assert poi["graph.prescreen=global", "igcvis"]["borrowed"] and not poi["", "igcvis"]["borrowed"]
     assert ("channel.interference=co_channel", "igcvis") not in poi
+
+
+def job_folder(root, name, overrides, results, config=None):
+    """One job folder as Hydra leaves it: .hydra/overrides.yaml, .hydra/config.yaml, results.json."""
+    d = root / name
+    (d / ".hydra").mkdir(parents=True)
+    (d / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
+    if config is not None:
+        (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config))
+    (d / "results.json").write_text(json.dumps(results))
+    return d
+
+
+def test_a_results_json_of_another_configuration_is_stale_and_left_out(tmp_path):
+    from omegaconf import OmegaConf
+
+    from rl_uav.experiment.results import config_sha256
+
+    now = {"train": {"episodes": 40, "resume": "auto"}, "scenario": {"seed": 0}, "seed": 0}
+    before = {"train": {"episodes": 20, "resume": "auto"}, "scenario": {"seed": 0}, "seed": 0}
+    fresh = dict(results_of("ra_qagc", 0, 0, 60.0), config_sha256=config_sha256(OmegaConf.create(now)))
+    old = dict(results_of("ra_qagc", 1, 0, 90.0), config_sha256=config_sha256(OmegaConf.create(before)))
+    job_folder(tmp_path, "0", ["+experiment=ra_qagc", "seed=0"], fresh, now)
+    job_folder(tmp_path, "1", ["+experiment=ra_qagc", "seed=1"], old, now)  # the rerun with `now` failed
+    runs = collect_runs(tmp_path)
+    assert [j.path.name for j in runs.finished] == ["0"]
+    assert [(j.path.name, j.status) for j in runs.unfinished] == [("1", "stale")]
+    assert "| stale | ra_qagc |" in markdown(runs)
+
+
+def test_a_job_reached_through_two_given_directories_counts_once(tmp_path):
+    for i in range(3):
+        job_folder(tmp_path / "part", str(i), ["+experiment=ra_qagc", f"seed={i}"], results_of("ra_qagc", i, 0, 60.0 + i))
+    runs = collect_runs(tmp_path, tmp_path / "part", tmp_path / "part" / ".." / "part")
+    assert len(runs.jobs) == 3
+    (row,) = [r for r in summary_rows(runs) if r["metric"] == "time_avg.total_mbps"]
+    assert row["runs"] == 3
+
+
+def test_a_named_scheme_with_its_graph_overridden_gets_a_row_of_its_own(tmp_path):
+    for i in range(2):
+        job_folder(tmp_path, f"a{i}", ["+experiment=ra_qagc", f"seed={i}"], results_of("ra_qagc", i, 0, 60.0))
+        moved = dict(results_of("ra_qagc", i, 0, 40.0), graph="kmeans")  # +experiment=ra_qagc graph=kmeans
+        job_folder(tmp_path, f"b{i}", ["+experiment=ra_qagc", "graph=kmeans", f"seed={i}"], moved)
+    rows = {r["name"]: r for r in summary_rows(collect_runs(tmp_path)) if r["metric"] == "time_avg.total_mbps"}
+    assert rows["RA-QAGC"]["iqm"] == pytest.approx(60.0) and rows["RA-QAGC"]["runs"] == 2
+    assert rows["extra: RA-QAGC with algo=iql, graph=kmeans"]["iqm"] == pytest.approx(40.0)
+
+
+def test_a_results_json_without_scenario_seed_is_refused_in_one_line(tmp_path, run):
+    res = results_of("ra_qagc", 0, 0, 60.0)
+    del res["scenario_seed"]
+    job_folder(tmp_path / "mr", "0", ["+experiment=ra_qagc"], res)
+    r = run("rl_uav.report", str(tmp_path / "mr"), cwd=tmp_path)
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "results.json: no scenario_seed" in r.stderr and not (tmp_path / "mr" / "results.md").exists()
+
+
+def test_a_results_json_holding_nan_is_invalid_and_left_out(tmp_path):
+    job_folder(tmp_path, "0", ["+experiment=ra_qagc", "seed=0"], results_of("ra_qagc", 0, 0, 60.0))
+    job_folder(tmp_path, "1", ["+experiment=ra_qagc", "seed=1"], results_of("ra_qagc", 1, 0, float("nan")))  # json writes NaN
+    runs = collect_runs(tmp_path)
+    assert len(runs.finished) == 1 and runs.unfinished[0].status == "invalid"
+    assert "time_avg.total_mbps" in runs.unfinished[0].error
+
+
+def test_every_claim_row_shows_the_shared_scenario_seeds(tmp_path):
+    jobs = [([f"+experiment={s}", f"seed={i}", f"scenario.seed={t}"], results_of(s, i, t, v + i + 3 * t))
+            for s, v, ts in [("ra_qagc", 60.0, range(4)), ("gc_kmeans", 50.0, range(2, 6))] for i in range(2) for t in ts]
+    make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc,gc_kmeans", "seed=0,1", "scenario.seed=0,1,2,3,4,5"], curves=False)
+    (claim,) = claim_rows(collect_runs(tmp_path / "mr"))
+    assert claim["tasks"] == 2 and claim["wins"] == 2  # seeds 2 and 3 only
+    assert "| RA-QAGC > GC-km | 1.00 |" in markdown(collect_runs(tmp_path / "mr")) and "| 2 of 2 |" in markdown(collect_runs(tmp_path / "mr"))

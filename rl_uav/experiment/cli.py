@@ -9,6 +9,7 @@ import hydra
 from omegaconf import DictConfig, OmegaConf
 
 from rl_uav.errors import ConfigError
+from rl_uav.experiment.results import NonFiniteResults
 
 #: the configs ship inside the package (``conf/`` mapped to ``rl_uav.conf``), so an
 #: installed wheel runs from any folder
@@ -16,7 +17,8 @@ CONFIG_PATH = "pkg://rl_uav.conf"
 
 
 def one_line_errors(fn):
-    """Turn a ConfigError into ``error: <field> ...`` on stderr (exit 2), Ctrl-C into one line (exit 130)."""
+    """Turn a ConfigError into ``error: <field> ...`` on stderr (exit 2), a run that ended in
+    NaN into one line (exit 1), Ctrl-C into one line (exit 130)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
@@ -25,6 +27,9 @@ def one_line_errors(fn):
         except ConfigError as e:
             print(f"error: {e}", file=sys.stderr)
             sys.exit(2)
+        except NonFiniteResults as e:  # the run itself went wrong, not its input
+            print(f"error: {e}", file=sys.stderr)
+            sys.exit(1)
         except KeyboardInterrupt:
             print("interrupted (Ctrl-C): files already written are complete; nothing half-written was left", file=sys.stderr)
             sys.exit(130)

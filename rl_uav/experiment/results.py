@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
+import math
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -11,7 +13,39 @@ from rl_uav.atomic import atomic_write
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2)))
+    # allow_nan=False: a NaN or infinity is refused here, never written as a bare NaN token
+    atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2, allow_nan=False)))
+
+
+def config_sha256(cfg: DictConfig) -> str:
+    """The whole resolved configuration but its bookkeeping (resume, progress bar): same hash, same job."""
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    resolved["train"] = {k: v for k, v in resolved["train"].items() if k not in ("resume", "progress")}
+    return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def non_finite_paths(obj, prefix: str = "") -> list[str]:
+    """The dotted paths of every NaN or infinite number in a JSON-like object (lists by index)."""
+    if isinstance(obj, float):
+        return [] if math.isfinite(obj) else [prefix or "."]
+    if isinstance(obj, dict):
+        items = obj.items()
+    elif isinstance(obj, (list, tuple)):
+        items = enumerate(obj)
+    else:
+        return []
+    return [p for k, v in items for p in non_finite_paths(v, f"{prefix}.{k}" if prefix else str(k))]
+
+
+class NonFiniteResults(RuntimeError):
+    """A run ended with a NaN or infinite metric (a diverged learner, a broken channel)."""
+
+
+def check_finite_results(results: dict) -> None:
+    bad = non_finite_paths(results)
+    if bad:
+        more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+        raise NonFiniteResults(f"results: non-finite value at {', '.join(bad[:3])}{more}; results.json not written")
 
 
 def flat_config(cfg: DictConfig) -> dict:

@@ -24,7 +24,7 @@ from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, load_checkpoi
 from rl_uav.experiment.configs import EvalConfig, LoggerConfig, TrainConfig
 from rl_uav.experiment.evaluation import greedy_evaluation
 from rl_uav.experiment.loop import train
-from rl_uav.experiment.results import log_final, write_json_atomic
+from rl_uav.experiment.results import check_finite_results, config_sha256, log_final, write_json_atomic
 from rl_uav.learners import EnvInfo, Learner
 from rl_uav.physics import ChannelConfig, Scenario
 
@@ -66,13 +66,6 @@ def resume_state_for(cfg: DictConfig, out: Path | None = None, log=print) -> dic
         raise ConfigError("train.resume", "holds a checkpoint of a different configuration (scenario, users CSV, graph, algo, seed or train.num_envs differ)")
     log(f"resuming from {resume} at episode {int(state['episodes'])}")
     return state
-
-
-def config_sha256(cfg: DictConfig) -> str:
-    """The whole resolved configuration but its bookkeeping (resume, progress bar): same hash, same job."""
-    resolved = OmegaConf.to_container(cfg, resolve=True)
-    resolved["train"] = {k: v for k, v in resolved["train"].items() if k not in ("resume", "progress")}
-    return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def finished_results(cfg: DictConfig, out: Path) -> dict | None:
@@ -129,6 +122,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     if task.scenario.users.shape[0] > 1:  # moving users: where they are in each slot, [T, K, 2] m
         slots = task.scenario.snapshot_index(torch.arange(1, task.scenario.cfg.horizon + 1))
         results["users_xy_slots"] = task.scenario.users[slots].tolist()
+    check_finite_results(results)  # a diverged run fails here, and no NaN reaches a report
     write_json_atomic(out / "results.json", results)
     log_final(logger, cfg, results)
     logger.experiment.flush()

@@ -1,9 +1,18 @@
 """The jobs of one or more run directories (Hydra multiruns or single runs), read from disk.
 
-A job is a folder with Hydra's ``.hydra/overrides.yaml`` or a ``results.json``. A job
-folder without ``results.json`` is *failed* (it started and did not finish); a job that
-the multirun's sweep asks for and that has no folder at all is *missing*. Both are
-listed by the report, never dropped.
+A job is a folder with Hydra's ``.hydra/overrides.yaml`` or a ``results.json``. What the
+report may use is checked here, so that no folder situation shifts the statistics
+silently; every job that is not used is listed by the report with the reason:
+
+- *failed*: a job folder without ``results.json`` (it started and did not finish);
+- *missing*: asked for by the multirun's sweep, with no folder at all;
+- *stale*: its ``results.json`` was written by another configuration than the job's
+  own ``.hydra/config.yaml`` (an older run whose rerun failed): the hashes differ;
+- *invalid*: its ``results.json`` holds a NaN or an infinity.
+
+A folder reached through two of the given directories (``report OUT OUT/part``) is one
+job, counted once. A results.json without ``scenario_seed`` is refused (``ResultsError``):
+it cannot be put in a stratum, and stratum 0 would be a guess.
 """
 
 from __future__ import annotations
@@ -14,6 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+
+from rl_uav.reporting.schemes import named_scheme
 
 # override keys that never split groups: seeds are what the statistics run over; the
 # rest is bookkeeping or already in the scheme's name
@@ -30,7 +41,7 @@ class Job:
     overrides: list[str]
     results: dict | None = None
     error: str = ""  # why a failed or missing job has no results
-    status: str = "ok"  # ok | failed | missing
+    status: str = "ok"  # ok | failed | missing | stale | invalid
 
     @property
     def assignments(self) -> dict[str, str]:
@@ -39,8 +50,7 @@ class Job:
     @property
     def scheme(self) -> str:
         if self.results is not None:
-            r = self.results
-            return r.get("scheme") or f"{r['algo']}@{r['graph']}"
+            return named_scheme(self.results)
         a = self.assignments
         return a.get("+experiment") or a.get("experiment") or "unknown"
 
@@ -79,6 +89,44 @@ class RunSet:
         return job.scheme, ", ".join(f"{k.lstrip('+')}={a[k]}" for k in swept if k in a)
 
 
+class ResultsError(ValueError):
+    """A results.json the report cannot place (one line: the file and what it lacks)."""
+
+
+def _config_hash(folder: Path) -> str | None:
+    """The hash training gives the job's own ``.hydra/config.yaml``, None without one."""
+    cfg_file = folder / ".hydra" / "config.yaml"
+    if not cfg_file.is_file():
+        return None
+    from omegaconf import OmegaConf
+
+    from rl_uav.experiment.results import config_sha256
+
+    return config_sha256(OmegaConf.load(cfg_file))
+
+
+def read_job(folder: Path, overrides: list[str]) -> Job:
+    """One job folder, with its status (see the module's docstring)."""
+    res_file = folder / "results.json"
+    if not res_file.exists():
+        return Job(folder, overrides, None, _last_log_line(folder) or "no results.json", "failed")
+    from rl_uav.experiment.results import non_finite_paths
+
+    try:
+        results = json.loads(res_file.read_text())
+    except ValueError as e:
+        return Job(folder, overrides, None, f"results.json unreadable ({e})", "invalid")
+    if "scenario_seed" not in results:
+        raise ResultsError(f"{res_file}: no scenario_seed (a results.json of an older version?); rerun the job or remove it")
+    own = _config_hash(folder)
+    if own is not None and results.get("config_sha256") != own:
+        return Job(folder, overrides, None, "results.json is of another configuration than .hydra/config.yaml (an older run?)", "stale")
+    bad = non_finite_paths(results)
+    if bad:
+        return Job(folder, overrides, None, f"non-finite value at {', '.join(bad[:3])}", "invalid")
+    return Job(folder, overrides, results)
+
+
 def _last_log_line(folder: Path) -> str:
     for log in sorted(folder.glob("*.log")):
         lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
@@ -112,6 +160,7 @@ def _expected_jobs(root: Path) -> list[frozenset] | None:
 def collect_runs(*roots: str | Path) -> RunSet:
     """Every job under each root, plus the sweep's jobs that never started (missing)."""
     runs = RunSet()
+    counted: set[Path] = set()  # resolved job folders: one folder is one job, however reached
     for root in map(Path, roots):
         if not root.is_dir():
             raise FileNotFoundError(f"{root}: not a directory")
@@ -123,13 +172,11 @@ def collect_runs(*roots: str | Path) -> RunSet:
         for folder in sorted(folders):
             ov_file = folder / ".hydra" / "overrides.yaml"
             overrides = list(yaml.safe_load(ov_file.read_text()) or []) if ov_file.exists() else []
-            res_file = folder / "results.json"
-            if res_file.exists():
-                job = Job(folder, overrides, json.loads(res_file.read_text()))
-            else:
-                job = Job(folder, overrides, None, _last_log_line(folder) or "no results.json", "failed")
-            runs.jobs.append(job)
             seen.add(frozenset(overrides))
+            if folder.resolve() in counted:
+                continue
+            counted.add(folder.resolve())
+            runs.jobs.append(read_job(folder, overrides))
         for expected in _expected_jobs(root) or []:
             if expected not in seen:
                 runs.jobs.append(Job(root, sorted(expected), None, "never started", "missing"))

@@ -15,44 +15,8 @@ from collections import defaultdict
 import numpy as np
 
 from rl_uav.reporting.runs import RunSet
-from rl_uav.reporting.stats import iqm_interval, probability_of_improvement
-
-# scheme id (conf/experiment/<id>.yaml) -> (the paper's row name, algo, graph name)
-SCHEMES = {
-    "ra_qagc": ("RA-QAGC", "iql", "ra_qagc"),
-    "gc_kmeans": ("GC-km", "iql", "kmeans"),
-    "kmeans": ("K-means", "static", "kmeans_static"),
-    "gc_snrp": ("GC-SNRP", "iql", "snr"),
-    "igcvis": ("iGCVis (GVis&Comm)", "gnn_ac", "grid"),
-    "random": ("Random", "static", "random"),
-    "jutap": ("JUTAP", "dqn", "grid"),
-    "optimal": ("extra: optimal static", "static", "optimal"),
-    "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
-    "iql_grid": ("extra: IQL on grid", "iql", "grid"),
-    "igcvis_ra_qagc": ("extra: iGCVis on RA-QAGC", "gnn_ac", "ra_qagc"),
-    # yardsticks that need no learning (rl_uav.planners), on the RA-QAGC graph by default
-    "static_best": ("extra: static_best", "static_best", "ra_qagc"),
-    "static_best_hold": ("extra: static_best held from slot 0", "static_best", "ra_qagc"),
-    "tracker": ("extra: tracker", "tracker", "ra_qagc"),
-    "oracle": ("extra: oracle", "oracle", "ra_qagc"),
-}
-ORDER = list(SCHEMES)
-
-# the paper's reported numbers (Section V), shown beside ours, never tuned to; the
-# paper does not say whether they are final-slot or time-averaged, so both rows get them
-PAPER = {
-    "ra_qagc": {"total_mbps": 59.4, "priority_mbps": 23.9, "median_rate_priority_mbps": 0.85, "median_rate_normal_mbps": 0.55},
-    "gc_kmeans": {"total_mbps": 51.7, "priority_mbps": 17.9},
-    "kmeans": {"total_mbps": 45.2, "priority_mbps": 15.4},
-    "gc_snrp": {"total_mbps": 37.8, "priority_mbps": 12.6},
-    "igcvis": {"total_mbps": 36.7, "priority_mbps": 11.6},
-    "random": {"total_mbps": 33.9, "priority_mbps": 9.7},
-    "jutap": {"total_mbps": 28.2, "priority_mbps": 8.4},
-}
-
-# the paper's pairwise conclusions (Section V): scheme a beats scheme b
-PAPER_CLAIMS = [("ra_qagc", "gc_kmeans"), ("gc_kmeans", "kmeans"), ("kmeans", "gc_snrp"), ("gc_snrp", "random"),
-                ("ra_qagc", "igcvis"), ("ra_qagc", "jutap")]
+from rl_uav.reporting.schemes import ORDER, PAPER, PAPER_CLAIMS, SCHEMES
+from rl_uav.reporting.stats import iqm_interval, per_task_improvement, probability_of_improvement
 
 # results.json paths (and three derived from the per-user rates and tiers)
 METRICS = [
@@ -74,6 +38,9 @@ def paper_name(scheme: str) -> str:
     """The paper's name of a scheme id, or of ``<algo>@<graph>`` (a run without +experiment)."""
     if scheme in SCHEMES:
         return SCHEMES[scheme][0]
+    if scheme.count("@") == 2:  # a named scheme whose algo or graph an override changed
+        name, algo, graph = scheme.split("@")
+        return f"extra: {paper_name(name).removeprefix('extra: ')} with algo={algo}, graph={graph}"
     if "@" in scheme:
         return scheme_name(*scheme.split("@", 1))
     return f"extra: {scheme}"
@@ -133,7 +100,7 @@ def by_task(results: list[dict], path: str) -> dict[int, list[float]]:
     for r in results:
         v = metric(r, path)
         if not math.isnan(v):
-            tasks[int(r.get("scenario_seed", 0))].append(v)
+            tasks[int(r["scenario_seed"])].append(v)
     return dict(tasks)
 
 
@@ -169,9 +136,8 @@ def improvement_rows(runs: RunSet, reference: str = "ra_qagc", metrics=("time_av
             if scheme == reference or results is None:
                 continue
             for path in metrics:
-                p, low, high, tasks = probability_of_improvement(by_task(groups[reference, setting], path), by_task(results, path))
-                rows.append({"setting": setting, "metric": path, "x": reference, "y": scheme, "p": p, "ci_low": low, "ci_high": high,
-                             "tasks": tasks, "borrowed": borrowed})
+                rows.append({"setting": setting, "metric": path, "x": reference, "y": scheme, "borrowed": borrowed,
+                             **compare(groups[reference, setting], results, path)})
     return rows
 
 
@@ -187,8 +153,36 @@ def runs_under(groups: dict, scheme: str, setting: str) -> tuple[list[dict] | No
     return None, False
 
 
+def verdict(p: float, low: float, high: float, wins: int, losses: int, runs_per_task: int) -> str:
+    """The label of a claim ``a > b`` from P(a > b), its two-level interval, the scenario seeds
+    that a won and lost (per-scenario P above or below 0.5) and the fewest runs per scenario
+    either side has: *holds* / *reversed* only when the interval excludes 0.5, *split* for
+    a mix of won and lost scenarios, *unclear* otherwise, *n/a* with one run per scenario
+    (a scenario's P is then 0 or 1: no run-to-run spread can be seen)."""
+    if runs_per_task < 2 or math.isnan(p):
+        return "n/a"
+    if low > 0.5:
+        return "holds"
+    if high < 0.5:
+        return "reversed"
+    return "split" if wins and losses else "unclear"
+
+
+def compare(x_results: list[dict], y_results: list[dict], path: str) -> dict:
+    """P(x > y) on ``path`` with its two-level interval, the shared scenario seeds and the
+    seeds x won and lost, and the verdict."""
+    xa, xb = by_task(x_results, path), by_task(y_results, path)
+    p, low, high, tasks = probability_of_improvement(xa, xb)
+    per_task = per_task_improvement(xa, xb)
+    wins, losses = sum(v > 0.5 for v in per_task.values()), sum(v < 0.5 for v in per_task.values())
+    shared = set(per_task)
+    fewest = min([len(xa[t]) for t in shared] + [len(xb[t]) for t in shared], default=0)
+    return {"p": p, "ci_low": low, "ci_high": high, "tasks": tasks, "wins": wins, "losses": losses,
+            "runs_per_task": fewest, "verdict": verdict(p, low, high, wins, losses, fewest)}
+
+
 def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
-    """Each of the paper's pairwise conclusions under each setting: holds, reversed or unclear."""
+    """Each of the paper's pairwise conclusions under each setting, with its verdict."""
     groups = grouped(runs)
     settings = sorted({s for _, s in groups})
     rows = []
@@ -197,18 +191,11 @@ def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
             (ra, borrowed_a), (rb, borrowed_b) = runs_under(groups, a, setting), runs_under(groups, b, setting)
             if ra is None or rb is None:
                 continue
-            xa, xb = by_task(ra, path), by_task(rb, path)
-            p, low, high, tasks = probability_of_improvement(xa, xb)
-            few = min(min(len(v) for v in xa.values()), min(len(v) for v in xb.values())) < 2
-            if few:  # one run per scenario: resampling within a scenario cannot spread, so no interval
-                verdict = "leans holds (1 run per scenario)" if p > 0.5 else "leans reversed (1 run per scenario)" if p < 0.5 else "tie"
-            else:
-                verdict = "holds" if low > 0.5 else "reversed" if high < 0.5 else "unclear"
+            row = compare(ra, rb, path)
             borrowed = [paper_name(x) for x, flag in ((a, borrowed_a), (b, borrowed_b)) if flag]
             if borrowed:
-                verdict += f" ({', '.join(borrowed)}: the default runs; its graph reads no {setting.partition('=')[0]})"
-            rows.append({"setting": setting, "claim": f"{paper_name(a)} > {paper_name(b)}", "p": p, "ci_low": low, "ci_high": high,
-                         "tasks": tasks, "verdict": verdict})
+                row["verdict"] += f" ({', '.join(borrowed)}: the default runs; its graph reads no {setting.partition('=')[0]})"
+            rows.append({"setting": setting, "claim": f"{paper_name(a)} > {paper_name(b)}", **row})
     return rows
 
 
@@ -244,8 +231,18 @@ def yardstick_rows(rows: list[dict], path: str = HEADLINE) -> list[dict]:
     return out
 
 
-def _ci(r: dict | None) -> str:
-    return f"{_fmt(r['iqm'])} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]" if r else ""
+def _ci(r: dict | None, key: str = "iqm") -> str:
+    """``value [low, high]``; a value without an interval (a single run) says so."""
+    if not r:
+        return ""
+    if math.isnan(r["ci_low"]):
+        return f"{_fmt(r[key])} (no interval)"
+    return f"{_fmt(r[key])} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]"
+
+
+def _interval(r: dict) -> str:
+    """A probability's interval, or n/a where the verdict has none."""
+    return "n/a" if r["verdict"].startswith("n/a") or math.isnan(r["ci_low"]) else f"[{r['ci_low']:.2f}, {r['ci_high']:.2f}]"
 
 
 def to_csv(rows: list[dict]) -> str:
@@ -254,7 +251,9 @@ def to_csv(rows: list[dict]) -> str:
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
     for r in rows:
-        w.writerow({k: (f"{r[k]:.6g}" if isinstance(r[k], float) else r[k]) for k in cols})
+        # a single run has no interval: its bounds are empty, never NaN or a zero-width pair
+        w.writerow({k: ("" if isinstance(r[k], float) and math.isnan(r[k]) else f"{r[k]:.6g}" if isinstance(r[k], float) else r[k])
+                    for k in cols})
     return buf.getvalue()
 
 
@@ -277,15 +276,17 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
     rows = summary_rows(runs) if rows is None else rows
     cell = {(r["scheme"], r["setting"], r["metric"]): r for r in rows}
     out = ["# Comparison", "",
-           "IQM over runs with its 95 % stratified-bootstrap interval (runs resampled within each scenario seed; "
-           f"rliable's protocol); *paper* is the value the paper reports. {len(runs.finished)} finished jobs, "
-           f"{len(runs.unfinished)} failed or missing.", ""]
+           "IQM over runs (whole runs trimmed: int(n / 4) from each end, as rliable computes it) with its 95 % "
+           "two-level bootstrap interval (scenario seeds drawn with replacement, then runs within each; Hesterberg's "
+           "expanded percentile for few scenarios), so an interval speaks for the scenario distribution, not the seeds at "
+           f"hand; *paper* is the value the paper reports. {len(runs.finished)} finished jobs, "
+           f"{len(runs.unfinished)} not used (failed, missing, stale or invalid: listed at the end).", ""]
     settings = sorted({r["setting"] for r in rows})
     if len(settings) > 1:  # a sweep: every setting on one line per scheme first
         out += ["## Every setting at a glance", "", "| setting | scheme | runs | total, time-avg | priority, time-avg | total, final |", "|---|---|---|---|---|---|"]
         for (scheme, setting) in sorted({(r["scheme"], r["setting"]) for r in rows}, key=lambda g: _sort_key(g)):
             cells = [cell.get((scheme, setting, m)) for m in ("time_avg.total_mbps", "time_avg.priority_mbps", "final.total_mbps")]
-            text = [f"{_fmt(c['iqm'])} [{_fmt(c['ci_low'])}, {_fmt(c['ci_high'])}]" if c else "" for c in cells]
+            text = [_ci(c) for c in cells]
             runs_ = cells[0]["runs"] if cells[0] else ""
             out.append(f"| {setting or 'default'} | {paper_name(scheme)} | {runs_} | " + " | ".join(text) + " |")
         out.append("")
@@ -301,7 +302,7 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
                 if r is None:
                     line.append("")
                     continue
-                text = f"{_fmt(r['iqm'])} [{_fmt(r['ci_low'])}, {_fmt(r['ci_high'])}]"
+                text = _ci(r)
                 if r["paper"] != "" and path.startswith("time_avg"):
                     text += f" (paper {r['paper']})"
                 line.append(text)
@@ -322,25 +323,31 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
     poi = improvement_rows(runs)
     if poi:
         out += ["## Probability of improvement of RA-QAGC", "",
-                "P(RA-QAGC > scheme) on a random pair of runs of one scenario seed, averaged over seeds, with its 95 % bootstrap interval.", "",
-                "| setting | scheme | metric | P(RA-QAGC > scheme) | 95 % CI | scenario seeds |", "|---|---|---|---|---|---|"]
+                "P(RA-QAGC > scheme) on a random pair of runs of one scenario seed, averaged over the scenario seeds both ran, "
+                "with its 95 % two-level bootstrap interval; *won* = the shared scenario seeds on which RA-QAGC's P > 0.5.", "",
+                "| setting | scheme | metric | P(RA-QAGC > scheme) | 95 % CI | won | verdict |", "|---|---|---|---|---|---|---|"]
         for r in poi:
             name = paper_name(r["y"]) + (" (default runs)" if r["borrowed"] else "")
-            out.append(f"| {r['setting'] or 'default'} | {name} | {r['metric']} | {r['p']:.2f} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {r['tasks']} |")
+            out.append(f"| {r['setting'] or 'default'} | {name} | {r['metric']} | {r['p']:.2f} | {_interval(r)} | "
+                       f"{r['wins']} of {r['tasks']} | {r['verdict']} |")
         out.append("")
     claims = claim_rows(runs)
     if claims:
         out += ["## The paper's conclusions under each setting", "",
-                f"On {HEADLINE}: *holds* when the interval of P(a > b) lies above 0.5, *reversed* when below, else *unclear*; "
-                "with one run per scenario the interval says nothing, so only the side of 0.5 is given (*leans*).", "",
-                "| setting | claim | P(a > b) | 95 % CI | verdict |", "|---|---|---|---|---|"]
+                f"On {HEADLINE}: *holds* when the two-level interval of P(a > b) lies above 0.5, *reversed* when below; "
+                "else *split* when a won some scenario seeds and lost others, *unclear* when it did neither; *n/a* when a side "
+                "has one run per scenario seed (no run-to-run spread, no interval). *a won* = the shared scenario seeds on "
+                "which a's P > 0.5, of all the seeds both ran.", "",
+                "| setting | claim | P(a > b) | 95 % CI | a won | verdict |", "|---|---|---|---|---|---|"]
         for r in claims:
-            out.append(f"| {r['setting'] or 'default'} | {r['claim']} | {r['p']:.2f} | [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {r['verdict']} |")
+            out.append(f"| {r['setting'] or 'default'} | {r['claim']} | {r['p']:.2f} | {_interval(r)} | {r['wins']} of {r['tasks']} | {r['verdict']} |")
         out.append("")
     if runs.unfinished:
-        out += ["## Jobs that did not finish", "",
+        out += ["## Jobs not used", "",
                 "*failed*: a job folder without results.json (the job failed, was killed, or is still running); "
-                "*missing*: asked for by the sweep and never started. The last line of the job's log is shown.", "",
+                "*missing*: asked for by the sweep and never started; *stale*: its results.json is of another configuration "
+                "than the job's own (an older run whose rerun did not finish); *invalid*: its results.json holds NaN or "
+                "infinity. None of them is in any table above.", "",
                 "| status | scheme | overrides | why |", "|---|---|---|---|"]
         for j in runs.unfinished:
             out.append(f"| {j.status} | {j.scheme} | `{' '.join(j.overrides)}` | {j.error.replace('|', '/')} |")

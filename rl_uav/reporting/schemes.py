@@ -1,0 +1,48 @@
+"""The named schemes of the comparison, and what the paper reports of them."""
+
+# scheme id (conf/experiment/<id>.yaml) -> (the paper's row name, algo, graph name)
+SCHEMES = {
+    "ra_qagc": ("RA-QAGC", "iql", "ra_qagc"),
+    "gc_kmeans": ("GC-km", "iql", "kmeans"),
+    "kmeans": ("K-means", "static", "kmeans_static"),
+    "gc_snrp": ("GC-SNRP", "iql", "snr"),
+    "igcvis": ("iGCVis (GVis&Comm)", "gnn_ac", "grid"),
+    "random": ("Random", "static", "random"),
+    "jutap": ("JUTAP", "dqn", "grid"),
+    "optimal": ("extra: optimal static", "static", "optimal"),
+    "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
+    "iql_grid": ("extra: IQL on grid", "iql", "grid"),
+    "igcvis_ra_qagc": ("extra: iGCVis on RA-QAGC", "gnn_ac", "ra_qagc"),
+    # yardsticks that need no learning (rl_uav.planners), on the RA-QAGC graph by default
+    "static_best": ("extra: static_best", "static_best", "ra_qagc"),
+    "static_best_hold": ("extra: static_best held from slot 0", "static_best", "ra_qagc"),
+    "tracker": ("extra: tracker", "tracker", "ra_qagc"),
+    "oracle": ("extra: oracle", "oracle", "ra_qagc"),
+}
+ORDER = list(SCHEMES)
+
+# the paper's reported numbers (Section V), shown beside ours, never tuned to; the
+# paper does not say whether they are final-slot or time-averaged, so both rows get them
+PAPER = {
+    "ra_qagc": {"total_mbps": 59.4, "priority_mbps": 23.9, "median_rate_priority_mbps": 0.85, "median_rate_normal_mbps": 0.55},
+    "gc_kmeans": {"total_mbps": 51.7, "priority_mbps": 17.9},
+    "kmeans": {"total_mbps": 45.2, "priority_mbps": 15.4},
+    "gc_snrp": {"total_mbps": 37.8, "priority_mbps": 12.6},
+    "igcvis": {"total_mbps": 36.7, "priority_mbps": 11.6},
+    "random": {"total_mbps": 33.9, "priority_mbps": 9.7},
+    "jutap": {"total_mbps": 28.2, "priority_mbps": 8.4},
+}
+
+# the paper's pairwise conclusions (Section V): scheme a beats scheme b
+PAPER_CLAIMS = [("ra_qagc", "gc_kmeans"), ("gc_kmeans", "kmeans"), ("kmeans", "gc_snrp"), ("gc_snrp", "random"),
+                ("ra_qagc", "igcvis"), ("ra_qagc", "jutap")]
+
+
+def named_scheme(results: dict) -> str:
+    """The scheme a results.json belongs to: its ``+experiment`` name when the run used that
+    scheme's algorithm and graph, ``<name>@<algo>@<graph>`` when an override changed either
+    (``+experiment=ra_qagc graph=kmeans`` is not RA-QAGC), ``<algo>@<graph>`` without one."""
+    scheme = results.get("scheme") or f"{results['algo']}@{results['graph']}"
+    if scheme in SCHEMES and (results.get("algo"), results.get("graph")) != SCHEMES[scheme][1:]:
+        return f"{scheme}@{results.get('algo')}@{results.get('graph')}"
+    return scheme
