@@ -1,5 +1,6 @@
 """One error type for bad user input, so every entry point can print it as one line."""
 
+import dataclasses
 import math
 
 
@@ -42,3 +43,21 @@ def check_choice(field: str, value, choices):
 
 def _num(x) -> str:
     return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+def check_finite_fields(config, prefix: str) -> None:
+    """Refuse NaN and infinity in every number of a dataclass config, lists of numbers
+    included (a field is never allowed to mean infinity: none is documented so), before
+    any range check of its own: so no field can be forgotten."""
+    for f in dataclasses.fields(config):
+        _check_finite(f"{prefix}.{f.name}", getattr(config, f.name))
+
+
+def _check_finite(field: str, value) -> None:
+    if isinstance(value, float) and not math.isfinite(value):
+        raise ConfigError(field, "must be a finite number", value)
+    if isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_finite(f"{field}[{i}]", v)
+    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
+        check_finite_fields(value, field)

@@ -24,7 +24,8 @@ def main(cfg: DictConfig) -> None:
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")
     ev = typed(cfg.eval, "eval")
-    xy = check_positions(OmegaConf.to_container(cfg.positions), scenario)
+    positions = cfg.positions  # anything the command line gave: a list, a number, a word
+    xy = check_positions(OmegaConf.to_container(positions) if OmegaConf.is_config(positions) else positions, scenario)
     metrics = evaluate_deployment(xy, scenario, channel, ev.fading_draws, cfg.seed)
     print(json.dumps(to_jsonable(metrics)))
 

@@ -20,7 +20,7 @@ from rl_uav.condensation.energy import DeploymentEnergy
 from rl_uav.condensation.exhaustive import best_subset, exhaustive_best
 from rl_uav.condensation.graph import WaypointGraph, build_graph
 from rl_uav.condensation.prescreen import nominate, prescreen, single_uav_uplink
-from rl_uav.errors import ConfigError, check_choice, check_range
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario
 
 # Bump when any condenser's output for the same config changes: cached graphs made
@@ -53,6 +53,7 @@ class GraphConfig:
     cache_dir: str | None = ".rl_uav_cache"  # reuse graphs made with the same config; null: never
 
     def validate(self, num_uavs: int, prefix: str = "graph") -> GraphConfig:
+        check_finite_fields(self, prefix)
         check_choice(f"{prefix}.name", self.name, list(CONDENSERS))
         check_range(f"{prefix}.n0", self.n0, 1, 1_000_000)
         check_range(f"{prefix}.n_cand", self.n_cand, 1, self.n0)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from hydra.core.config_store import ConfigStore
 
 from rl_uav.condensation import GraphConfig
-from rl_uav.errors import check_choice, check_range
+from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.physics import ChannelConfig, ScenarioConfig
 
 
@@ -29,6 +29,7 @@ class EvalConfig:
     start_seed: int = 2024
 
     def validate(self, prefix: str = "eval") -> EvalConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.fading_draws", self.fading_draws, 1, 100_000)
         check_range(f"{prefix}.starts", self.starts, 1, 100_000)
         check_range(f"{prefix}.start_seed", self.start_seed, 0, 2**63 - 1)
@@ -48,6 +49,7 @@ class TrainConfig:
     progress: bool = True  # tqdm bar
 
     def validate(self, prefix: str = "train") -> TrainConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.episodes", self.episodes, 0, 10**9)
         check_range(f"{prefix}.num_envs", self.num_envs, 1, 1_000_000)
         check_range(f"{prefix}.checkpoint_every", self.checkpoint_every, 1, 10**9)
@@ -61,6 +63,7 @@ class LoggerConfig:
     figures: bool = True
 
     def validate(self, prefix: str = "logger") -> LoggerConfig:
+        check_finite_fields(self, prefix)
         check_choice(f"{prefix}.backend", self.backend, ["tensorboard"])
         return self
 

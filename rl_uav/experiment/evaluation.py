@@ -19,7 +19,7 @@ def check_positions(positions, scenario: Scenario, field: str = "positions") -> 
     if xy.dim() != 2 or xy.shape[-1] != 2 or xy.shape[0] != cfg.num_uavs:
         raise ConfigError(field, f"must hold scenario.num_uavs={cfg.num_uavs} pairs [x, y]", positions)
     if not torch.isfinite(xy).all() or (xy < 0).any() or (xy > cfg.area_m).any():
-        raise ConfigError(field, f"coordinates must be in [0, {cfg.area_m:g}] m", positions)
+        raise ConfigError(field, f"coordinates must be finite and in [0, {cfg.area_m:g}] m", positions)
     return xy
 
 

@@ -26,7 +26,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import nn
 
-from rl_uav.errors import ConfigError, check_choice, check_range
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 
 OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"), "users"]
@@ -53,6 +53,7 @@ class DQNConfig:
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> DQNConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.hidden", self.hidden, 1, 65536)
         check_range(f"{prefix}.layers", self.layers, 1, 16)
         check_range(f"{prefix}.lr", self.lr, 0, 1, lo_open=True)

@@ -27,7 +27,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torch import nn
 
-from rl_uav.errors import ConfigError, check_choice, check_range
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 
 AGENT_IN = [("agents", k) for k in ("position", "slot", "user_gain_db", "neighbour_position", "neighbour_gain_db")]
@@ -50,6 +50,7 @@ class GNNACConfig:
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.hidden", self.hidden, 1, 4096)
         check_range(f"{prefix}.lr", self.lr, 0, 1, lo_open=True)
         check_range(f"{prefix}.gamma", self.gamma, 0, 1)

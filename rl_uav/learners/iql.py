@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 
-from rl_uav.errors import check_choice, check_range
+from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, Learner, masked_greedy, random_legal
 
 
@@ -77,6 +77,7 @@ class IQLConfig:
     reward_channel: str = "faded"  # faded (the paper) | mean: the reward on the mean channel
 
     def validate(self, prefix: str = "algo") -> IQLConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.alpha", self.alpha, 0, 1, lo_open=True)
         check_range(f"{prefix}.gamma", self.gamma, 0, 1)
         check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)

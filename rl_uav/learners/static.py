@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import torch
 from tensordict import TensorDictBase
 
-from rl_uav.errors import ConfigError
+from rl_uav.errors import ConfigError, check_finite_fields
 from rl_uav.learners.base import EnvInfo, Learner
 
 
@@ -16,6 +16,7 @@ class StaticConfig:
     name: str = "static"
 
     def validate(self, prefix: str = "algo") -> StaticConfig:
+        check_finite_fields(self, prefix)
         return self
 
 

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import torch
 
-from rl_uav.errors import ConfigError, check_choice, check_range
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 
 SPEED_OF_LIGHT = 299_792_458.0
 INTERFERENCE = ("inter_cell", "co_channel", "all")
@@ -60,6 +60,7 @@ class ChannelConfig:
     w_nr: float = 1.0
 
     def validate(self, prefix: str = "channel") -> ChannelConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.carrier_ghz", self.carrier_ghz, 0, 300, lo_open=True)
         check_range(f"{prefix}.bandwidth_mhz", self.bandwidth_mhz, 0, None, lo_open=True)
         check_range(f"{prefix}.path_loss_exponent", self.path_loss_exponent, 1.5, 6)

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import torch
 
-from rl_uav.errors import ConfigError, check_choice, check_range
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 
 LAYOUTS = ("hotspots", "uniform", "csv")
 MOBILITY = ("static", "random_waypoint", "hotspot_cycle", "migration", "trace")
@@ -44,6 +44,7 @@ class ScenarioConfig:
     seed: int = 0
 
     def validate(self, prefix: str = "scenario") -> ScenarioConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.area_m", self.area_m, 0, None, lo_open=True)
         check_range(f"{prefix}.num_uavs", self.num_uavs, 1, 1000)
         check_range(f"{prefix}.altitude_m", self.altitude_m, 0, 10_000, lo_open=True)

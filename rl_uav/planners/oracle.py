@@ -16,7 +16,7 @@ import torch
 
 from rl_uav.condensation import WaypointGraph
 from rl_uav.condensation.graph import neighbour_table
-from rl_uav.errors import check_range
+from rl_uav.errors import check_finite_fields, check_range
 from rl_uav.planners.base import Planner
 from rl_uav.planners.utility import best_subsets
 
@@ -27,6 +27,7 @@ class OracleConfig:
     exhaustive_limit: int = 20_000_000  # C(M + N - 1, N) above this: greedy additions + swaps per snapshot
 
     def validate(self, prefix: str = "algo") -> OracleConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
         return self
 

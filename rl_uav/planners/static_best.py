@@ -18,7 +18,7 @@ from functools import cached_property
 
 import torch
 
-from rl_uav.errors import check_choice, check_range
+from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
 from rl_uav.planners.utility import assign_targets, best_subsets, hop_distances
 
@@ -30,6 +30,7 @@ class StaticBestConfig:
     exhaustive_limit: int = 20_000_000  # C(M + N - 1, N) above this: greedy additions + swaps
 
     def validate(self, prefix: str = "algo") -> StaticBestConfig:
+        check_finite_fields(self, prefix)
         check_choice(f"{prefix}.start", self.start, ["fixed", "deployment"])
         check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
         return self

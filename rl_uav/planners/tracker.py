@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import torch
 
-from rl_uav.errors import check_choice, check_range
+from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
 from rl_uav.planners.static_best import StaticBest, StaticBestConfig
 
@@ -42,6 +42,7 @@ class TrackerConfig:
     exhaustive_limit: int = 20_000_000  # init=static_best: its search (exhaustive up to C(M, N) = this)
 
     def validate(self, prefix: str = "algo") -> TrackerConfig:
+        check_finite_fields(self, prefix)
         check_range(f"{prefix}.horizon", self.horizon, 1, 100_000)
         check_range(f"{prefix}.joint_limit", self.joint_limit, 1, 10**8)
         check_range(f"{prefix}.max_rounds", self.max_rounds, 1, 10_000)
