@@ -62,8 +62,6 @@ def test_every_numeric_field_refuses_nan_and_infinity(prefix, cls, name):
 @pytest.mark.parametrize("override, field", [
     ("channel.alpha_ol=nan", "channel.alpha_ol"),
     ("scenario.area_m=inf", "scenario.area_m"),
-    ("channel.los_a=-inf", "channel.los_a"),
-    ("algo.alpha=inf", "algo.alpha"),
 ])
 def test_non_finite_values_on_the_command_line_are_one_line_and_write_nothing(run, tmp_path, override, field):
     out = tmp_path / "run"
@@ -73,10 +71,23 @@ def test_non_finite_values_on_the_command_line_are_one_line_and_write_nothing(ru
     assert not (out / "results.json").exists() and not (out / "checkpoints").exists() and not list(out.glob("tb*"))
 
 
-@pytest.mark.parametrize("positions", ["abc", "3", "[[1,2],[3]]", "[[1,nan],[3,4],[5,6]]", "[[a,b],[1,2],[3,4]]"])
+@pytest.mark.parametrize("positions", ["abc", "[[1,nan],[3,4],[5,6]]"])
 def test_a_malformed_deployment_is_one_line(run, tmp_path, positions):
     r = run("rl_uav.evaluate", f"positions={positions}", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("error: positions "), r.stderr[-2000:]
+
+
+@pytest.mark.parametrize("positions", ["abc", 3, [[1, 2], [3]], [[1, math.nan], [3, 4], [5, 6]], [["a", "b"], [1, 2], [3, 4]],
+                                       [[1, 2], [3, 4], [5, math.inf]], [[1, 2], [3, 4]]])
+def test_every_malformed_deployment_is_refused_naming_positions(positions):
+    from rl_uav.experiment.evaluation import check_positions
+    from rl_uav.physics import ScenarioConfig, make_scenario
+
+    scenario = make_scenario(ScenarioConfig(num_users=10, seed=0))
+    with pytest.raises(ConfigError) as err:
+        check_positions(positions, scenario)
+    assert err.value.field == "positions"
+    assert check_positions([[1, 2], [3, 4], [5, 6]], scenario).shape == (3, 2)
 
 
 def test_a_results_json_is_never_written_with_nan():
