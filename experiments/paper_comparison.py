@@ -14,6 +14,9 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
 
 - ``main``: the cheap schemes (static and tabular) over ``--seeds`` learning seeds and
   ``--scenario-seeds`` scenarios;
+- ``yardsticks``: the schemes that need no learning (``static_best``: the best single
+  deployment, flown to from the fixed starts; ``tracker``: a planner that knows the users)
+  over ``--scenario-seeds``, ``--yardstick-seeds`` evaluation seeds each (they learn nothing);
 - ``deep``: the deep-RL schemes (minutes per run) over ``--deep-seeds`` x ``--deep-scenario-seeds``;
 - ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
   55-wide neighbour table makes it the slowest scheme) over ``--ablation-seeds`` on scenario 0;
@@ -77,6 +80,7 @@ def parts(args) -> dict[str, list[str]]:
     robust_seeds = [f"seed={seeds(args.robust_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     out = {
         "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
+        "yardsticks": ["+experiment=static_best,tracker", f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"],
         "deep": [f"+experiment={','.join(DEEP)}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
         "deep_ra_qagc": ["+experiment=igcvis_ra_qagc", f"seed={seeds(args.ablation_seeds)}", "scenario.seed=0"],
     }
@@ -119,13 +123,14 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
-        ["main", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep"]))
+        ["main", "yardsticks", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep"]))
     p.add_argument("--seeds", type=count, default=5, help="learning seeds of the main part")
     p.add_argument("--scenario-seeds", type=count, default=3)
     p.add_argument("--robust-seeds", type=count, default=3, help="learning seeds of each robustness part")
     p.add_argument("--robust-scenario-seeds", type=count, default=5, help="scenario seeds of each robustness part")
     p.add_argument("--robust-deep-seeds", type=count, default=1, help="learning seeds of each robust_deep part")
     p.add_argument("--mobility-seeds", type=count, default=3, help="learning seeds of each mobility part but the deep one")
+    p.add_argument("--yardstick-seeds", type=count, default=1, help="evaluation seeds of each yardstick (a planner learns nothing)")
     p.add_argument("--deep-seeds", type=count, default=5)
     p.add_argument("--deep-scenario-seeds", type=count, default=3)
     p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")

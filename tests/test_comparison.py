@@ -46,7 +46,7 @@ def test_two_schemes_by_two_seeds_under_a_launcher_end_with_a_report(tmp_path, r
     r = run("rl_uav.report", str(sweep), cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     md = (sweep / "results.md").read_text()
-    assert "| GC-km | 2 |" in md and "| Random | 2 |" in md and "0 failed or missing" in md
+    assert "| GC-km | 2 |" in md and "| Random | 2 |" in md and "0 not used" in md
 
 
 def test_a_rerun_with_resume_auto_skips_finished_jobs(tmp_path, run):
@@ -86,8 +86,8 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     spec = importlib.util.spec_from_file_location("paper_comparison", ROOT / "experiments" / "paper_comparison.py")
     pc = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pc)
-    args = argparse.Namespace(seeds=5, scenario_seeds=3, robust_seeds=2, robust_deep_seeds=1, deep_seeds=5, deep_scenario_seeds=3, ablation_seeds=3,
-                              mobility_seeds=3)
+    args = argparse.Namespace(seeds=5, scenario_seeds=10, robust_seeds=2, robust_scenario_seeds=3, robust_deep_seeds=1, deep_seeds=5,
+                              deep_scenario_seeds=3, ablation_seeds=3, mobility_seeds=3, yardstick_seeds=1)
     deep = {name: ov for name, ov in pc.parts(args).items() if name.startswith("robust_deep_")}
     mobile = {name: ov for name, ov in pc.parts(args).items() if name.startswith("mobility_")}
     assert sorted(mobile) == ["mobility_deep", "mobility_static", "mobility_tabular", "mobility_yardsticks"]
@@ -98,3 +98,6 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     with pytest.raises(SystemExit) as e:
         pc.main(["--out", "unused", "--robust-deep-seeds", "0"])
     assert e.value.code == 2
+    table = pc.parts(args)
+    assert table["yardsticks"] == ["+experiment=static_best,tracker", "seed=0", "scenario.seed=0,1,2,3,4,5,6,7,8,9"]
+    assert table["robust_alpha_0.8"][-1] == "scenario.seed=0,1,2"  # the robustness parts' own scenario count
