@@ -70,10 +70,10 @@ def verdict_rate(scenarios: int, runs: int, gap: float, sigma: float, tau: float
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("root", help="a comparison folder (e.g. the main part of paper_comparison.py)")
-    p.add_argument("--schemes", nargs="+", default=["ra_qagc", "gc_kmeans", "gc_snrp", "iql_grid"],
-                   help="the schemes whose spreads are pooled (learners: the static schemes have little run noise)")
-    p.add_argument("--scenarios", nargs="+", type=int, default=[3, 5, 10, 15, 20])
-    p.add_argument("--runs", nargs="+", type=int, default=[2, 3, 5])
+    p.add_argument("--schemes", nargs="+", default=["ra_qagc", "gc_kmeans"],
+                   help="the schemes whose spreads are pooled (default: the paper's two learners on condensed graphs, its closest claim)")
+    p.add_argument("--scenarios", nargs="+", type=int, default=[5, 10, 20, 40])
+    p.add_argument("--runs", nargs="+", type=int, default=[3, 5, 10])
     p.add_argument("--gaps", nargs="+", type=float, default=[0.05, 0.10], help="differences, as fractions of the mean")
     p.add_argument("--sims", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)

@@ -56,6 +56,8 @@ def scheme_name(algo: str, graph: str) -> str:
 
 def metric(results: dict, path: str) -> float:
     """One metric of a results.json: a dotted path, or a statistic of the per-user rates."""
+    if path == "train_seconds" and not results.get("episodes"):
+        return math.nan  # a scheme that does not train has no training time (not a 0 [0, 0] interval)
     if path == "env_steps_per_second":  # of the training loop: one step of one environment
         steps = results["episodes"] * len(results["per_slot_total_mbps"])
         return steps / results["train_seconds"] if steps and results["train_seconds"] > 0 else math.nan
