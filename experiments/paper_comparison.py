@@ -15,7 +15,8 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
 - ``main``: the cheap schemes (static and tabular) over ``--seeds`` learning seeds and
   ``--scenario-seeds`` scenarios;
 - ``yardsticks``: the schemes that need no learning (``static_best``: the best single
-  deployment, flown to from the fixed starts; ``tracker``: a planner that knows the users)
+  deployment, flown to from the fixed starts as the learners start; ``static_best_hold``:
+  held from slot 0 as the static schemes are; ``tracker``: a planner that knows the users)
   over ``--scenario-seeds``, ``--yardstick-seeds`` evaluation seeds each (they learn nothing);
 - ``deep``: the deep-RL schemes (minutes per run) over ``--deep-seeds`` x ``--deep-scenario-seeds``;
 - ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
@@ -80,7 +81,7 @@ def parts(args) -> dict[str, list[str]]:
     robust_seeds = [f"seed={seeds(args.robust_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     out = {
         "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
-        "yardsticks": ["+experiment=static_best,tracker", f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"],
+        "yardsticks": ["+experiment=static_best,static_best_hold,tracker", f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"],
         "deep": [f"+experiment={','.join(DEEP)}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
         "deep_ra_qagc": ["+experiment=igcvis_ra_qagc", f"seed={seeds(args.ablation_seeds)}", "scenario.seed=0"],
     }

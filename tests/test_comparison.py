@@ -99,5 +99,5 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
         pc.main(["--out", "unused", "--robust-deep-seeds", "0"])
     assert e.value.code == 2
     table = pc.parts(args)
-    assert table["yardsticks"] == ["+experiment=static_best,tracker", "seed=0", "scenario.seed=0,1,2,3,4,5,6,7,8,9"]
+    assert table["yardsticks"] == ["+experiment=static_best,static_best_hold,tracker", "seed=0", "scenario.seed=0,1,2,3,4,5,6,7,8,9"]
     assert table["robust_alpha_0.8"][-1] == "scenario.seed=0,1,2"  # the robustness parts' own scenario count

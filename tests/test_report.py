@@ -315,3 +315,18 @@ def test_every_claim_row_shows_the_shared_scenario_seeds(tmp_path):
     (claim,) = claim_rows(collect_runs(tmp_path / "mr"))
     assert claim["tasks"] == 2 and claim["wins"] == 2  # seeds 2 and 3 only
     assert "| RA-QAGC > GC-km | 1.00 |" in markdown(collect_runs(tmp_path / "mr")) and "| 2 of 2 |" in markdown(collect_runs(tmp_path / "mr"))
+
+
+@pytest.mark.parametrize("tracker, shown", [(120.0, True), (102.0, False)])
+def test_the_gap_closed_is_shown_only_where_the_tracker_is_well_ahead_of_static_best(tmp_path, tracker, shown):
+    from rl_uav.reporting.tables import yardstick_rows
+
+    jobs = [([f"+experiment={s}", f"seed={i}", f"scenario.seed={t}"], results_of(s, i, t, v + i))
+            for s, v in [("static_best", 100.0), ("tracker", tracker), ("ra_qagc", 90.0)] for i in range(2) for t in range(2)]
+    make_multirun(tmp_path / "mr", jobs, ["+experiment=static_best,tracker,ra_qagc", "seed=0,1", "scenario.seed=0,1"], curves=False)
+    rows = {r["scheme"]: r for r in yardstick_rows(summary_rows(collect_runs(tmp_path / "mr")))}
+    assert rows["ra_qagc"]["of_static_best"] == pytest.approx(90.5 / 100.5)
+    if shown:
+        assert rows["ra_qagc"]["gap_closed"] == pytest.approx((90.5 - 100.5) / (120.5 - 100.5))
+    else:
+        assert math.isnan(rows["ra_qagc"]["gap_closed"])

@@ -201,6 +201,7 @@ def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
     return rows
 
 
+GAP_WORTH = 1.05  # the tracker must beat static_best by 5 % for "gap closed" to be shown
 YARDSTICKS = ("static_best", "static_best_hold", "tracker", "oracle")
 
 
@@ -228,8 +229,9 @@ def yardstick_rows(rows: list[dict], path: str = HEADLINE) -> list[dict]:
             r = iqm[scheme, setting]
             out.append({"setting": setting, "scheme": scheme, "runs": r["runs"], "tasks": r["tasks"], "time_avg": r,
                         "final": final.get((scheme, setting)), "of_static_best": r["iqm"] / sb, "of_tracker": r["iqm"] / tr,
-                        # static users: the tracker only matches static_best, and the gap is no yardstick
-                        "gap_closed": (r["iqm"] - sb) / (tr - sb) if tr > 1.01 * sb else math.nan})
+                        # static users: the tracker only matches static_best (measured: 2.5 % ahead over ten
+                        # scenario seeds, by flying there sooner), and so small a gap is no yardstick
+                        "gap_closed": (r["iqm"] - sb) / (tr - sb) if tr > GAP_WORTH * sb else math.nan})
     return out
 
 
@@ -316,7 +318,7 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
                 "Every scheme beside the ones that need no learning (`static_best`: the best single deployment for the whole "
                 "cycle, flown to from the fixed starts; `tracker`: a planner that knows the users ahead; `oracle`: the best "
                 "deployment of every slot, no hop limit). Fractions are of the IQMs of the time-averaged total; *gap closed* "
-                "= (scheme - static_best) / (tracker - static_best), where the tracker beats static_best by over 1 %.", "",
+                "= (scheme - static_best) / (tracker - static_best), where the tracker beats static_best by over 5 %.", "",
                 "| setting | scheme | runs | total, time-avg | total, final | of static_best | of tracker | gap closed |", "|---|---|---|---|---|---|---|---|"]
         for r in against:
             out.append(f"| {r['setting'] or 'default'} | {paper_name(r['scheme'])} | {r['runs']} | {_ci(r['time_avg'])} | {_ci(r['final'])} | "
