@@ -14,6 +14,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from rl_uav.condensation import condense
+from rl_uav.errors import check_seed
 from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.results import write_json_atomic
@@ -31,10 +32,11 @@ def main(cfg: DictConfig) -> None:
     channel = typed(cfg.channel, "channel")
     graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
     ev = typed(cfg.eval, "eval")
+    seed = check_seed(cfg.seed)
     out = Path(HydraConfig.get().runtime.output_dir)
     graph, ctx = condense(scenario, channel, graph_cfg)
     graph.save(out / "graph.safetensors")
-    summary = summarise(graph, ctx, scenario, channel, ev, cfg.seed)
+    summary = summarise(graph, ctx, scenario, channel, ev, seed)
     write_json_atomic(out / "summary.json", summary)
     dep = None if graph.deployment is None else graph.waypoints[graph.deployment]
     figures.save(figures.graph_map(graph, scenario, dep, f"{graph_cfg.name}: M={graph.num_waypoints}"), out / "deployment.png")

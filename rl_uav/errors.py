@@ -61,3 +61,11 @@ def _check_finite(field: str, value) -> None:
             _check_finite(f"{field}[{i}]", v)
     elif dataclasses.is_dataclass(value) and not isinstance(value, type):
         check_finite_fields(value, field)
+
+
+def check_seed(value, field: str = "seed") -> int:
+    """A seed: a whole number in [0, 2^63 - 1] (the top-level ``seed`` has no schema to type it)."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ConfigError(field, "must be a whole number in [0, 9223372036854775807]", value)
+    check_range(field, value, 0, 2**63 - 1)
+    return value

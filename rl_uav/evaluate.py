@@ -10,6 +10,7 @@ import json
 
 from omegaconf import DictConfig, OmegaConf
 
+from rl_uav.errors import check_seed
 from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.evaluation import check_positions, evaluate_deployment
@@ -26,7 +27,7 @@ def main(cfg: DictConfig) -> None:
     ev = typed(cfg.eval, "eval")
     positions = cfg.positions  # anything the command line gave: a list, a number, a word
     xy = check_positions(OmegaConf.to_container(positions) if OmegaConf.is_config(positions) else positions, scenario)
-    metrics = evaluate_deployment(xy, scenario, channel, ev.fading_draws, cfg.seed)
+    metrics = evaluate_deployment(xy, scenario, channel, ev.fading_draws, check_seed(cfg.seed))
     print(json.dumps(to_jsonable(metrics)))
 
 

@@ -20,7 +20,7 @@ from pathlib import Path
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from rl_uav.errors import ConfigError
+from rl_uav.errors import ConfigError, check_seed
 from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.stage1 import graph_for
@@ -41,6 +41,7 @@ def main(cfg: DictConfig) -> float:
     """Returns the time-averaged total throughput: the objective a sweeper (Optuna) maximises."""
     if "algo" not in cfg:
         raise ConfigError("algo", f"is required: add +algo=<{'|'.join(POLICIES)}>")
+    seed = check_seed(cfg.seed)
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")
     graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
@@ -58,9 +59,9 @@ def main(cfg: DictConfig) -> float:
         graph = without_hop_limit(graph)
     task = Task(scenario, channel, graph)
     if planner is not None:  # a planner knows the model: users, channel and graph
-        learner = planner(algo_cfg, task, int(cfg.seed))
+        learner = planner(algo_cfg, task, seed)
     else:  # a learner sees the env's observations and specs only
-        learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), int(cfg.seed))
+        learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), seed)
     results = train_and_evaluate(cfg, task, learner, out, resume_state, log=log.info)
     if cfg.logger.figures:
         save_figures(task, results, out, cfg.logger.exp_name)

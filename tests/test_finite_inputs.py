@@ -71,6 +71,18 @@ def test_non_finite_values_on_the_command_line_are_one_line_and_write_nothing(ru
     assert not (out / "results.json").exists() and not (out / "checkpoints").exists() and not list(out.glob("tb*"))
 
 
+def test_a_malformed_seed_in_a_sweep_is_one_line(run, tmp_path):
+    # the top-level seed has no schema to type it; a sweep's malformed value fails its job in one line
+    r = run("rl_uav.train", "+algo=static", "seed=x", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == ["error: seed must be a whole number in [0, 9223372036854775807], got 'x'"]
+    from rl_uav.errors import check_seed
+
+    for bad in (-1, 1.5, True, "3", float("nan")):
+        with pytest.raises(ConfigError, match="^seed "):
+            check_seed(bad)
+    assert check_seed(7) == 7
+
+
 @pytest.mark.parametrize("positions", ["abc", "[[1,nan],[3,4],[5,6]]"])
 def test_a_malformed_deployment_is_one_line(run, tmp_path, positions):
     r = run("rl_uav.evaluate", f"positions={positions}", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
