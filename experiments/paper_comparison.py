@@ -125,9 +125,12 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
         ["main", "yardsticks", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep"]))
+    # the defaults follow the README's power table (experiments/power_table.py): with the measured
+    # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5
+    # learning seeds find a 10 % difference in 85 % of simulated comparisons (10 x 3: 32 %)
     p.add_argument("--seeds", type=count, default=5, help="learning seeds of the main part")
-    p.add_argument("--scenario-seeds", type=count, default=3)
-    p.add_argument("--robust-seeds", type=count, default=3, help="learning seeds of each robustness part")
+    p.add_argument("--scenario-seeds", type=count, default=20, help="scenario seeds of the main, yardsticks and mobility parts")
+    p.add_argument("--robust-seeds", type=count, default=2, help="learning seeds of each robustness part")
     p.add_argument("--robust-scenario-seeds", type=count, default=5, help="scenario seeds of each robustness part")
     p.add_argument("--robust-deep-seeds", type=count, default=1, help="learning seeds of each robust_deep part")
     p.add_argument("--mobility-seeds", type=count, default=3, help="learning seeds of each mobility part but the deep one")
