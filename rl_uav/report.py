@@ -55,7 +55,7 @@ def learning_curve(job_dir: Path, tag: str = CURVE_TAG) -> tuple[np.ndarray, np.
 
 
 def _band(runs_by_task: dict[int, list[np.ndarray]]):
-    """IQM and 95 % interval per index of equal-length curves, stratified by task."""
+    """IQM and 95 % two-level interval per index of equal-length curves (tasks, then runs)."""
     return iqm_interval([np.stack(v) for v in runs_by_task.values()])
 
 
@@ -156,7 +156,7 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     if not runs.finished:
-        print(f"error: no finished job (results.json) under {', '.join(argv)}; {len(runs.unfinished)} failed or missing", file=sys.stderr)
+        print(f"error: no finished job (results.json) under {', '.join(argv)}; {len(runs.unfinished)} failed, missing, stale or invalid", file=sys.stderr)
         return 2
     out = Path(argv[0])
     rows = summary_rows(runs)

@@ -40,7 +40,7 @@ class Job:
     path: Path
     overrides: list[str]
     results: dict | None = None
-    error: str = ""  # why a failed or missing job has no results
+    error: str = ""  # why a job that is not ok is not used
     status: str = "ok"  # ok | failed | missing | stale | invalid
 
     @property

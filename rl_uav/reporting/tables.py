@@ -1,8 +1,8 @@
 """The comparison's tables, made from saved jobs (``runs.RunSet``), never from live objects.
 
 One row per group and metric: a group is a scheme plus every swept setting that is not
-a seed (so two channel models are never averaged into one row); runs are stratified by
-scenario seed for the intervals (``stats``).
+a seed (so two channel models are never averaged into one row); runs are grouped by
+scenario seed, the unit the intervals resample (``stats``).
 """
 
 from __future__ import annotations
@@ -107,7 +107,7 @@ def by_task(results: list[dict], path: str) -> dict[int, list[float]]:
 
 
 def summary_rows(runs: RunSet, metrics=METRICS) -> list[dict]:
-    """One row per group and metric: IQM and its 95 % stratified-bootstrap interval."""
+    """One row per group and metric: IQM and its 95 % two-level bootstrap interval (NaN for a single run)."""
     rows = []
     for (scheme, setting), results in grouped(runs).items():
         for path in metrics:
