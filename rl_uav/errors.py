@@ -49,18 +49,18 @@ def check_finite_fields(config, prefix: str) -> None:
     """Refuse NaN and infinity in every number of a dataclass config, lists of numbers
     included (a field is never allowed to mean infinity: none is documented so), before
     any range check of its own: so no field can be forgotten."""
-    for f in dataclasses.fields(config):
-        _check_finite(f"{prefix}.{f.name}", getattr(config, f.name))
-
-
-def _check_finite(field: str, value) -> None:
-    if isinstance(value, float) and not math.isfinite(value):
+    for field, value in non_finite(dataclasses.asdict(config), prefix):
         raise ConfigError(field, "must be a finite number", value)
-    if isinstance(value, (list, tuple)):
-        for i, v in enumerate(value):
-            _check_finite(f"{field}[{i}]", v)
-    elif dataclasses.is_dataclass(value) and not isinstance(value, type):
-        check_finite_fields(value, field)
+
+
+def non_finite(obj, prefix: str = ""):
+    """(dotted path, value) of every NaN or infinite number in a JSON-like object (lists by index)."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        yield prefix or ".", obj
+    elif isinstance(obj, (dict, list, tuple)):
+        items = obj.items() if isinstance(obj, dict) else enumerate(obj)
+        for k, v in items:
+            yield from non_finite(v, f"{prefix}.{k}" if prefix else str(k))
 
 
 def check_seed(value, field: str = "seed") -> int:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
 from rl_uav.atomic import atomic_write
+from rl_uav.errors import non_finite
 
 
 def write_json_atomic(path: Path, obj) -> None:
@@ -24,17 +24,9 @@ def config_sha256(cfg: DictConfig) -> str:
     return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
 
 
-def non_finite_paths(obj, prefix: str = "") -> list[str]:
+def non_finite_paths(obj) -> list[str]:
     """The dotted paths of every NaN or infinite number in a JSON-like object (lists by index)."""
-    if isinstance(obj, float):
-        return [] if math.isfinite(obj) else [prefix or "."]
-    if isinstance(obj, dict):
-        items = obj.items()
-    elif isinstance(obj, (list, tuple)):
-        items = enumerate(obj)
-    else:
-        return []
-    return [p for k, v in items for p in non_finite_paths(v, f"{prefix}.{k}" if prefix else str(k))]
+    return [path for path, _ in non_finite(obj)]
 
 
 class NonFiniteResults(RuntimeError):

@@ -173,10 +173,9 @@ def collect_runs(*roots: str | Path) -> RunSet:
             ov_file = folder / ".hydra" / "overrides.yaml"
             overrides = list(yaml.safe_load(ov_file.read_text()) or []) if ov_file.exists() else []
             seen.add(frozenset(overrides))
-            if folder.resolve() in counted:
-                continue
-            counted.add(folder.resolve())
-            runs.jobs.append(read_job(folder, overrides))
+            if folder.resolve() not in counted:
+                counted.add(folder.resolve())
+                runs.jobs.append(read_job(folder, overrides))
         for expected in _expected_jobs(root) or []:
             if expected not in seen:
                 runs.jobs.append(Job(root, sorted(expected), None, "never started", "missing"))
