@@ -45,7 +45,7 @@ def test_exploring_dqn_never_takes_an_illegal_move_in_ten_thousand_steps(task):
 
 
 def test_double_dqn_target_maxes_over_legal_joint_moves_only(task):
-    learner = DQN(DQNConfig(gamma=0.5, reward_scale=1.0), task.env_info(), seed=0)
+    learner = DQN(DQNConfig(gamma=0.5, reward_scale=1.0, dueling=False), task.env_info(), seed=0)
     mlp = learner.value_net[1].module
     last = [m for m in mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
     env = task.env(1, seed=0, **learner.env_options())
@@ -69,6 +69,37 @@ def test_double_dqn_target_maxes_over_legal_joint_moves_only(task):
     legal_target = 3.0 + 0.5 * float(values[legal].max())
     assert loss == pytest.approx((float(values[a]) - legal_target) ** 2, rel=1e-5)
     assert loss != pytest.approx((float(values[a]) - (3.0 + 0.5 * 100.0)) ** 2, rel=1e-2)
+
+
+def test_the_dueling_head_is_value_plus_advantage_less_its_legal_mean(task):
+    learner = DQN(DQNConfig(hidden=16), task.env_info(), seed=0)
+    td = learner.value_net(task.env(3, seed=0, **learner.env_options()).reset())
+    head = learner.value_net[1].module
+    z = head.trunk(td["dqn_features"])
+    v, a, mask = head.value(z), head.advantage(z), td["joint_mask"]
+    by_hand = torch.stack([v[i] + a[i] - a[i][mask[i]].mean() for i in range(3)])
+    torch.testing.assert_close(td["action_value"][mask], by_hand[mask])  # (QValueModule masks the illegal ones)
+    assert not torch.equal(by_hand, v + a - a.mean(-1, keepdim=True))  # the illegal moves would shift it: the test can tell
+
+
+def test_the_horizon_is_terminal_for_the_dqn(task):
+    # the controller sees the slot: a step that ends the episode (a time limit to the env)
+    # has the target r alone, while a step inside it bootstraps
+    learner = DQN(DQNConfig(gamma=0.5, reward_scale=1.0), task.env_info(), seed=0)
+    env = task.env(1, seed=0, **learner.env_options())
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
+    assert batch["next", "done"][0, -1].all() and not batch["next", "terminated"].any()
+    stored = learner.transitions(batch.clone())
+    with torch.no_grad():
+        q = learner.value_net(stored.clone())["action_value"].gather(-1, stored["joint_action"].unsqueeze(-1)).squeeze(-1)
+        q_next = learner.value_net(stored["next"].clone())["chosen_action_value"].squeeze(-1)  # its max over legal moves
+        for t in (env.horizon - 1, 2):
+            loss = float(learner.loss(stored[t:t + 1])["loss"])
+            r = float(stored["next", "reward"][t])
+            target = r if t == env.horizon - 1 else r + 0.5 * float(q_next[t])  # online = target network at init
+            assert loss == pytest.approx((float(q[t]) - target) ** 2, rel=1e-4)
+    assert abs(float(q_next[-1])) > 1e-3  # bootstrapping past the horizon would have changed the last target
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

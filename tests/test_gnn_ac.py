@@ -21,52 +21,106 @@ def inputs(td):
     return [td.get(k) for k in AGENT_IN] + [td.get("users")]
 
 
+def rows(env, slots=3):
+    with torch.no_grad():
+        return env.rollout(slots, break_when_any_done=False)
+
+
 def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task):
     learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
     env = task.env(4, seed=0, **learner.env_options())
-    td = env.rollout(3, break_when_any_done=False)[:, -1]  # states with moved UAVs
+    td = rows(env)[:, -1]  # states with moved UAVs
     actor, critic = learner.actor_net.module, learner.critic.module
     x = inputs(td)
     logits, value = actor(*x), critic(*x)
     uav_perm = torch.tensor([2, 0, 1])
-    xp = [v[:, uav_perm] for v in x[:5]] + [x[5]]
+    xp = [v[:, uav_perm] for v in x[:7]] + [x[7]]
     torch.testing.assert_close(actor(*xp), logits[:, uav_perm], rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(critic(*xp), value[:, uav_perm], rtol=1e-5, atol=1e-5)
     user_perm = torch.randperm(30, generator=torch.Generator().manual_seed(0))
-    xu = [x[0], x[1], x[2][..., user_perm], x[3], x[4][..., user_perm], x[5][:, user_perm]]
+    xu = [x[0], x[1], x[2], x[3][..., user_perm], x[4], x[5], x[6][..., user_perm], x[7][:, user_perm]]
     torch.testing.assert_close(actor(*xu), logits, rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(critic(*xu), value, rtol=1e-5, atol=1e-5)
     assert torch.equal(value, value[:, :1].expand_as(value))  # one team value
 
 
-def plain_candidates(gnn, position, slot, gain_db, nb_position, nb_gain_db, users):
-    """The candidate embeddings written the obvious way: every link's features
-    materialised, one query per candidate, one concatenation into ``cand_out``."""
+def plain_forward(gnn, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users):
+    """The GNN written the obvious way: the user tower on every row, every waypoint's view
+    computed for every UAV and move that looks from it with its links materialised, one
+    concatenation into each first layer. Returns (uav [B, N, H], candidates [B, N, D, H])."""
     b, n, _ = position.shape
-    uav, _ = gnn(position, slot, gain_db, nb_position, nb_gain_db, users, candidates=False)
     usr = gnn.user_in(users)
-    keys, values = gnn.key(usr), gnn.value(usr)
+    keys, values = gnn.key(usr), gnn.value(usr)  # [B, K, H]
+
+    def view(pos, gain):  # pos [B, R, 2], gain [B, R, K]: the view from each of R waypoints
+        emb = gnn.waypoint_in(pos)
+        dist = (users[:, None, :, :2] - pos.unsqueeze(-2)).norm(dim=-1)
+        edge = torch.stack([(gain + 100.0) / 10.0, dist], -1)  # [B, R, K, 2]
+        score = torch.einsum("brh,bkh->brk", gnn.query_w(emb), keys) * gnn.scale + gnn.edge_score(edge).squeeze(-1)
+        w = torch.softmax(score, -1)
+        seen = torch.einsum("brk,bkh->brh", w, values) + gnn.edge_value(torch.einsum("brk,brkc->brc", w, edge))
+        return gnn.norm(emb + seen)
+
+    here = view(position, gain_db)
     d = nb_position.shape[2]
-    dist = (users[:, None, None, :, :2] - nb_position.unsqueeze(-2)).norm(dim=-1)
-    edge = torch.stack([(nb_gain_db + 100.0) / 10.0, dist], -1)  # [B, N, D, K, 2]
-    q = gnn.query_c(uav).unsqueeze(2).expand(b, n, d, -1)
-    score = torch.einsum("bndh,bkh->bndk", q, keys) * gnn.scale + gnn.edge_score_c(edge).squeeze(-1)
-    w = torch.softmax(score, -1)
-    seen = torch.einsum("bndk,bkh->bndh", w, values) + gnn.edge_value_c(torch.einsum("bndk,bndkc->bndc", w, edge))
-    team = ((uav.sum(1, keepdim=True) - uav) / (n - 1)).unsqueeze(2).expand(b, n, d, -1)
-    return gnn.cand_out(torch.cat([uav.unsqueeze(2).expand(b, n, d, -1), seen, team, nb_position - position.unsqueeze(2)], -1))
+    cand = view(nb_position.reshape(b, n * d, 2), nb_gain_db.reshape(b, n * d, -1)).view(b, n, d, -1)
+    uav = gnn.uav_in(torch.cat([position, slot.float() / gnn.horizon], -1)) + here
+    pair = torch.cat([uav.unsqueeze(2).expand(b, n, n, -1), uav.unsqueeze(1).expand(b, n, n, -1), position.unsqueeze(1) - position.unsqueeze(2)], -1)
+    others = ~torch.eye(n, dtype=torch.bool)
+    uav = uav + (gnn.uav_uav(pair) * others.view(1, n, n, 1)).sum(2) / (n - 1)
+    team = (uav.sum(1, keepdim=True) - uav) / (n - 1)
+    move = nb_position - position.unsqueeze(2)
+    longest = move.norm(dim=-1).amax(-1).clamp_min(1e-6)
+    grow = lambda t: t.unsqueeze(2).expand(b, n, d, -1)  # noqa: E731
+    x = torch.cat([grow(uav), cand, cand - grow(here), grow(team), move / longest[..., None, None]], -1)
+    return uav, torch.tanh(gnn.cand_out(x))
 
 
-def test_factored_candidate_attention_equals_the_plain_form(task):
+def several_snapshots(x):
+    """The inputs with every third row seeing other users (as moving users do)."""
+    users = x[7].clone()
+    users[::3, :, :2] = torch.rand_like(users[::3, :, :2])
+    return [*x[:7], users]
+
+
+def test_the_fast_gnn_forward_equals_the_plain_one(task):
     learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
-    env = task.env(4, seed=0, **learner.env_options())
-    x = inputs(env.rollout(3, break_when_any_done=False)[:, -1])
+    env = task.env(6, seed=0, **learner.env_options())
+    x = inputs(rows(env).reshape(-1))  # 18 rows, one snapshot of users
     gnn = learner.actor_net.module.gnn
     with torch.no_grad():  # random weights, so every term counts (a zero bias would hide a dropped one)
         for p in gnn.parameters():
             p.normal_(0, 0.5)
-    _, cand = gnn(*x)
-    torch.testing.assert_close(cand, plain_candidates(gnn, *x), rtol=1e-4, atol=1e-4)
+    for xs in (x, several_snapshots(x)):
+        out = {}
+        for name, forward in (("fast", gnn), ("plain", lambda *a: plain_forward(gnn, *a))):
+            gnn.zero_grad()
+            uav, cand = forward(*xs)
+            (uav.square().sum() + cand.square().sum()).backward()
+            out[name] = (uav.detach(), cand.detach(), [p.grad.clone() for p in gnn.parameters()])
+        torch.testing.assert_close(out["fast"][0], out["plain"][0], rtol=1e-4, atol=1e-5)
+        torch.testing.assert_close(out["fast"][1], out["plain"][1], rtol=1e-4, atol=1e-5)
+        for a, b in zip(out["fast"][2], out["plain"][2], strict=True):
+            torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-4)
+
+
+def test_the_critic_bootstraps_nothing_past_the_horizon(task):
+    # the learner sees the slot: the state after the last slot is terminal, so the last
+    # slot's value target is its reward alone, although the critic values that state
+    learner = GNNAC(GNNACConfig(hidden=16, gae_lambda=0.0), task.env_info(), seed=0)
+    env = task.env(4, seed=0, **learner.env_options())
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
+    assert batch["next", "done"][:, -1].all() and not batch["next", "terminated"].any()  # the env: a time limit
+    learner.targets(batch)
+    reward, target = batch["next", "agents", "reward"], batch["agents", "value_target"]
+    with torch.no_grad():
+        v_next = learner.critic(batch["next"][:, -1].clone())["agents", "state_value"]
+    assert (v_next.abs() > 0.1).all()  # bootstrapping past the horizon would change the target
+    torch.testing.assert_close(target[:, -1], reward[:, -1])
+    # and inside the episode it does bootstrap (lambda = 0: one-step TD targets)
+    v_2 = learner.critic(batch["next"][:, 2].clone())["agents", "state_value"]
+    torch.testing.assert_close(target[:, 2], reward[:, 2] + 0.95 * v_2.detach())
 
 
 def test_exploring_actor_never_takes_an_illegal_move(task):
@@ -89,13 +143,14 @@ def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task):
     g, _ = condense(task.scenario, task.channel, GraphConfig(name="ra_qagc", n0=300, n_cand=40, m=20, i_max=100, chains=4, cache_dir=None))
     assert g.max_degree != task.graph.max_degree
     other = Task(task.scenario, task.channel, g)
-    td = other.env(2, seed=0, **learner.env_options()).rollout(5, policy=learner.as_module(explore=True), break_when_any_done=False)
+    with torch.no_grad():
+        td = other.env(2, seed=0, **learner.env_options()).rollout(5, policy=learner.as_module(explore=True), break_when_any_done=False)
     assert td["agents", "logits"].shape[-1] == g.max_degree
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
-    learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, entropy_coef=0.01, minibatch_size=80), task.env_info(), seed=seed)
+    learner = GNNAC(GNNACConfig(hidden=32, lr=1e-3, anneal_episodes=800, minibatch_size=80), task.env_info(), seed=seed)
     torch.manual_seed(seed)
     # 800 episodes: from 8 evaluation starts, 400 left seed 0 only 7 % above random (2.5x at 800)
     train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=800, num_envs=8, progress=False))

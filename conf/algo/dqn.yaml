@@ -8,6 +8,7 @@ defaults:
 name: dqn
 hidden: 256
 layers: 2
+dueling: true   # V(s) + A(s, a) - mean legal A
 lr: 2.5e-4    # swept: 2.5e-4, 5e-4, 1e-3 (README)
 gamma: 0.95
 batch_size: 128

@@ -1,5 +1,6 @@
 # GVis&Comm-style GNN actor-critic (PPO), on the 100 m grid by default; the actor scores
-# each legal next waypoint from its own features, so it also runs on condensed graphs
+# each legal next waypoint from its own features, so it also runs on condensed graphs.
+# Tuned on the held-out scenario seeds 100-102 (README: "Tuning the deep learners").
 defaults:
   - gnn_ac_schema
   - override /graph@_global_.graph: grid_coarse
@@ -7,14 +8,18 @@ defaults:
 
 name: gnn_ac
 hidden: 64
-lr: 1.0e-3   # swept
+lr: 1.0e-3
+lr_end: 0.1                       # linear decay to lr x lr_end over the budget
+anneal_episodes: ${train.episodes}
+adam_eps: 1.0e-5
 gamma: 0.95
 gae_lambda: 0.95
 clip_epsilon: 0.2
-entropy_coef: 0.001   # swept: 0.001, 0.01 (and lr 3e-4, 1e-3; README)
+entropy_coef: 0.01
 critic_coef: 0.5
 epochs: 4
 minibatch_size: 500
 reward_scale: 0.01
-grad_clip: 1.0
+grad_clip: 1.0                    # the actor's gradient norm
+critic_grad_clip: 10.0            # the critic's, on its own
 device: cpu

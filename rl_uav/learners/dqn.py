@@ -8,13 +8,18 @@ JUTAP (arXiv 2603.22127) publishes no MDP details; what we assume, stated once:
   neighbour list, D^N entries (9^3 = 729 on the 100 m grid), with the joint mask
   the outer AND of the per-agent masks (joint index = sum_n a_n D^(N-1-n));
 * its reward is the paper's global utility T (scaled by ``reward_scale`` for the
-  regression), discounted by gamma; the horizon is a time limit, bootstrapped through.
+  regression), discounted by gamma; it observes the slot, so the horizon is terminal
+  (nothing is bootstrapped past it);
+* besides the absolute gains it sees what every UAV's every move would change
+  (``features.move_features``: gain change, users newly served, the move vector).
 
 Built from TorchRL's pieces: the joint mask is computed *inside* the value network
 (so the double-DQN target maxes over legal joint moves only, on the next state too),
 ``QValueModule`` + ``EGreedyModule`` over legal joint actions, ``DQNLoss`` with
-``double_dqn`` and a ``SoftUpdate`` target, a ``TensorDictReplayBuffer``. It learns
-online: one slot of B environments per batch, ``updates_per_slot`` gradient steps.
+``double_dqn`` and a ``SoftUpdate`` target, a ``TensorDictReplayBuffer``, and a
+dueling head (Wang et al. 2016: V(s) + A(s, a) - the mean of A over the legal joint
+moves). It learns online: one slot of B environments per batch, ``updates_per_slot``
+gradient steps (the replay ratio).
 """
 
 from __future__ import annotations
@@ -28,8 +33,10 @@ from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
+from rl_uav.learners.features import MOVE_FEATURES, gain_feature, move_features
 
-OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"), "users"]
+OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"),
+            ("agents", "neighbour_position"), ("agents", "neighbour_gain_db"), "users"]
 
 
 @dataclass
@@ -37,6 +44,7 @@ class DQNConfig:
     name: str = "dqn"
     hidden: int = 256
     layers: int = 2
+    dueling: bool = True
     lr: float = 2.5e-4
     gamma: float = 0.95
     batch_size: int = 128
@@ -78,7 +86,8 @@ class DQNConfig:
 class JointObservation(nn.Module):
     """The controller's view and the joint mask, from the per-agent observations.
 
-    in:  positions [B, N, 2], slot [B, N, 1], masks [B, N, D], gains [B, N, K] dB, users [B, K, 3]
+    in:  positions [B, N, 2], slot [B, N, 1], masks [B, N, D], gains [B, N, K] dB,
+         the moves' positions [B, N, D, 2] and gains [B, N, D, K] dB, users [B, K, 3]
     out: features [B, F], joint mask [B, D^N]
     """
 
@@ -90,19 +99,43 @@ class JointObservation(nn.Module):
         self.register_buffer("digits", torch.stack([g.reshape(-1) for g in grids], -1), persistent=False)
         self.register_buffer("agents", torch.arange(num_agents), persistent=False)
 
-    def forward(self, position, slot, mask, gain_db, users):
+    @staticmethod
+    def size(num_agents: int, max_degree: int, num_users: int) -> int:
+        return 2 * num_agents + 1 + num_agents * num_users + 3 * num_users + num_agents * max_degree * MOVE_FEATURES
+
+    def forward(self, position, slot, mask, gain_db, nb_position, nb_gain_db, users):
         b = position.shape[:-2]
         features = torch.cat(
             [
                 position.flatten(-2),
                 slot[..., 0, :].float() / self.horizon,
-                ((gain_db + 100.0) / 10.0).flatten(-2),  # ~[-1, 2] for gains of -110..-80 dB
+                gain_feature(gain_db).flatten(-2),
                 users.flatten(-2),
+                move_features(position, gain_db, nb_position, nb_gain_db, mask).flatten(-3),
             ],
             -1,
         )
         joint_mask = mask[..., self.agents, self.digits].all(-1)  # [B, D^N, N] -> [B, D^N]
         return features, joint_mask.view(*b, -1)
+
+
+class DuelingHead(nn.Module):
+    """Q(s, a) = V(s) + A(s, a) - mean of A(s, .) over the legal actions (a shared MLP trunk)."""
+
+    def __init__(self, n_features: int, n_actions: int, hidden: int, layers: int):
+        super().__init__()
+        from torchrl.modules import MLP
+
+        self.trunk = MLP(in_features=n_features, out_features=hidden, num_cells=[hidden] * (layers - 1), activation_class=nn.ReLU,
+                         activate_last_layer=True)
+        self.value, self.advantage = nn.Linear(hidden, 1), nn.Linear(hidden, n_actions)
+
+    def forward(self, features, mask):
+        z = self.trunk(features)
+        adv = self.advantage(z)
+        legal = mask.to(adv.dtype)
+        mean_adv = (adv * legal).sum(-1, keepdim=True) / legal.sum(-1, keepdim=True).clamp_min(1.0)
+        return self.value(z) + adv - mean_adv
 
 
 class DecodeJointAction(TensorDictModuleBase):
@@ -140,14 +173,17 @@ class DQN(ModuleLearner):
         self.device = torch.device(cfg.device)
         torch.manual_seed(seed)  # network initialisation
         self.features = JointObservation(info.num_agents, info.max_degree, info.horizon)
-        n_features = 2 * info.num_agents + 1 + info.num_agents * info.num_users + 3 * info.num_users
+        n_features = JointObservation.size(info.num_agents, info.max_degree, info.num_users)
         spec = Categorical(n_joint)
+        if cfg.dueling:
+            head = TensorDictModule(DuelingHead(n_features, n_joint, cfg.hidden, cfg.layers), in_keys=["dqn_features", "joint_mask"],
+                                    out_keys=["action_value"])
+        else:
+            head = TensorDictModule(MLP(in_features=n_features, out_features=n_joint, num_cells=[cfg.hidden] * cfg.layers, activation_class=nn.ReLU),
+                                    in_keys=["dqn_features"], out_keys=["action_value"])
         self.value_net = TensorDictSequential(
             TensorDictModule(self.features, in_keys=OBS_KEYS, out_keys=["dqn_features", "joint_mask"]),
-            TensorDictModule(
-                MLP(in_features=n_features, out_features=n_joint, num_cells=[cfg.hidden] * cfg.layers, activation_class=nn.ReLU),
-                in_keys=["dqn_features"], out_keys=["action_value"],
-            ),
+            head,
             QValueModule(
                 action_space="categorical", spec=spec, action_mask_key="joint_mask",
                 out_keys=["joint_action", "action_value", "chosen_action_value"],
@@ -184,12 +220,18 @@ class DQN(ModuleLearner):
         return {"epsilon": self.epsilon}
 
     # -- learning -----------------------------------------------------------------------
+    def transitions(self, batch: TensorDictBase) -> TensorDictBase:
+        """What the replay buffer stores of a batch: the shared reward at the root, scaled, and
+        the horizon as a terminal state (the controller sees the slot: no future past it)."""
+        nxt = batch.get("next")
+        nxt.set("reward", nxt.get(("agents", "reward"))[..., 0, :] * self.cfg.reward_scale)
+        nxt.set("terminated", nxt.get("terminated") | nxt.get("done"))
+        keys = ["joint_action", *OBS_KEYS, *[("next", k) for k in OBS_KEYS], ("next", "reward"), ("next", "done"), ("next", "terminated")]
+        return batch.select(*keys).reshape(-1)
+
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         c = self.cfg
-        nxt = batch.get("next")
-        nxt.set("reward", nxt.get(("agents", "reward"))[..., 0, :] * c.reward_scale)  # the shared reward, at the root
-        keys = ["joint_action", *OBS_KEYS, *[("next", k) for k in OBS_KEYS], ("next", "reward"), ("next", "done"), ("next", "terminated")]
-        self.buffer.extend(batch.select(*keys).reshape(-1))
+        self.buffer.extend(self.transitions(batch))
         self.slots_seen += 1
         if self.slots_seen <= c.warmup_slots or c.updates_per_slot == 0:
             return {}

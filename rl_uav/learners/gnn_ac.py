@@ -1,21 +1,36 @@
-"""GVis&Comm-style actor-critic: a graph neural network over UAV and user nodes, PPO.
+"""GVis&Comm-style actor-critic: a graph neural network over UAV, waypoint and user nodes, PPO.
 
 The original GVis&Comm (Zhang et al., IEEE TWC 2022) is value-based (a DRQN over a
 heterogeneous GAT); the RA-QAGC paper calls it actor-critic and we follow the paper.
 
-The graph of one slot: N UAV nodes and K user nodes. User -> UAV edges carry the
-mean-channel gain in dB and the relative position; UAV -> UAV edges the relative
-position. One attention round gathers the users into each UAV, one mean-aggregation
-round mixes the UAVs. The actor is shared and decentralised: for every legal next
-waypoint of a UAV it attends over the users again *from that waypoint* (its gains,
-its relative position) and scores it from those features, so an action index means
-nothing to it and the same network runs on any graph; the scores are the logits of a
-``MaskedCategorical``. The critic is centralised: a permutation-invariant readout of
-all UAV embeddings gives the team's value. Everything is dense batched torch on
-``[B, N, K]`` (fixed-size bipartite graphs: no sparse library needed).
+The graph of one slot: N UAV nodes, the waypoints they are at or may move to, and K
+user nodes. Every edge to a user carries the mean-channel gain in dB and the distance.
+
+* **Users** are embedded once per distinct snapshot of users in the batch (a PPO
+  minibatch of static users holds one snapshot, so the user tower runs once, not once
+  per row) and give every edge its key and value.
+* **Waypoints**: what a waypoint sees of the users, by attention from the waypoint
+  (its position, its gains and distances to every user). It does not depend on who
+  is looking, so it is computed once per distinct (snapshot, waypoint) of the batch
+  and gathered: the per-link work is a few hundred waypoints x K, not B x N x D x K.
+* **UAVs** attend over the users from where they are, then mix by a mean over the
+  other UAVs of a message on the relative position.
+* **Actor** (shared, decentralised): every legal next waypoint of a UAV is scored
+  from [the UAV, the waypoint's view, that view minus the view from where the UAV is
+  (the relative gain of the move), the other UAVs' mean, the move vector scaled so the
+  UAV's longest move has length 1]. An action index means nothing to it, so the same
+  network runs on any graph; the scores are the logits of a ``MaskedCategorical``.
+* **Critic** (centralised): a permutation-invariant readout of the UAV embeddings
+  gives the team's value.
 
 Trained with TorchRL's ``ClipPPOLoss`` and ``GAE`` on whole episodes of B
-environments; the advantage is computed on the whole batch before minibatching.
+environments, with the conventions of TorchRL's multi-agent PPO (and of MAPPO): tanh
+layers with orthogonal init, a policy output of gain 0.01 (near-uniform start, but a
+live gradient), a layer-normalised score head, Adam with eps 1e-5 and a linearly
+annealed learning rate, an L2 value loss on a value output whose bias starts at the
+first batch's mean return, and actor and critic gradients clipped separately. The
+learner observes the slot, so the horizon is terminal for it: V(slot = T) is zero,
+not bootstrapped.
 """
 
 from __future__ import annotations
@@ -30,7 +45,10 @@ from torch import nn
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 
-AGENT_IN = [("agents", k) for k in ("position", "slot", "user_gain_db", "neighbour_position", "neighbour_gain_db")]
+AGENT_IN = [
+    ("agents", k)
+    for k in ("position", "slot", "waypoint", "user_gain_db", "neighbours", "neighbour_position", "neighbour_gain_db")
+]
 
 
 @dataclass
@@ -38,21 +56,28 @@ class GNNACConfig:
     name: str = "gnn_ac"
     hidden: int = 64
     lr: float = 1e-3
+    lr_end: float = 0.1  # the learning rate falls linearly to lr x lr_end at anneal_episodes
+    anneal_episodes: int = 5000  # the yaml sets it to train.episodes
+    adam_eps: float = 1e-5
     gamma: float = 0.95
     gae_lambda: float = 0.95
     clip_epsilon: float = 0.2
-    entropy_coef: float = 0.001
+    entropy_coef: float = 0.01
     critic_coef: float = 0.5
     epochs: int = 4  # PPO passes over each batch of episodes
     minibatch_size: int = 500  # transitions (environment x slot) per gradient step
     reward_scale: float = 0.01
-    grad_clip: float = 1.0
+    grad_clip: float = 1.0  # the actor's gradient norm
+    critic_grad_clip: float = 10.0  # the critic's, clipped on its own
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
         check_finite_fields(self, prefix)
         check_range(f"{prefix}.hidden", self.hidden, 1, 4096)
         check_range(f"{prefix}.lr", self.lr, 0, 1, lo_open=True)
+        check_range(f"{prefix}.lr_end", self.lr_end, 0, 1)
+        check_range(f"{prefix}.anneal_episodes", self.anneal_episodes, 1, 10**9)
+        check_range(f"{prefix}.adam_eps", self.adam_eps, 0, 1, lo_open=True)
         check_range(f"{prefix}.gamma", self.gamma, 0, 1)
         check_range(f"{prefix}.gae_lambda", self.gae_lambda, 0, 1)
         check_range(f"{prefix}.clip_epsilon", self.clip_epsilon, 0, 1, lo_open=True)
@@ -62,115 +87,162 @@ class GNNACConfig:
         check_range(f"{prefix}.minibatch_size", self.minibatch_size, 1, 10**7)
         check_range(f"{prefix}.reward_scale", self.reward_scale, 0, None, lo_open=True)
         check_range(f"{prefix}.grad_clip", self.grad_clip, 0, None, lo_open=True)
+        check_range(f"{prefix}.critic_grad_clip", self.critic_grad_clip, 0, None, lo_open=True)
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
         if self.device == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
         return self
 
 
-def mlp(*sizes: int) -> nn.Sequential:
+def mlp(*sizes: int, out_gain: float = 1.0) -> nn.Sequential:
+    """Tanh layers, orthogonal init (gain 5/3 for tanh, ``out_gain`` on the last), zero biases."""
     layers = []
-    for a, b in zip(sizes[:-1], sizes[1:]):
-        layers += [nn.Linear(a, b), nn.ReLU()]
-    return nn.Sequential(*layers[:-1])
+    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:])):
+        last = i == len(sizes) - 2
+        layer = nn.Linear(a, b)
+        nn.init.orthogonal_(layer.weight, out_gain if last else nn.init.calculate_gain("tanh"))
+        nn.init.zeros_(layer.bias)
+        layers += [layer] if last else [layer, nn.Tanh()]
+    return nn.Sequential(*layers)
 
 
 def gain_feature(gain_db: torch.Tensor) -> torch.Tensor:
     return (gain_db + 100.0) / 10.0  # ~[-1, 2] for -110..-80 dB
 
 
+def distinct_rows(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(the distinct rows of ``x`` [R, ...], the index of each row's one), sorted, so deterministic."""
+    if bool((x == x[:1]).all()):  # static users: one snapshot (and no sort)
+        return x[:1], torch.zeros(x.shape[0], dtype=torch.long, device=x.device)
+    distinct, inverse = torch.unique(x.reshape(x.shape[0], -1), dim=0, return_inverse=True)
+    return distinct.view(-1, *x.shape[1:]), inverse
+
+
+def first_of_each(inverse: torch.Tensor, count: int) -> torch.Tensor:
+    """For each of ``count`` groups, the first position in ``inverse`` that belongs to it."""
+    where = torch.arange(inverse.numel(), device=inverse.device)
+    return torch.full((count,), inverse.numel(), device=inverse.device).scatter_reduce(0, inverse, where, "amin")
+
+
 class UAVUserGNN(nn.Module):
     """Embeddings of the UAVs ``[B, N, H]`` and of each UAV's candidate moves ``[B, N, D, H]``.
 
-    User -> UAV attention: score = <query, key_k> / sqrt(H) + f(edge_k), with edge_k =
-    (gain in dB, distance) of that link; the message is the users' values plus the
-    attention-weighted edge features. Cost is linear in users x links, so the same
-    attention runs from every candidate waypoint. Equivariant in the UAVs (shared
-    weights, symmetric mean over the others) and invariant to the order of the users.
-
-    The per-link work is what dominates on wide graphs (``B N D K`` links, D = 55 on
-    the RA-QAGC graph against 9 on the grid), so the link terms are written out rather
-    than materialised: f is linear, a candidate's query is its UAV's (one query-key
-    product per UAV, not per move) and the first layer of ``cand_out`` is split into
-    its per-UAV and per-move parts. The function is the same as the plain form.
+    Attention over users: score = <query, key_k> / sqrt(H) + f(edge_k), edge_k = (gain
+    feature, distance) of that link, f linear; the message is the weighted values plus a
+    projection of the weighted edge features. Equivariant in the UAVs (shared weights,
+    symmetric means), invariant to the order of the users.
     """
 
-    def __init__(self, hidden: int, horizon: int):
+    def __init__(self, hidden: int, horizon: int, num_waypoints: int):
         super().__init__()
         h = hidden
-        self.hidden, self.horizon, self.scale = h, horizon, h**-0.5
+        self.hidden, self.horizon, self.num_waypoints, self.scale = h, horizon, num_waypoints, h**-0.5
         self.uav_in = mlp(3, h, h)  # position, slot
         self.user_in = mlp(3, h, h)  # position, tier
-        self.key, self.value = nn.Linear(h, h), nn.Linear(h, h)
-        self.query, self.query_c = nn.Linear(h, h), nn.Linear(h, h)
-        self.edge_score, self.edge_score_c = nn.Linear(2, 1), nn.Linear(2, 1)  # linear: it runs on every link (B N D K)
-        self.edge_value, self.edge_value_c = nn.Linear(2, h), nn.Linear(2, h)
+        self.waypoint_in = mlp(2, h, h)  # position
+        self.key, self.value, self.query_w = nn.Linear(h, h), nn.Linear(h, h), nn.Linear(h, h)
+        self.edge_score, self.edge_value = nn.Linear(2, 1), nn.Linear(2, h)
         self.uav_uav = mlp(2 * h + 2, h, h)  # [self, other, relative position]
-        self.cand_out = mlp(3 * h + 2, h, h)  # [uav, users seen from the candidate, its score context, move vector]
+        self.cand_out = nn.Linear(4 * h + 2, h)  # [uav, the waypoint's view, view minus the view from here, team, move]
+        nn.init.orthogonal_(self.cand_out.weight, nn.init.calculate_gain("tanh"))
+        nn.init.zeros_(self.cand_out.bias)
+        self.norm = nn.LayerNorm(h)
 
     def attend(self, query, keys, values, gain, dist, edge_score, edge_value):
-        """query [B, N, H] (one per UAV), keys/values [B, K, H], link features gain/dist
-        [B, N, *D, K] -> [B, N, *D, H]: every row of a UAV's links shares its query."""
-        b, n, h = query.shape
-        k = keys.shape[1]
-        extra = gain.dim() - 3  # 0 for the UAVs' own links, 1 for their candidate moves
-        qk = torch.einsum("bnh,bkh->bnk", query, keys) * self.scale
+        """query [R, Q, H], keys/values [R, K, H], link features gain/dist [R, Q, K] -> [R, Q, H]."""
         w_s = edge_score.weight[0]
-        score = qk.view(b, n, *([1] * extra), k) + gain * w_s[0] + dist * w_s[1] + edge_score.bias[0]
+        score = torch.bmm(query, keys.transpose(1, 2)) * self.scale + gain * w_s[0] + dist * w_s[1] + edge_score.bias[0]
         w = torch.softmax(score, -1)
-        mixed = torch.einsum("bqk,bkh->bqh", w.reshape(b, -1, k), values).view(*w.shape[:-1], h)
         edge_mean = torch.stack([(w * gain).sum(-1), (w * dist).sum(-1)], -1)  # the weighted (gain, distance)
-        return mixed + edge_value(edge_mean)
+        return torch.bmm(w, values) + edge_value(edge_mean)
 
-    @staticmethod
-    def edges(gain_db, here, users):
-        """(gain feature, distance / area) of every link from ``here`` [B, N, *D, 2] to the users [B, K, 3],
-        each [B, N, *D, K]. Observations, not parameters: no gradient flows here."""
-        b = here.shape[0]
-        dist = torch.cdist(here.reshape(b, -1, 2), users[..., :2], compute_mode="donot_use_mm_for_euclid_dist")
-        return gain_feature(gain_db), dist.view(*gain_db.shape)
+    def users_tower(self, users):
+        """Keys and values of each distinct snapshot of users ``[U, K, H]`` and the snapshot of every row ``[B]``."""
+        distinct, snap = distinct_rows(users)
+        usr = self.user_in(distinct)
+        return self.key(usr), self.value(usr), distinct, snap
 
-    def forward(self, position, slot, gain_db, nb_position, nb_gain_db, users, candidates: bool = True):
+    def waypoint_views(self, keys, values, users, snap, waypoint, position, gain_db, neighbours=None, nb_position=None, nb_gain_db=None):
+        """What every waypoint in play sees of the users, once per distinct (snapshot, waypoint).
+
+        The waypoints in play are where each UAV is (``waypoint`` [B, N], ``position``,
+        ``gain_db`` [B, N, K]) and, if given, its candidate moves (``neighbours`` [B, N, D],
+        ...). Returns the distinct views ``[P, H]`` and, for every UAV, the index of the view
+        from where it is followed by those of its moves ``[B, N, 1 + D]``."""
+        b, n, k = gain_db.shape
+        ids = waypoint.unsqueeze(-1) if neighbours is None else torch.cat([waypoint.unsqueeze(-1), neighbours], -1)
+        j = ids.shape[-1]
+        key = (snap.view(b, 1, 1) * self.num_waypoints + ids).reshape(-1)
+        distinct, inverse = torch.unique(key, return_inverse=True)  # sorted: grouped by snapshot
+        first = first_of_each(inverse, distinct.numel())
+        # each distinct view's position and gains, read from its first occurrence (here, or a move)
+        uav_row, col = first // j, first % j
+        pos, gain = position.reshape(-1, 2)[uav_row], gain_db.reshape(-1, k)[uav_row]
+        if neighbours is not None:
+            move_row = uav_row * (j - 1) + (col - 1).clamp_min(0)
+            is_move = (col > 0).unsqueeze(-1)
+            pos = torch.where(is_move, nb_position.reshape(-1, 2)[move_row], pos)
+            gain = torch.where(is_move, nb_gain_db.reshape(-1, k)[move_row], gain)
+        snap_p = distinct // self.num_waypoints
+        # the P views, padded to [U, width] so each snapshot's waypoints attend in one batched product
+        u = keys.shape[0]
+        rank = torch.arange(snap_p.numel(), device=snap_p.device) - torch.searchsorted(snap_p, snap_p)
+        width = int(rank.max()) + 1
+        slot = snap_p * width + rank
+        emb = self.waypoint_in(pos)  # [P, H]
+        dist = (pos.unsqueeze(1) - users[snap_p, :, :2]).norm(dim=-1)  # [P, K]
+
+        def padded(x):
+            return x.new_zeros(u * width, x.shape[-1]).index_copy(0, slot, x).view(u, width, -1)
+
+        seen = self.attend(padded(self.query_w(emb)), keys, values, padded(gain_feature(gain)), padded(dist), self.edge_score, self.edge_value)
+        return self.norm(emb + seen.reshape(u * width, -1)[slot]), inverse.view(b, n, j)
+
+    def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
         b, n, _ = position.shape
         h = self.hidden
-        uav = self.uav_in(torch.cat([position, slot.float() / self.horizon], -1))  # [B, N, H]
-        usr = self.user_in(users)  # [B, K, H]
-        keys, values = self.key(usr), self.value(usr)
-        uav = uav + self.attend(self.query(uav), keys, values, *self.edges(gain_db, position, users), self.edge_score, self.edge_value)
-        # UAV -> UAV: mean over the others of a message on the relative position
-        pair = torch.cat(
-            [uav.unsqueeze(2).expand(b, n, n, -1), uav.unsqueeze(1).expand(b, n, n, -1), position.unsqueeze(1) - position.unsqueeze(2)], -1
-        )
+        keys, values, distinct, snap = self.users_tower(users)
+        moves = (neighbours, nb_position, nb_gain_db) if candidates else ()
+        views, which = self.waypoint_views(keys, values, distinct, snap, waypoint, position, gain_db, *moves)
+        here = views[which[..., 0]]  # [B, N, H]: what each UAV sees from where it is
+        uav = self.uav_in(torch.cat([position, slot.float() / self.horizon], -1)) + here
+        # UAV -> UAV: mean over the others of a message on [self, other, relative position]; the
+        # message's first layer is split, so its self and other parts run once per UAV
+        first, rest = self.uav_uav[0], self.uav_uav[1:]
+        w = first.weight
+        rel = position.unsqueeze(1) - position.unsqueeze(2)  # [B, N, N, 2]
+        pre = (nn.functional.linear(uav, w[:, :h], first.bias).unsqueeze(2) + nn.functional.linear(uav, w[:, h:2 * h]).unsqueeze(1)
+               + nn.functional.linear(rel, w[:, 2 * h:]))
         others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
-        uav = uav + (self.uav_uav(pair) * others.view(1, n, n, 1)).sum(2) / max(n - 1, 1)
+        uav = uav + (rest(pre) * others.view(1, n, n, 1)).sum(2) / max(n - 1, 1)
         if not candidates:
             return uav, None
-        # each candidate move, seen from its own waypoint: the users there, through the same kind of attention
-        seen = self.attend(self.query_c(uav), keys, values, *self.edges(nb_gain_db, nb_position, users), self.edge_score_c, self.edge_value_c)
-        # what the other UAVs are doing, from this UAV's point of view (already in uav), and the move itself
         team = (uav.sum(1, keepdim=True) - uav) / max(n - 1, 1)
-        move = nb_position - position.unsqueeze(2)
-        # cand_out's first layer on [uav, seen, team, move], split: the per-UAV half once per UAV
-        first, rest = self.cand_out[0], self.cand_out[1:]
-        wt = first.weight
-        per_uav = nn.functional.linear(uav, wt[:, :h]) + nn.functional.linear(team, wt[:, 2 * h:3 * h], first.bias)
-        per_move = nn.functional.linear(seen, wt[:, h:2 * h]) + nn.functional.linear(move, wt[:, 3 * h:])
-        return uav, rest(per_uav.unsqueeze(2) + per_move)
+        move = nb_position - position.unsqueeze(2)  # [B, N, D, 2]
+        move = move / move.norm(dim=-1, keepdim=True).amax(-2, keepdim=True).clamp_min(1e-6)
+        # cand_out's first layer on [uav, cand, cand - here, team, move], written so that the
+        # per-UAV part runs once per UAV and the waypoint part once per distinct view
+        first = self.cand_out
+        w = first.weight
+        w_uav, w_cand, w_rel, w_team, w_move = w[:, :h], w[:, h:2 * h], w[:, 2 * h:3 * h], w[:, 3 * h:4 * h], w[:, 4 * h:]
+        per_uav = nn.functional.linear(uav, w_uav) + nn.functional.linear(team, w_team, first.bias) - nn.functional.linear(here, w_rel)
+        per_move = nn.functional.linear(views, w_cand + w_rel)[which[..., 1:]] + nn.functional.linear(move, w_move)
+        return uav, torch.tanh(per_uav.unsqueeze(2) + per_move)
 
 
-def flat_inputs(position, slot, gain_db, nb_position, nb_gain_db, users):
+def flat_inputs(*xs):
     """Any leading batch dims (envs, slots) folded into one: (lead shape, inputs)."""
-    lead = position.shape[:-2]
-    tails = (2, 2, 2, 3, 3, 2)
-    xs = (position, slot, gain_db, nb_position, nb_gain_db, users)
+    lead = xs[0].shape[:-2]
+    tails = (2, 2, 1, 2, 2, 3, 3, 2)  # position, slot, waypoint, gains, neighbours, nb position, nb gains, users
     return lead, [x.reshape(-1, *x.shape[x.dim() - t:]) for x, t in zip(xs, tails)]
 
 
 class ActorHead(nn.Module):
     def __init__(self, gnn: UAVUserGNN, hidden: int):
         super().__init__()
-        self.gnn, self.score = gnn, mlp(hidden, hidden, 1)
+        self.gnn = gnn
+        self.score = nn.Sequential(nn.LayerNorm(hidden), mlp(hidden, hidden, 1, out_gain=0.01))
 
     def forward(self, *inputs):
         lead, xs = flat_inputs(*inputs)
@@ -185,6 +257,7 @@ class CriticHead(nn.Module):
     def __init__(self, gnn: UAVUserGNN, hidden: int):
         super().__init__()
         self.gnn, self.value = gnn, mlp(2 * hidden, hidden, 1)
+        self.register_buffer("bias_set", torch.tensor(False))  # the output bias starts at the first batch's mean return
 
     def forward(self, *inputs):
         lead, xs = flat_inputs(*inputs)
@@ -204,6 +277,15 @@ class GreedyFromLogits(TensorDictModuleBase):
         return td
 
 
+def mean_return(reward: torch.Tensor, gamma: float) -> float:
+    """Mean discounted return-to-go of whole episodes ``reward`` [B, T, ...] (T = the horizon)."""
+    t = reward.shape[1]
+    discount = gamma ** torch.arange(t, dtype=reward.dtype)
+    # G_t = sum_{s >= t} gamma^(s - t) r_s, every t at once: a triangular matrix product
+    tri = torch.triu(discount.view(1, t) / discount.view(t, 1))
+    return float(torch.einsum("ts,bs...->bt...", tri, reward).mean())
+
+
 class GNNAC(ModuleLearner):
     config_class = GNNACConfig
 
@@ -217,9 +299,10 @@ class GNNAC(ModuleLearner):
         torch.manual_seed(seed)  # network initialisation
         self.device = torch.device(cfg.device)
         in_keys = [*AGENT_IN, "users"]
+        h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
-        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(cfg.hidden, info.horizon), cfg.hidden), in_keys=in_keys, out_keys=[("agents", "logits")])
-        self.critic = TensorDictModule(CriticHead(UAVUserGNN(cfg.hidden, info.horizon), cfg.hidden), in_keys=in_keys, out_keys=[("agents", "state_value")])
+        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m), h), in_keys=in_keys, out_keys=[("agents", "logits")])
+        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m), h), in_keys=in_keys, out_keys=[("agents", "state_value")])
         self.actor = ProbabilisticActor(
             self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
@@ -227,14 +310,19 @@ class GNNAC(ModuleLearner):
         self.greedy = TensorDictSequential(self.actor_net, GreedyFromLogits())
         self.actor.to(self.device), self.critic.to(self.device)
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coef,
-                                critic_coeff=cfg.critic_coef, normalize_advantage=True, normalize_advantage_exclude_dims=(-2,))
+                                critic_coeff=cfg.critic_coef, loss_critic_type="l2", normalize_advantage=True,
+                                normalize_advantage_exclude_dims=(-2,))
         self.loss.set_keys(action=("agents", "action"), sample_log_prob=("agents", "action_log_prob"), value=("agents", "state_value"),
                            reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"))
-        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False)
+        # deactivate_vmap: the network dedupes users and waypoints with torch.unique, which vmap cannot batch
+        self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False, deactivate_vmap=True)
         self.gae.set_keys(value=("agents", "state_value"), reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"),
                           advantage=("agents", "advantage"), value_target=("agents", "value_target"))
         self.loss.set_keys(advantage=("agents", "advantage"), value_target=("agents", "value_target"))
-        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        self.actor_params = list(self.actor.parameters())
+        self.critic_params = list(self.critic.parameters())
+        self.optimiser = torch.optim.Adam(self.actor_params + self.critic_params, lr=cfg.lr, eps=cfg.adam_eps)
+        self.lr = cfg.lr
 
     def env_options(self) -> dict:
         return {"user_features": True}
@@ -242,20 +330,43 @@ class GNNAC(ModuleLearner):
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         return on_device(self.actor if explore else self.greedy, self.device)
 
+    def set_progress(self, episodes_done: int) -> dict[str, float]:
+        c = self.cfg
+        frac = min(1.0, episodes_done / c.anneal_episodes)
+        self.lr = c.lr * (1.0 - frac * (1.0 - c.lr_end))
+        for group in self.optimiser.param_groups:
+            group["lr"] = self.lr
+        return {"lr": self.lr}
+
+    def targets(self, batch: TensorDictBase) -> TensorDictBase:
+        """GAE advantages and value targets of B whole episodes ``[B, T]``, in place.
+
+        The horizon is terminal (``terminated`` = the episode's end): the learner sees
+        the slot, so the state after the last slot has no future to bootstrap from."""
+        c = self.cfg
+        nxt = batch.get("next")
+        n = self.info.num_agents
+        nxt.set(("agents", "reward"), nxt.get(("agents", "reward")) * c.reward_scale)
+        done = nxt.get("done")
+        for key, value in (("done", done), ("terminated", nxt.get("terminated") | done)):
+            nxt.set(("agents", key), value.unsqueeze(-2).expand(*value.shape[:-1], n, 1))
+        critic = self.critic.module
+        if not bool(critic.bias_set):  # the value output starts at the return scale, not at 0
+            with torch.no_grad():
+                critic.value[-1].bias.fill_(mean_return(nxt.get(("agents", "reward")).cpu(), c.gamma))
+                critic.bias_set.fill_(True)
+        with torch.no_grad():
+            self.gae(batch)
+        return batch
+
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         """PPO on B whole episodes ``[B, T]``."""
         c = self.cfg
-        batch = batch.to(self.device)
-        nxt = batch.get("next")
-        n = self.info.num_agents
-        # the team's reward and episode ends, per agent (GAE runs on the agent dimension)
-        nxt.set(("agents", "reward"), nxt.get(("agents", "reward")) * c.reward_scale)
-        for key in ("done", "terminated"):
-            nxt.set(("agents", key), nxt.get(key).unsqueeze(-2).expand(*nxt.get(key).shape[:-1], n, 1))
-        with torch.no_grad():
-            self.gae(batch)
-        flat = batch.reshape(-1)
-        stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0}
+        batch = self.targets(batch.to(self.device))
+        # what the loss reads, and nothing of "next" (the minibatches are gathers of these)
+        flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), ("agents", "action"), ("agents", "action_log_prob"),
+                            ("agents", "advantage"), ("agents", "value_target")).reshape(-1)
+        stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0, "critic_grad_norm": 0.0}
         steps = 0
         for _ in range(c.epochs):
             order = torch.randperm(flat.shape[0], generator=self.rng)
@@ -265,11 +376,13 @@ class GNNAC(ModuleLearner):
                 loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 self.optimiser.zero_grad()
                 loss.backward()
-                gn = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), c.grad_clip)
+                gn = torch.nn.utils.clip_grad_norm_(self.actor_params, c.grad_clip)
+                cgn = torch.nn.utils.clip_grad_norm_(self.critic_params, c.critic_grad_clip)
                 self.optimiser.step()
                 for k in ("loss_objective", "loss_critic", "loss_entropy", "entropy"):
                     stats[k] += float(out[k].detach())
                 stats["grad_norm"] += float(gn)
+                stats["critic_grad_norm"] += float(cgn)
                 steps += 1
         return {k: v / steps for k, v in stats.items()}
 
@@ -280,3 +393,5 @@ class GNNAC(ModuleLearner):
         super().load_state_dict(state)
         self.loss.load_state_dict(state["loss"])
         self.optimiser.load_state_dict(state["optimiser"])
+
+
