@@ -1,6 +1,6 @@
 """What one full training batch of each deep scheme costs, beside RA-QAGC's IQL, in one run.
 
-    python experiments/bench_gnn.py [--schemes igcvis,jutap,vdn,ra_qagc] [--batches 3] [--threads 1]
+    python experiments/bench_gnn.py [--schemes igcvis,jutap,vdn,ra_qagc] [--batches 3] [--threads 1] [jutap:algo.hidden=128 ...]
 
 Each scheme is composed exactly as ``python -m rl_uav.train +experiment=<scheme>`` would
 compose it (its algo, graph and hyperparameters) on the paper scenario, and trained by
@@ -59,12 +59,16 @@ def main():
     ap.add_argument("--schemes", default="igcvis,jutap,vdn,ra_qagc", help="comma-separated +experiment names (the last row is the reference)")
     ap.add_argument("--batches", type=int, default=3, help="timed batches of train.num_envs episodes per scheme")
     ap.add_argument("--threads", type=int, default=1, help="torch threads (1: one job per core, as sweeps run)")
-    ap.add_argument("overrides", nargs="*", help="Hydra overrides for every scheme, e.g. train.num_envs=40")
+    ap.add_argument("overrides", nargs="*", help="Hydra overrides for every scheme (train.num_envs=40) or one (jutap:algo.hidden=128)")
     args = ap.parse_args()
     register()
     torch.set_num_threads(args.threads)
     schemes = args.schemes.split(",")
-    rows = [(s, *steps_per_s(s, args.batches, args.overrides)) for s in schemes]
+    def own(scheme):  # "scheme:key=value" is for that scheme only
+        return [o.split(":", 1)[1] if ":" in o.split("=")[0] else o for o in args.overrides
+                if ":" not in o.split("=")[0] or o.split(":", 1)[0] == scheme]
+
+    rows = [(s, *steps_per_s(s, args.batches, own(s))) for s in schemes]
     ref_name, ref_rate = rows[-1][0], rows[-1][1]
     print(f"{args.batches} timed batch(es) per scheme, {torch.get_num_threads()} thread(s), torch {torch.__version__}")
     print(f"| scheme | env-steps/s | time per step / {ref_name}'s | full budget [min] |\n|---|---|---|---|")

@@ -25,7 +25,7 @@ def test_joint_mask_is_the_outer_and_of_the_agents_masks(task):
     expect = mask[:, 0, :, None, None] & mask[:, 1, None, :, None] & mask[:, 2, None, None, :]
     assert torch.equal(joint, expect)
     assert joint.sum() < joint.numel()  # some joint moves are illegal here: the test means something
-    digits = learner.features.digits
+    digits = learner.joint.digits
     assert digits[123].tolist() == [123 // 81, (123 // 9) % 9, 123 % 9]  # agent 0 most significant
 
 
@@ -62,8 +62,9 @@ def test_double_dqn_target_maxes_over_legal_joint_moves_only(task):
     assert bool(mask[act["joint_action"][0]]) and int(act["joint_action"][0]) == int(legal[values[legal].argmax()])
     # one transition s -> s' (same state), reward 3: target = 3 + 0.5 * max over legal moves
     a = int(legal[0])
-    sample = TensorDict({**{k: td[k] for k in ("agents", "users")}, "joint_action": torch.tensor([a])}, batch_size=[1])
-    sample["next"] = TensorDict({**{k: td[k] for k in ("agents", "users")}, "reward": torch.tensor([[3.0]]),
+    state = {k: act[k] for k in ("dqn_features", "joint_mask")}
+    sample = TensorDict({**state, "joint_action": torch.tensor([a])}, batch_size=[1])
+    sample["next"] = TensorDict({**state, "reward": torch.tensor([[3.0]]),
                                  "done": torch.zeros(1, 1, dtype=torch.bool), "terminated": torch.zeros(1, 1, dtype=torch.bool)}, batch_size=[1])
     loss = float(learner.loss(sample)["loss"])
     legal_target = 3.0 + 0.5 * float(values[legal].max())
@@ -92,8 +93,8 @@ def test_the_horizon_is_terminal_for_the_dqn(task):
     assert batch["next", "done"][0, -1].all() and not batch["next", "terminated"].any()
     stored = learner.transitions(batch.clone())
     with torch.no_grad():
-        q = learner.value_net(stored.clone())["action_value"].gather(-1, stored["joint_action"].unsqueeze(-1)).squeeze(-1)
-        q_next = learner.value_net(stored["next"].clone())["chosen_action_value"].squeeze(-1)  # its max over legal moves
+        q = learner.q_net(stored.clone())["action_value"].gather(-1, stored["joint_action"].unsqueeze(-1)).squeeze(-1)
+        q_next = learner.q_net(stored["next"].clone())["chosen_action_value"].squeeze(-1)  # its max over legal moves
         for t in (env.horizon - 1, 2):
             loss = float(learner.loss(stored[t:t + 1])["loss"])
             r = float(stored["next", "reward"][t])
@@ -104,7 +105,7 @@ def test_the_horizon_is_terminal_for_the_dqn(task):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_dqn_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
-    learner = DQN(DQNConfig(eps_decay_episodes=150, buffer_size=5000, warmup_slots=5, lr=1e-3, updates_per_slot=4), task.env_info(), seed=seed)
+    learner = DQN(DQNConfig(eps_decay_episodes=150, buffer_size=5000, warmup_slots=5, lr=1e-3, updates_per_round=4), task.env_info(), seed=seed)
     torch.manual_seed(seed)
     train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=200, num_envs=8, progress=False))
     greedy, walked = greedy_and_random_utility(task, learner, seed)

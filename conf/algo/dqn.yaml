@@ -11,11 +11,12 @@ layers: 2
 dueling: true   # V(s) + A(s, a) - mean legal A
 lr: 2.5e-4    # swept: 2.5e-4, 5e-4, 1e-3 (README)
 gamma: 0.95
-batch_size: 128
+batch_size: 512
 buffer_size: 20000
 warmup_slots: 10
-updates_per_slot: 1
-tau: 0.01
+update_every: 4          # slots between rounds of gradient steps
+updates_per_round: 1     # replay ratio: 512 x 1 / (20 x 4) = 6.4 samples per transition, as 128 every slot
+tau: 0.04                # per gradient step: the target's time constant stays 25 slots
 eps_start: 1.0
 eps_end: 0.05
 eps_decay_episodes: 2500   # swept: 2500, 5000

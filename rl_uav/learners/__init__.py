@@ -5,7 +5,8 @@ from rl_uav.learners.dqn import DQN, DQNConfig
 from rl_uav.learners.gnn_ac import GNNAC, GNNACConfig
 from rl_uav.learners.iql import IQL, IQLConfig
 from rl_uav.learners.static import Static, StaticConfig
+from rl_uav.learners.vdn import VDN, VDNConfig
 
-LEARNERS: dict[str, type[Learner]] = {"iql": IQL, "dqn": DQN, "gnn_ac": GNNAC, "static": Static}
+LEARNERS: dict[str, type[Learner]] = {"iql": IQL, "dqn": DQN, "gnn_ac": GNNAC, "static": Static, "vdn": VDN}
 
-__all__ = ["DQN", "DQNConfig", "GNNAC", "GNNACConfig", "IQL", "RandomLegalPolicy", "LEARNERS", "EnvInfo", "IQLConfig", "Learner", "Static", "StaticConfig"]
+__all__ = ["DQN", "DQNConfig", "GNNAC", "GNNACConfig", "IQL", "RandomLegalPolicy", "LEARNERS", "EnvInfo", "IQLConfig", "Learner", "Static", "StaticConfig", "VDN", "VDNConfig"]

@@ -18,8 +18,10 @@ Built from TorchRL's pieces: the joint mask is computed *inside* the value netwo
 ``QValueModule`` + ``EGreedyModule`` over legal joint actions, ``DQNLoss`` with
 ``double_dqn`` and a ``SoftUpdate`` target, a ``TensorDictReplayBuffer``, and a
 dueling head (Wang et al. 2016: V(s) + A(s, a) - the mean of A over the legal joint
-moves). It learns online: one slot of B environments per batch, ``updates_per_slot``
-gradient steps (the replay ratio).
+moves). It learns online: one slot of B environments per batch, and every
+``update_every`` slots ``updates_per_round`` gradient steps on ``batch_size`` samples
+(the replay ratio: batch_size x updates_per_round / (B x update_every) samples per
+transition).
 """
 
 from __future__ import annotations
@@ -32,7 +34,8 @@ from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequ
 from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
-from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
+from rl_uav.learners.base import EnvInfo, on_device
+from rl_uav.learners.replay import ReplayLearner
 from rl_uav.learners.features import MOVE_FEATURES, gain_feature, move_features
 
 OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"),
@@ -50,7 +53,8 @@ class DQNConfig:
     batch_size: int = 128
     buffer_size: int = 20_000  # transitions (one per environment and slot)
     warmup_slots: int = 10  # slots of B environments collected before the first update
-    updates_per_slot: int = 1
+    update_every: int = 1  # slots between rounds of gradient steps
+    updates_per_round: int = 1
     tau: float = 0.01  # SoftUpdate of the target network
     eps_start: float = 1.0
     eps_end: float = 0.05
@@ -69,7 +73,8 @@ class DQNConfig:
         check_range(f"{prefix}.batch_size", self.batch_size, 1, 1_000_000)
         check_range(f"{prefix}.buffer_size", self.buffer_size, self.batch_size, 100_000_000)
         check_range(f"{prefix}.warmup_slots", self.warmup_slots, 0, 10**9)
-        check_range(f"{prefix}.updates_per_slot", self.updates_per_slot, 0, 1000)
+        check_range(f"{prefix}.update_every", self.update_every, 1, 10**6)
+        check_range(f"{prefix}.updates_per_round", self.updates_per_round, 0, 1000)
         check_range(f"{prefix}.tau", self.tau, 0, 1, lo_open=True)
         check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)
         check_range(f"{prefix}.eps_end", self.eps_end, 0, self.eps_start)
@@ -153,7 +158,7 @@ class DecodeJointAction(TensorDictModuleBase):
         return tensordict
 
 
-class DQN(ModuleLearner):
+class DQN(ReplayLearner):
     config_class = DQNConfig
 
     def __init__(self, cfg: DQNConfig, info: EnvInfo, seed: int):
@@ -172,7 +177,7 @@ class DQN(ModuleLearner):
             )
         self.device = torch.device(cfg.device)
         torch.manual_seed(seed)  # network initialisation
-        self.features = JointObservation(info.num_agents, info.max_degree, info.horizon)
+        self.joint = JointObservation(info.num_agents, info.max_degree, info.horizon)
         n_features = JointObservation.size(info.num_agents, info.max_degree, info.num_users)
         spec = Categorical(n_joint)
         if cfg.dueling:
@@ -182,7 +187,7 @@ class DQN(ModuleLearner):
             head = TensorDictModule(MLP(in_features=n_features, out_features=n_joint, num_cells=[cfg.hidden] * cfg.layers, activation_class=nn.ReLU),
                                     in_keys=["dqn_features"], out_keys=["action_value"])
         self.value_net = TensorDictSequential(
-            TensorDictModule(self.features, in_keys=OBS_KEYS, out_keys=["dqn_features", "joint_mask"]),
+            TensorDictModule(self.joint, in_keys=OBS_KEYS, out_keys=["dqn_features", "joint_mask"]),
             head,
             QValueModule(
                 action_space="categorical", spec=spec, action_mask_key="joint_mask",
@@ -191,79 +196,20 @@ class DQN(ModuleLearner):
         ).to(self.device)
         self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end, annealing_num_steps=1,
                                      action_key="joint_action", action_mask_key="joint_mask").to(self.device)
-        self.decode = DecodeJointAction(self.features.digits).to(self.device)
-        self.loss = DQNLoss(self.value_net, action_space=spec, double_dqn=True, delay_value=True)
+        self.decode = DecodeJointAction(self.joint.digits).to(self.device)
+        # the loss starts from the stored features: they are computed once per transition, when it
+        # enters the buffer, not in each of the three passes (online s, online s', target s') per update
+        self.q_net = TensorDictSequential(self.value_net[1], self.value_net[2])
+        self.features = self.value_net[0]
+        self.loss = DQNLoss(self.q_net, action_space=spec, double_dqn=True, delay_value=True)
         self.loss.set_keys(action="joint_action", reward="reward", done="done", terminated="terminated")
         self.loss.make_value_estimator(gamma=cfg.gamma)
         self.target_update = SoftUpdate(self.loss, tau=cfg.tau)
-        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr)
+        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, foreach=True)
+        self.state_keys, self.action_key = ["dqn_features", "joint_mask"], "joint_action"
         self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size)
-        self.slots_seen = 0
-        self.epsilon = cfg.eps_start
 
     # -- what the loop and the environment need ------------------------------------
-    def slots_per_batch(self, horizon: int) -> int:
-        return 1
-
-    def env_options(self) -> dict:
-        return {"user_features": True}
-
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         module = TensorDictSequential(self.value_net, self.egreedy, self.decode) if explore else TensorDictSequential(self.value_net, self.decode)
         return on_device(module, self.device)
-
-    def set_progress(self, episodes_done: int) -> dict[str, float]:
-        c = self.cfg
-        frac = min(1.0, episodes_done / c.eps_decay_episodes)
-        self.epsilon = c.eps_start + frac * (c.eps_end - c.eps_start)
-        self.egreedy.eps.fill_(self.epsilon)  # the schedule is ours (per episode), not EGreedy's per-frame one
-        return {"epsilon": self.epsilon}
-
-    # -- learning -----------------------------------------------------------------------
-    def transitions(self, batch: TensorDictBase) -> TensorDictBase:
-        """What the replay buffer stores of a batch: the shared reward at the root, scaled, and
-        the horizon as a terminal state (the controller sees the slot: no future past it)."""
-        nxt = batch.get("next")
-        nxt.set("reward", nxt.get(("agents", "reward"))[..., 0, :] * self.cfg.reward_scale)
-        nxt.set("terminated", nxt.get("terminated") | nxt.get("done"))
-        keys = ["joint_action", *OBS_KEYS, *[("next", k) for k in OBS_KEYS], ("next", "reward"), ("next", "done"), ("next", "terminated")]
-        return batch.select(*keys).reshape(-1)
-
-    def update(self, batch: TensorDictBase) -> dict[str, float]:
-        c = self.cfg
-        self.buffer.extend(self.transitions(batch))
-        self.slots_seen += 1
-        if self.slots_seen <= c.warmup_slots or c.updates_per_slot == 0:
-            return {}
-        stats = {"loss": 0.0, "grad_norm": 0.0}
-        for _ in range(c.updates_per_slot):
-            sample = self.buffer.sample().to(self.device)
-            loss = self.loss(sample)["loss"]
-            self.optimiser.zero_grad()
-            loss.backward()
-            grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), c.grad_clip)
-            self.optimiser.step()
-            self.target_update.step()
-            stats["loss"] += float(loss.detach()) / c.updates_per_slot
-            stats["grad_norm"] += float(grad_norm) / c.updates_per_slot
-        return stats
-
-    # -- checkpoints ----------------------------------------------------------------------
-    def state_dict(self) -> dict:
-        return {
-            **super().state_dict(),
-            "loss": self.loss.state_dict(),  # online and target parameters
-            "optimiser": self.optimiser.state_dict(),
-            "buffer": self.buffer.state_dict(),
-            "slots_seen": torch.tensor(self.slots_seen),
-            "epsilon": torch.tensor(self.epsilon, dtype=torch.float64),
-        }
-
-    def load_state_dict(self, state: dict) -> None:
-        super().load_state_dict(state)
-        self.loss.load_state_dict(state["loss"])
-        self.optimiser.load_state_dict(state["optimiser"])
-        self.buffer.load_state_dict(state["buffer"])
-        self.slots_seen = int(state["slots_seen"])
-        self.epsilon = float(state["epsilon"])
-        self.egreedy.eps.fill_(self.epsilon)

@@ -9,6 +9,7 @@ SCHEMES = {
     "igcvis": ("iGCVis (GVis&Comm)", "gnn_ac", "grid"),
     "random": ("Random", "static", "random"),
     "jutap": ("JUTAP", "dqn", "grid"),
+    "vdn": ("extra: VDN", "vdn", "grid"),
     "optimal": ("extra: optimal static", "static", "optimal"),
     "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
     "iql_grid": ("extra: IQL on grid", "iql", "grid"),

@@ -1,0 +1,25 @@
+# VDN: one Q per UAV over its own D moves, summed into the team's (factorised: N x D
+# outputs, not D^N), TD(0) with a soft target, replay; on the 100 m grid by
+# default, and on any graph (graph=ra_qagc), where the joint DQN refuses
+defaults:
+  - vdn_schema
+  - override /graph@_global_.graph: grid_coarse
+  - _self_
+
+name: vdn
+hidden: 128
+layers: 2
+lr: 5.0e-4
+gamma: 0.95
+batch_size: 256
+buffer_size: 20000
+warmup_slots: 10
+update_every: 2          # slots between rounds of gradient steps
+updates_per_round: 1     # replay ratio: 256 x 1 / (20 x 2) = 6.4 samples per transition
+tau: 0.02                # per gradient step
+eps_start: 1.0
+eps_end: 0.05
+eps_decay_episodes: 2500
+reward_scale: 0.01
+grad_clip: 10.0
+device: cpu

@@ -1,0 +1,106 @@
+"""Held-out tuning of the deep learners: scenario seeds the report never shows.
+
+    python experiments/tune_deep.py --out /tmp/tune [--jobs 2] [--schemes igcvis,jutap,vdn]
+    python experiments/tune_deep.py --out /tmp/tune --table-only     # the table of what has finished
+
+Every cell (a scheme and one setting of its hyperparameters, ``CELLS``) is trained on
+the held-out scenario seeds 100, 101, 102, each with its own learning seed (0, 1, 2):
+three users layouts and three learning seeds per cell, none of them in the comparison
+(scenario seeds 0-19). Beside them, the references RA-QAGC (IQL) and ``static_best`` on the
+same scenarios. Each job is ``python -m rl_uav.train +experiment=<scheme> <setting>`` into
+``OUT/<cell>/scenario<S>_seed<L>`` (a finished job is skipped on a rerun), ``--jobs`` at a
+time with one thread each. The table: per cell the interquartile mean (whole-run trim, as
+the report) of the time-averaged total throughput over its runs, its worst run, and its
+mean training time; the chosen cell is the best IQM of each scheme.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+# scheme -> {cell name: overrides}; the first cell of each scheme is its default
+CELLS = {
+    "igcvis": {"igcvis": [], "igcvis_ent0.003": ["algo.entropy_coef=0.003"], "igcvis_epochs2": ["algo.epochs=2"]},
+    "jutap": {"jutap": [], "jutap_h128": ["algo.hidden=128"]},
+    "vdn": {"vdn": [], "vdn_lr1e-3": ["algo.lr=1e-3"]},
+    "ra_qagc": {"ra_qagc": []},
+    "static_best": {"static_best": []},
+}
+RUNS = [(100, 0), (101, 1), (102, 2)]  # (held-out scenario seed, learning seed)
+
+
+def job_dir(out: Path, cell: str, scenario: int, seed: int) -> Path:
+    return out / cell / f"scenario{scenario}_seed{seed}"
+
+
+def run_job(scheme: str, cell: str, overrides: list[str], scenario: int, seed: int, out: Path, extra: list[str]) -> int:
+    d = job_dir(out, cell, scenario, seed)
+    if (d / "results.json").is_file():
+        return 0
+    cmd = [sys.executable, "-m", "rl_uav.train", f"+experiment={scheme}", *overrides, f"scenario.seed={scenario}", f"seed={seed}",
+           *extra, "train.progress=false", "logger.figures=false", "train.resume=auto", f"hydra.run.dir={d}"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    d.mkdir(parents=True, exist_ok=True)
+    with open(d.parent / f"{d.name}.log", "w") as log:
+        rc = subprocess.call(cmd, env=env, stdout=log, stderr=subprocess.STDOUT)
+    print(f"[{cell} s{scenario} l{seed}] exit {rc}", flush=True)
+    return rc
+
+
+def iqm(x: list[float]) -> float:
+    from scipy.stats import trim_mean
+
+    return float(trim_mean(np.asarray(x), 0.25)) if x else float("nan")
+
+
+def table(out: Path, schemes: list[str]) -> str:
+    lines = ["| scheme | cell | overrides | runs | IQM time-avg total [Mbps] | worst run | mean training [s] | chosen |",
+             "|---|---|---|---|---|---|---|---|"]
+    for scheme in schemes:
+        rows = []
+        for cell, overrides in CELLS[scheme].items():
+            res = [json.loads(p.read_text()) for s, l in RUNS if (p := job_dir(out, cell, s, l) / "results.json").is_file()]
+            totals = [r["time_avg"]["total_mbps"] for r in res]
+            rows.append((cell, overrides, totals, np.mean([r.get("train_seconds", 0.0) for r in res]) if res else float("nan")))
+        best = max(rows, key=lambda r: iqm(r[2]) if r[2] else -1)[0]
+        for cell, overrides, totals, secs in rows:
+            worst = f"{min(totals):.1f}" if totals else ""
+            mark = "yes" if cell == best and len(rows) > 1 else ""
+            lines.append(f"| {scheme} | {cell} | {' '.join(overrides) or '(default)'} | {len(totals)} | {iqm(totals):.1f} | {worst} | {secs:.0f} | {mark} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--schemes", default=",".join(CELLS), help="comma-separated, of " + ", ".join(CELLS))
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--table-only", action="store_true")
+    p.add_argument("extra", nargs="*", help="more overrides for every job")
+    args = p.parse_args(argv)
+    schemes = args.schemes.split(",")
+    unknown = [s for s in schemes if s not in CELLS]
+    if unknown:
+        p.error(f"--schemes: unknown {', '.join(unknown)}; choose from {', '.join(CELLS)}")
+    failed = 0
+    if not args.table_only:
+        jobs = [(s, c, o, sc, l) for s in schemes for c, o in CELLS[s].items() for sc, l in RUNS]
+        with ThreadPoolExecutor(args.jobs) as pool:
+            failed = sum(1 for rc in pool.map(lambda j: run_job(*j, args.out, args.extra), jobs) if rc != 0)
+    text = table(args.out, schemes)
+    print(text)
+    (args.out / "tuning.md").parent.mkdir(parents=True, exist_ok=True)
+    (args.out / "tuning.md").write_text(text + "\n")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

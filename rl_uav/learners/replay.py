@@ -1,0 +1,96 @@
+"""What the two replay-based value learners (``dqn``, ``vdn``) share: the online loop.
+
+One slot of B environments per batch goes into the replay buffer (``transitions``:
+features computed once, the team reward at the root, the horizon terminal); every
+``update_every`` slots, after ``warmup_slots``, ``updates_per_round`` gradient steps on
+``batch_size`` samples, each followed by the soft target update; epsilon falls linearly
+per episode. Subclasses build ``features``, ``loss``, ``target_update``, ``optimiser``,
+``buffer`` and ``egreedy``, and name ``state_keys`` and ``action_key``.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+
+from rl_uav.learners.base import ModuleLearner
+
+
+class ReplayLearner(ModuleLearner):
+    def __init__(self, cfg, info, seed: int):
+        super().__init__(cfg, info, seed)
+        self.slots_seen = 0
+        self.epsilon = cfg.eps_start
+
+    def slots_per_batch(self, horizon: int) -> int:
+        return 1
+
+    def env_options(self) -> dict:
+        return {"user_features": True}
+
+    def set_progress(self, episodes_done: int) -> dict[str, float]:
+        c = self.cfg
+        frac = min(1.0, episodes_done / c.eps_decay_episodes)
+        self.epsilon = c.eps_start + frac * (c.eps_end - c.eps_start)
+        self.egreedy.eps.fill_(self.epsilon)  # the schedule is ours (per episode), not EGreedy's per-frame one
+        return {"epsilon": self.epsilon}
+
+    #: set by subclasses: the module writing the features from the observations, the
+    #: features and mask a state is stored as, and the action key
+    features: object
+    state_keys: list
+    action_key: object
+
+    def transitions(self, batch: TensorDictBase) -> TensorDictBase:
+        """What the replay buffer stores of a batch ``[B, 1]``, flattened: the state's features
+        (computed once here, not in every pass of every update), the action, the shared reward
+        at the root, scaled, and the horizon as a terminal state: these learners see the slot,
+        so there is no future past it to bootstrap from."""
+        nxt = batch.get("next")
+        nxt.set("reward", nxt.get(("agents", "reward"))[..., 0, :] * self.cfg.reward_scale)
+        nxt.set("terminated", nxt.get("terminated") | nxt.get("done"))
+        with torch.no_grad():
+            self.features(nxt)
+            if self.state_keys[0] not in batch.keys(True):  # (acting wrote them already)
+                self.features(batch)
+        nested = [("next", *((k,) if isinstance(k, str) else k)) for k in self.state_keys]
+        keys = [self.action_key, *self.state_keys, *nested, ("next", "reward"), ("next", "done"), ("next", "terminated")]
+        return batch.select(*keys).reshape(-1)
+
+    def update(self, batch: TensorDictBase) -> dict[str, float]:
+        c = self.cfg
+        self.buffer.extend(self.transitions(batch))
+        self.slots_seen += 1
+        if self.slots_seen <= c.warmup_slots or c.updates_per_round == 0 or self.slots_seen % c.update_every:
+            return {}
+        stats = {"loss": 0.0, "grad_norm": 0.0}
+        for _ in range(c.updates_per_round):
+            sample = self.buffer.sample().to(self.device)
+            loss = self.loss(sample)["loss"]
+            self.optimiser.zero_grad()
+            loss.backward()
+            grad_norm = torch.nn.utils.clip_grad_norm_(self.loss.parameters(), c.grad_clip)
+            self.optimiser.step()
+            self.target_update.step()
+            stats["loss"] += float(loss.detach()) / c.updates_per_round
+            stats["grad_norm"] += float(grad_norm) / c.updates_per_round
+        return stats
+
+    def state_dict(self) -> dict:
+        return {
+            **super().state_dict(),
+            "loss": self.loss.state_dict(),  # online and target parameters
+            "optimiser": self.optimiser.state_dict(),
+            "buffer": self.buffer.state_dict(),
+            "slots_seen": torch.tensor(self.slots_seen),
+            "epsilon": torch.tensor(self.epsilon, dtype=torch.float64),
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.loss.load_state_dict(state["loss"])
+        self.optimiser.load_state_dict(state["optimiser"])
+        self.buffer.load_state_dict(state["buffer"])
+        self.slots_seen = int(state["slots_seen"])
+        self.epsilon = float(state["epsilon"])
+        self.egreedy.eps.fill_(self.epsilon)

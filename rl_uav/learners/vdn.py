@@ -1,0 +1,143 @@
+"""VDN: a factorised value learner, one Q over each UAV's own D moves, their sum the team's.
+
+Sunehag et al. (AAMAS 2018): Q_team(s, a_1..a_N) = sum_n Q(o_n, a_n), trained end to end
+on the team reward, so each UAV's greedy move is the team's greedy joint move under the
+decomposition. Its output grows as N x D, not D^N as the joint DQN's (``dqn``), so it
+runs on condensed graphs (D = dozens) and with many UAVs, where the joint DQN refuses.
+
+What each UAV's (shared) network sees, ``LocalObservation``: its position and the slot,
+its mean-channel gain feature to every user, the other UAVs' positions relative to it
+(nearest first), and for each of its moves the ``features.move_features`` (gain change,
+users it would newly serve beyond what the others give them now, the move vector,
+legality). It observes the slot, so the horizon is terminal.
+
+Built from TorchRL's pieces: ``QValueModule`` with the per-agent mask inside the network
+(the target's max is over legal moves only), ``EGreedyModule`` over legal moves,
+``VDNMixer`` and ``QMixerLoss`` (TD(0), soft target), a ``TensorDictReplayBuffer``
+holding the features (computed once per transition). Online, like ``dqn``: one slot of
+B environments per batch, ``updates_per_round`` gradient steps every ``update_every``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
+from torch import nn
+
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
+from rl_uav.learners.base import EnvInfo, on_device
+from rl_uav.learners.replay import ReplayLearner
+from rl_uav.learners.features import MOVE_FEATURES, gain_feature, move_features
+
+OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"),
+            ("agents", "neighbour_position"), ("agents", "neighbour_gain_db")]
+
+
+@dataclass
+class VDNConfig:
+    name: str = "vdn"
+    hidden: int = 128
+    layers: int = 2
+    lr: float = 5e-4
+    gamma: float = 0.95
+    batch_size: int = 256
+    buffer_size: int = 20_000  # transitions (one per environment and slot)
+    warmup_slots: int = 10
+    update_every: int = 2  # slots between rounds of gradient steps
+    updates_per_round: int = 1
+    tau: float = 0.02  # SoftUpdate of the target network, per gradient step
+    eps_start: float = 1.0
+    eps_end: float = 0.05
+    eps_decay_episodes: int = 2500
+    reward_scale: float = 0.01
+    grad_clip: float = 10.0
+    device: str = "cpu"
+
+    def validate(self, prefix: str = "algo") -> VDNConfig:
+        check_finite_fields(self, prefix)
+        check_range(f"{prefix}.hidden", self.hidden, 1, 65536)
+        check_range(f"{prefix}.layers", self.layers, 1, 16)
+        check_range(f"{prefix}.lr", self.lr, 0, 1, lo_open=True)
+        check_range(f"{prefix}.gamma", self.gamma, 0, 1)
+        check_range(f"{prefix}.batch_size", self.batch_size, 1, 1_000_000)
+        check_range(f"{prefix}.buffer_size", self.buffer_size, self.batch_size, 100_000_000)
+        check_range(f"{prefix}.warmup_slots", self.warmup_slots, 0, 10**9)
+        check_range(f"{prefix}.update_every", self.update_every, 1, 10**6)
+        check_range(f"{prefix}.updates_per_round", self.updates_per_round, 0, 1000)
+        check_range(f"{prefix}.tau", self.tau, 0, 1, lo_open=True)
+        check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)
+        check_range(f"{prefix}.eps_end", self.eps_end, 0, self.eps_start)
+        check_range(f"{prefix}.eps_decay_episodes", self.eps_decay_episodes, 1, 10**9)
+        check_range(f"{prefix}.reward_scale", self.reward_scale, 0, None, lo_open=True)
+        check_range(f"{prefix}.grad_clip", self.grad_clip, 0, None, lo_open=True)
+        check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
+        if self.device == "cuda" and not torch.cuda.is_available():
+            raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
+        return self
+
+
+class LocalObservation(nn.Module):
+    """Each UAV's features ``[*B, N, F]`` from the group's observations."""
+
+    def __init__(self, horizon: int):
+        super().__init__()
+        self.horizon = horizon
+
+    @staticmethod
+    def size(num_agents: int, max_degree: int, num_users: int) -> int:
+        return 3 + num_users + 2 * (num_agents - 1) + max_degree * MOVE_FEATURES
+
+    def forward(self, position, slot, mask, gain_db, nb_position, nb_gain_db):
+        n = position.shape[-2]
+        rel = position.unsqueeze(-3) - position.unsqueeze(-2)  # [*B, N, N, 2]: row n, the others relative to n
+        others = rel[..., ~torch.eye(n, dtype=torch.bool, device=position.device), :].view(*rel.shape[:-3], n, n - 1, 2)
+        order = others.norm(dim=-1).argsort(-1)  # nearest first: the same features whatever the UAVs' numbering
+        others = others.gather(-2, order.unsqueeze(-1).expand_as(others))
+        return torch.cat([position, slot.float() / self.horizon, gain_feature(gain_db), others.flatten(-2),
+                          move_features(position, gain_db, nb_position, nb_gain_db, mask).flatten(-2)], -1)
+
+
+class VDN(ReplayLearner):
+    config_class = VDNConfig
+
+    def __init__(self, cfg: VDNConfig, info: EnvInfo, seed: int):
+        super().__init__(cfg, info, seed)
+        from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
+        from torchrl.data.replay_buffers import RandomSampler
+        from torchrl.modules import MLP, EGreedyModule, QValueModule, VDNMixer
+        from torchrl.objectives import SoftUpdate, ValueEstimators
+        from torchrl.objectives.multiagent import QMixerLoss
+
+        self.device = torch.device(cfg.device)
+        torch.manual_seed(seed)  # network initialisation
+        n, d = info.num_agents, info.max_degree
+        spec = Categorical(d)  # one agent's move (the modules read the agents' batch dims from the data)
+        self.features = TensorDictModule(LocalObservation(info.horizon), in_keys=OBS_KEYS, out_keys=[("agents", "vdn_features")])
+        n_in = LocalObservation.size(n, d, info.num_users)
+        self.q_net = TensorDictSequential(
+            TensorDictModule(MLP(in_features=n_in, out_features=d, num_cells=[cfg.hidden] * cfg.layers, activation_class=nn.ReLU),
+                             in_keys=[("agents", "vdn_features")], out_keys=[("agents", "action_value")]),
+            QValueModule(action_space=None, spec=spec, action_value_key=("agents", "action_value"), action_mask_key=("agents", "action_mask"),
+                         out_keys=[("agents", "action"), ("agents", "action_value"), ("agents", "chosen_action_value")]),
+        ).to(self.device)
+        self.value_net = TensorDictSequential(self.features, self.q_net)
+        self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end, annealing_num_steps=1,
+                                     action_key=("agents", "action"), action_mask_key=("agents", "action_mask")).to(self.device)
+        self.mixer = TensorDictModule(VDNMixer(n_agents=n, device=self.device), in_keys=[("agents", "chosen_action_value")],
+                                      out_keys=["chosen_action_value"])
+        self.loss = QMixerLoss(self.q_net, self.mixer, delay_value=True, action_space=spec)
+        self.loss.set_keys(action_value=("agents", "action_value"), local_value=("agents", "chosen_action_value"),
+                           global_value="chosen_action_value", action=("agents", "action"), reward="reward", done="done",
+                           terminated="terminated")
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        self.target_update = SoftUpdate(self.loss, tau=cfg.tau)
+        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, foreach=True)
+        self.state_keys, self.action_key = [("agents", "vdn_features"), ("agents", "action_mask")], ("agents", "action")
+        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size)
+
+    # -- what the loop and the environment need ------------------------------------
+    def as_module(self, explore: bool) -> TensorDictModuleBase:
+        return on_device(TensorDictSequential(self.value_net, self.egreedy) if explore else self.value_net, self.device)
