@@ -22,8 +22,9 @@ ALGO = {
     "iql": ["+algo=iql", "algo.eps_decay_episodes=40"],
     "dqn": ["+algo=dqn", "algo.eps_decay_episodes=40", "algo.hidden=32", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
     "gnn_ac": ["+algo=gnn_ac", "algo.hidden=8", "algo.epochs=1", "algo.minibatch_size=20"],
+    "vdn": ["+algo=vdn", "algo.eps_decay_episodes=40", "algo.hidden=16", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
 }
-EPISODES = {"iql": 1200, "dqn": 400, "gnn_ac": 200, "iql_moving": 400}
+EPISODES = {"iql": 1200, "vdn": 400, "iql_moving": 400}
 # moving users (crowds migrating between venues), IQL with the slot's phase in its state and the
 # step sizes and mean-channel reward of the moving-users variants: the SIGKILL test runs it too
 MOVING = ["+algo=iql", "algo.eps_decay_episodes=40", "scenario.mobility=migration", "scenario.venue_distance_m=300",
@@ -86,7 +87,7 @@ def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path,
 def test_missing_algo_is_one_line(run, tmp_path):
     r = run("rl_uav.train", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2
-    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|gnn_ac|static|static_best|tracker|oracle>"
+    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|gnn_ac|static|vdn|static_best|tracker|oracle>"
 
 
 def test_algo_name_must_match_its_group(run, tmp_path):
@@ -96,7 +97,7 @@ def test_algo_name_must_match_its_group(run, tmp_path):
     r = run("rl_uav.train", "+algo=iql", "algo.name=dqn", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.strip().startswith("error: algo.name is dqn but the algo group is iql")
     r = run("rl_uav.train", "+algo=iql", "algo.name=sarsa", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
-    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, static_best, tracker, oracle, got 'sarsa'"
+    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, vdn, static_best, tracker, oracle, got 'sarsa'"
 
 
 def test_bad_algo_value_is_one_line(run, tmp_path):
@@ -132,7 +133,9 @@ def wait_for_checkpoint(path: Path, after_episode: int = 0, timeout: float = 180
     raise AssertionError(f"no checkpoint past episode {after_episode} at {path}")
 
 
-@pytest.mark.parametrize("algo", [*ALGO, "iql_moving"])
+# the kill tests the checkpoint's atomicity and completeness: tabular state (static and moving
+# users) and a deep learner's with a replay buffer; every learner's exact resume is tested above
+@pytest.mark.parametrize("algo", ["iql", "iql_moving", "vdn"])
 def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, run, algo):
     args = [*{**ALGO, "iql_moving": MOVING}[algo], *TINY[:-1], f"train.episodes={EPISODES[algo]}", "train.checkpoint_every=8", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "killed", stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -141,3 +141,10 @@ class VDN(ReplayLearner):
     # -- what the loop and the environment need ------------------------------------
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         return on_device(TensorDictSequential(self.value_net, self.egreedy) if explore else self.value_net, self.device)
+
+    def team_value(self, td: TensorDictBase) -> torch.Tensor:
+        """The mixed value of the moves in ``td`` (``("agents", "action")``): the sum over UAVs ``[*B]``."""
+        out = self.q_net(td.clone())
+        local = out.get(("agents", "action_value")).gather(-1, td.get(("agents", "action")).unsqueeze(-1))
+        out.set(("agents", "chosen_action_value"), local)
+        return self.mixer(out).get("chosen_action_value").squeeze(-1)
