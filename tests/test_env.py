@@ -227,3 +227,47 @@ def test_user_features_are_the_gain_table_in_db(graphs, scenario):
     torch.testing.assert_close(users[0, :, :2], scenario.users[0] / scenario.cfg.area_m)
     assert torch.equal(users[0, :, 2].bool(), scenario.priority)
     assert "user_gain_db" not in GraphEnv(g, scenario, ChannelConfig()).reset()["agents"].keys()
+
+
+def test_resampled_layouts_differ_per_episode_and_environment_and_repeat_per_seed():
+    from rl_uav.physics import draw_layouts
+    from rl_uav.physics.channel import path_loss_db
+
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=3, resample="episode"))
+    ch = ChannelConfig(fading="none")
+    g, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=100.0, cache_dir=None))
+
+    def episodes(seed, count=3):
+        env = GraphEnv(g, sc, ch, batch_size=4, seed=seed, user_features=True, resample=True)
+        out = []
+        for _ in range(count):
+            td = env.rollout(3, break_when_any_done=False)
+            users = td["users"][:, 0, :, :2] * sc.cfg.area_m  # [B, K, 2] at each episode's first slot
+            assert torch.equal(td["users"][:, -1], td["users"][:, 0])  # static within the episode
+            # the reward and the gain observations are of these users, not the scenario's
+            wp = td["agents", "waypoint"][:, 0]
+            expect = -path_loss_db(g.waypoints[wp], users.unsqueeze(1).expand(-1, 3, -1, -1)[:, 0], sc.cfg.altitude_m, ch)
+            torch.testing.assert_close(td["agents", "user_gain_db"][:, 0], expect, rtol=1e-4, atol=1e-3)
+            out.append(users)
+        return torch.stack(out)  # [episodes, B, K, 2]
+
+    a, b, c = episodes(0), episodes(0), episodes(1)
+    assert torch.equal(a, b) and not torch.equal(a, c)  # reproducible per seed
+    assert not torch.equal(a[0], a[1]) and not torch.equal(a[0, 0], a[0, 1])  # a fresh layout per episode and environment
+    assert not torch.equal(a[0, 0], sc.users[0])
+    # each drawn layout is make_scenario's for its seed, its users ordered so the tiers are the scenario's
+    seeds = torch.tensor([5, 6])
+    drawn = draw_layouts(sc, seeds)
+    for i, s in enumerate(seeds.tolist()):
+        ref = make_scenario(ScenarioConfig(num_users=30, seed=s, horizon=3))
+        for tier in (True, False):
+            mine = drawn[i][sc.priority == tier]
+            theirs = ref.users[0][ref.priority == tier]
+            assert torch.equal(mine, theirs)
+
+
+def test_resample_is_refused_for_moving_users_in_one_line():
+    from rl_uav.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="scenario.resample is episode"):
+        ScenarioConfig(resample="episode", mobility="migration", user_speed_mps=10.0).validate()

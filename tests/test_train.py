@@ -105,9 +105,13 @@ def test_bad_algo_value_is_one_line(run, tmp_path):
     assert r.returncode == 2 and r.stderr.strip() == "error: algo.alpha must be in (0, 1], got 2.0"
 
 
-@pytest.mark.parametrize("algo", list(ALGO))
+# a fresh user layout every episode (drawn from the env's seeded stream, which the checkpoint holds)
+RESAMPLE = [*ALGO["vdn"], "scenario.resample=episode"]
+
+
+@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample"])
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
-    a_ = ALGO[algo]
+    a_ = {**ALGO, "vdn_resample": RESAMPLE}[algo]
     full = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
     half = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)

@@ -19,3 +19,4 @@ v_max_mps: 30.0
 slot_s: 5.0
 horizon: 50
 seed: 0
+resample: none     # episode: every training episode draws a fresh layout from this distribution (evaluation: seed's users)

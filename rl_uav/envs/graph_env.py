@@ -47,6 +47,7 @@ from rl_uav.physics import (
     CandidateGainTable,
     ChannelConfig,
     Scenario,
+    draw_layouts,
     rayleigh_fading,
     tier_weights,
     uplink_from_gains,
@@ -74,6 +75,7 @@ class GraphEnv(EnvBase):
         reward: str = "global",
         user_features: bool = False,
         reward_channel: str = "faded",
+        resample: bool = False,
     ):
         check_choice("algo.reward", reward, REWARDS)
         check_choice("algo.reward_channel", reward_channel, REWARD_CHANNELS)
@@ -89,6 +91,12 @@ class GraphEnv(EnvBase):
         k = scenario.num_users
         # mean gains of every waypoint to every user, per user snapshot: a step is a gather
         self.table = CandidateGainTable(graph.waypoints, scenario.users, scenario.cfg.altitude_m, channel)
+        # resample (training with scenario.resample=episode): each environment's episode has a
+        # layout of its own, drawn at its reset; snapshot b of the table is environment b's users
+        if resample and (scenario.num_snapshots > 1):
+            raise ValueError("GraphEnv: resample draws layouts of static users, and this scenario's users move")
+        self.resample = resample
+        self._users = scenario.users[0].expand(batch_size, -1, -1).clone() if self.resample else None
         self.weights = tier_weights(scenario.priority, channel)
         self.norm_xy = graph.waypoints / scenario.cfg.area_m
         self._agent_ids = torch.arange(self.num_agents)
@@ -143,6 +151,10 @@ class GraphEnv(EnvBase):
             which = tensordict.get("_reset").reshape(b)
         self._waypoint[which] = self.start_waypoints(which)
         self._slot[which] = 0
+        if self.resample:
+            seeds = torch.randint(0, 2**62, (int(which.sum()),), generator=self.rng)
+            self._users[which] = draw_layouts(self.scenario, seeds)
+            self.table = CandidateGainTable(self.graph.waypoints, self._users, self.scenario.cfg.altitude_m, self.channel)
         zeros = torch.zeros(b, 1)
         info = {key: zeros for key in INFO_KEYS}
         info["per_user_mbps"] = torch.zeros(b, self.scenario.num_users)
@@ -169,6 +181,11 @@ class GraphEnv(EnvBase):
         return out
 
     # -- pieces --------------------------------------------------------------------
+    def snapshot(self, slot: torch.Tensor) -> torch.Tensor:
+        """Which snapshot of the gain table each environment is in ``[B]``: its slot's in the
+        mobility cycle, or, with resampled layouts, its own."""
+        return torch.arange(slot.shape[0]) if self.resample else self.scenario.snapshot_index(slot)
+
     def start_waypoints(self, which: torch.Tensor) -> torch.Tensor:
         """Start waypoints ``[count, N]`` of the episodes flagged in ``which`` ``[B]``: the fixed
         start if set (one ``[N]`` for all, or one row per episode ``[B, N]``), else N distinct
@@ -184,7 +201,7 @@ class GraphEnv(EnvBase):
     def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         """(metrics, per-agent reward ``[B, N]``) of UAVs at ``waypoint`` ``[B, N]`` during
         ``slot`` ``[B]``; the fading is drawn here, once per link."""
-        snapshot = self.scenario.snapshot_index(slot)
+        snapshot = self.snapshot(slot)
         gains = self.table.gains(waypoint, snapshot if self.table.num_snapshots > 1 else 0)  # [B, N, K]
         fading = None
         if self.channel.fading != "none":
@@ -225,8 +242,8 @@ class GraphEnv(EnvBase):
             batch_size=(b, n),
         )
         if self.user_features:
-            snapshot = self.scenario.snapshot_index(self._slot)  # [B]
-            users = self.scenario.users[snapshot] / self.scenario.cfg.area_m  # [B, K, 2]
+            snapshot = self.snapshot(self._slot)  # [B]
+            users = (self._users if self.resample else self.scenario.users[snapshot]) / self.scenario.cfg.area_m  # [B, K, 2]
             loss_db = self.table.loss_db[snapshot]  # [B, M, K]
             rows = torch.arange(b).view(b, 1)
             agents["user_gain_db"] = -loss_db[rows, wp]  # [B, N, K]

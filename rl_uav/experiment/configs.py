@@ -7,7 +7,7 @@ composition and the values are validated by the dataclass's ``validate``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from hydra.core.config_store import ConfigStore
 
@@ -27,12 +27,17 @@ class EvalConfig:
     # starts can stall from one), so the default averages over 8.
     starts: int = 8
     start_seed: int = 2024
+    # zero-shot: the trained policy is also scored on the users of these scenario seeds (same
+    # config, same graph), into results.json's "zero_shot"; e.g. after scenario.resample=episode
+    scenario_seeds: list[int] = field(default_factory=list)
 
     def validate(self, prefix: str = "eval") -> EvalConfig:
         check_finite_fields(self, prefix)
         check_range(f"{prefix}.fading_draws", self.fading_draws, 1, 100_000)
         check_range(f"{prefix}.starts", self.starts, 1, 100_000)
         check_range(f"{prefix}.start_seed", self.start_seed, 0, 2**63 - 1)
+        for i, s in enumerate(self.scenario_seeds):
+            check_range(f"{prefix}.scenario_seeds[{i}]", s, 0, 2**63 - 1)
         return self
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -26,7 +26,7 @@ from rl_uav.experiment.evaluation import greedy_evaluation
 from rl_uav.experiment.loop import train
 from rl_uav.experiment.results import check_finite_results, config_sha256, log_final, write_json_atomic
 from rl_uav.learners import EnvInfo, Learner
-from rl_uav.physics import ChannelConfig, Scenario
+from rl_uav.physics import ChannelConfig, Scenario, make_scenario
 
 
 @dataclass
@@ -97,7 +97,8 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     from torchrl.record.loggers import TensorboardLogger
 
     logger = TensorboardLogger(exp_name=lc.exp_name, log_dir=str(out))
-    env = task.env(tc.num_envs, seed, **learner.env_options())
+    # scenario.resample=episode: training draws a fresh layout every episode; evaluation is on the scenario's own
+    env = task.env(tc.num_envs, seed, resample=task.scenario.cfg.resample == "episode", **learner.env_options())
     progress = train(learner, env, tc, logger, out / CHECKPOINT, print_, resume_state, log)
 
     evaluation = greedy_evaluation(task, learner, ev, seed)  # a planner plans here
@@ -117,6 +118,12 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
         "priority": task.scenario.priority.int().tolist(),  # per user, for the per-tier statistics
         "users_xy": task.scenario.users[0].tolist(),  # first snapshot, [K, 2] m
     }
+    if ev.scenario_seeds:  # zero-shot: the same policy on other layouts of the same distribution, same graph
+        results["zero_shot"] = {}
+        for s in ev.scenario_seeds:
+            other = Task(make_scenario(replace(task.scenario.cfg, seed=int(s), resample="none")), task.channel, task.graph)
+            scored = greedy_evaluation(other, learner, ev, seed)
+            results["zero_shot"][str(s)] = {k: scored[k] for k in ("time_avg", "final")}
     if hasattr(learner, "summary"):  # a planner: what it found (deployment, its mean-channel U, the search)
         results["planner"] = learner.summary()
     if task.scenario.users.shape[0] > 1:  # moving users: where they are in each slot, [T, K, 2] m

@@ -12,7 +12,7 @@ from rl_uav.physics.channel import (
     weighted_utility_mbps,
 )
 from rl_uav.physics.metrics import METRIC_KEYS, uplink_metrics
-from rl_uav.physics.scenario import Scenario, ScenarioConfig, make_scenario
+from rl_uav.physics.scenario import Scenario, ScenarioConfig, draw_layouts, make_scenario
 
 __all__ = [
     "METRIC_KEYS",
@@ -22,6 +22,7 @@ __all__ = [
     "ScenarioConfig",
     "Uplink",
     "make_scenario",
+    "draw_layouts",
     "path_loss_db",
     "rayleigh_fading",
     "tier_weights",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -42,6 +42,9 @@ class ScenarioConfig:
     slot_s: float = 5.0
     horizon: int = 50
     seed: int = 0
+    # episode: every training episode draws a fresh layout (and tiers) from this config's
+    # distribution (``draw_layouts``); the users of ``seed`` are then the evaluation's
+    resample: str = "none"
 
     def validate(self, prefix: str = "scenario") -> ScenarioConfig:
         check_finite_fields(self, prefix)
@@ -71,6 +74,10 @@ class ScenarioConfig:
         check_range(f"{prefix}.slot_s", self.slot_s, 0, 3600, lo_open=True)
         check_range(f"{prefix}.horizon", self.horizon, 1, 100_000)
         check_range(f"{prefix}.seed", self.seed, 0, 2**63 - 1)
+        check_choice(f"{prefix}.resample", self.resample, ["none", "episode"])
+        if self.resample == "episode" and (csv or self.mobility != "static"):
+            raise ConfigError(f"{prefix}.resample", "is episode, which draws generated layouts of static users: "
+                              "use scenario.layout=hotspots or uniform with scenario.mobility=static")
         if self.mobility == "migration":
             walk = 2 * self.venue_distance_m / max(self.user_speed_mps, 1e-12)
             cycle = self.horizon * self.slot_s
@@ -328,3 +335,19 @@ def write_trace_csv(scenario: Scenario, path: str | Path) -> None:
     for t, s in enumerate(snaps.tolist()):  # one block of K rows per slot
         lines += [f"{k},{x:.2f},{y:.2f},{int(p)},{t}" for k, ((x, y), p) in enumerate(zip(scenario.users[s].tolist(), scenario.priority.tolist()))]
     atomic_write(path, lambda tmp: Path(tmp).write_text("\n".join(lines) + "\n"))
+
+
+def draw_layouts(scenario: Scenario, seeds: torch.Tensor) -> torch.Tensor:
+    """Fresh static layouts from ``scenario``'s distribution, one per seed: users ``[len(seeds), K, 2]``.
+
+    Each is ``make_scenario`` of the same config with that seed, its users reordered so
+    that its priority users sit where ``scenario``'s do: the tier vector (``scenario.priority``)
+    holds for every layout, and the users are a set, so nothing else changes."""
+
+    prio, normal = scenario.priority.nonzero().squeeze(-1), (~scenario.priority).nonzero().squeeze(-1)
+    out = torch.empty(len(seeds), scenario.num_users, 2)
+    for i, seed in enumerate(seeds.tolist()):  # one generator per layout: a loop over episodes' layouts, not users
+        drawn = make_scenario(replace(scenario.cfg, seed=int(seed), resample="none"))
+        out[i, prio] = drawn.users[0, drawn.priority]
+        out[i, normal] = drawn.users[0, ~drawn.priority]
+    return out
