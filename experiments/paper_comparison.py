@@ -19,6 +19,8 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   held from slot 0 as the static schemes are; ``tracker``: a planner that knows the users)
   over ``--scenario-seeds``, ``--yardstick-seeds`` evaluation seeds each (they learn nothing);
 - ``deep``: the deep-RL schemes (minutes per run) over ``--deep-seeds`` x ``--deep-scenario-seeds``;
+- ``generalist``: ``igcvis`` trained on a fresh user layout every episode
+  (``scenario.resample=episode``) and scored zero-shot on the deep part's scenarios;
 - ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
   55-wide neighbour table makes it the slowest scheme) over ``--ablation-seeds`` on scenario 0;
 - ``robust_<name>``: the paper's pairwise conclusions under the choices it leaves open
@@ -42,7 +44,7 @@ import time
 from pathlib import Path
 
 CHEAP = ["ra_qagc", "gc_kmeans", "kmeans", "gc_snrp", "random", "optimal", "static_ra_qagc", "iql_grid"]
-DEEP = ["igcvis", "jutap"]
+DEEP = ["igcvis", "jutap", "vdn"]
 CLAIMED = ["ra_qagc", "gc_kmeans", "kmeans", "gc_snrp", "random"]  # the schemes of the paper's ordering
 # one setting changed from its default per part; the defaults (inter_cell, 0.9, nominate, 32) are the main part
 ROBUST = {
@@ -82,8 +84,11 @@ def parts(args) -> dict[str, list[str]]:
     out = {
         "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
         "yardsticks": ["+experiment=static_best,static_best_hold,tracker", f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"],
-        "deep": [f"+experiment={','.join(DEEP)}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
+        "deep": [f"+experiment={args.deep_schemes}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
         "deep_ra_qagc": ["+experiment=igcvis_ra_qagc", f"seed={seeds(args.ablation_seeds)}", "scenario.seed=0"],
+        # one policy for any layout: trained on a fresh layout every episode, scored zero-shot on the
+        # deep part's scenarios (experiments/generalist.py compares it with per-layout training)
+        "generalist": ["+experiment=igcvis_generalist", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
     }
     mobile = [f"scenario={','.join(MOBILE)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
     out["mobility_yardsticks"] = [f"+experiment={','.join(YARDSTICKS)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]
@@ -124,7 +129,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
-        ["main", "yardsticks", "deep", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep"]))
+        ["main", "yardsticks", "deep", "generalist", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep"]))
     # the defaults follow the README's power table (experiments/power_table.py): with the measured
     # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5
     # learning seeds find a 10 % difference in 85 % of simulated comparisons (10 x 3: 32 %)
@@ -137,6 +142,7 @@ def main(argv=None) -> int:
     p.add_argument("--yardstick-seeds", type=count, default=1, help="evaluation seeds of each yardstick (a planner learns nothing)")
     p.add_argument("--deep-seeds", type=count, default=5)
     p.add_argument("--deep-scenario-seeds", type=count, default=3)
+    p.add_argument("--deep-schemes", default=",".join(DEEP), help="comma-separated: the schemes of the deep part")
     p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")
     p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])
     p.add_argument("--jobs", type=count, default=max(1, os.cpu_count() or 1), help="joblib: parallel jobs")

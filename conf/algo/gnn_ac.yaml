@@ -17,7 +17,7 @@ gae_lambda: 0.95
 clip_epsilon: 0.2
 entropy_coef: 0.01
 critic_coef: 0.5
-epochs: 4
+epochs: 2                         # PPO passes over each batch (tuned: 2 beat 4 on held-out scenarios, README)
 minibatch_size: 500
 reward_scale: 0.01
 grad_clip: 1.0                    # the actor's gradient norm

@@ -64,7 +64,7 @@ class GNNACConfig:
     clip_epsilon: float = 0.2
     entropy_coef: float = 0.01
     critic_coef: float = 0.5
-    epochs: int = 4  # PPO passes over each batch of episodes
+    epochs: int = 2  # PPO passes over each batch of episodes
     minibatch_size: int = 500  # transitions (environment x slot) per gradient step
     reward_scale: float = 0.01
     grad_clip: float = 1.0  # the actor's gradient norm
