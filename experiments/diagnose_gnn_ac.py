@@ -8,7 +8,8 @@ driven by random legal moves prints, at initialisation and after training:
 
 - the spread of the actor's logits over each UAV's legal moves (max - min, mean over
   UAVs and slots): near 0 is a uniform policy, whose policy gradient is near 0 too;
-- the fraction of the score head's hidden ReLU units active on at least one of them.
+- the fraction of the score head's hidden tanh units not saturated (|pre-activation| < 3)
+  on at least one of them: a saturated unit passes no gradient back.
 """
 
 from __future__ import annotations
@@ -45,7 +46,8 @@ def rebuild(job: Path):
 def logit_statistics(task: Task, learner, slots: int = 10, envs: int = 16) -> tuple[float, float]:
     env = task.env(envs, 0, **learner.env_options())
     hidden = {}
-    hook = learner.actor_net.module.score[0].register_forward_hook(lambda m, i, o: hidden.__setitem__("pre", o))
+    first = learner.actor_net.module.score[1][0]  # the score head: LayerNorm, then an MLP whose first layer this is
+    hook = first.register_forward_hook(lambda m, i, o: hidden.__setitem__("pre", o))
     spread, active = [], []
     td = env.reset()
     for _ in range(slots):
@@ -54,7 +56,7 @@ def logit_statistics(task: Task, learner, slots: int = 10, envs: int = 16) -> tu
         top = logits.masked_fill(~mask, -float("inf")).amax(-1)
         bottom = logits.masked_fill(~mask, float("inf")).amin(-1)
         spread.append((top - bottom).mean().item())
-        active.append((hidden["pre"] > 0).flatten(0, -2).any(0).float().mean().item())
+        active.append((hidden["pre"].abs() < 3).flatten(0, -2).any(0).float().mean().item())
         td = env.rand_step(td)["next"]
     hook.remove()
     return sum(spread) / slots, sum(active) / slots
@@ -66,7 +68,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     register()
     torch.set_num_threads(1)
-    print("| job | weights | logit spread over legal moves | score-head units active |")
+    print("| job | weights | logit spread over legal moves | score-head units not saturated |")
     print("|---|---|---|---|")
     for job in args.jobs:
         checkpoint = job / "checkpoints" / "last.pt"

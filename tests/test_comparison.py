@@ -87,14 +87,17 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     pc = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pc)
     args = argparse.Namespace(seeds=5, scenario_seeds=10, robust_seeds=2, robust_scenario_seeds=3, robust_deep_seeds=1, deep_seeds=5,
-                              deep_scenario_seeds=3, ablation_seeds=3, mobility_seeds=3, yardstick_seeds=1)
+                              deep_scenario_seeds=3, ablation_seeds=3, mobility_seeds=3, yardstick_seeds=1, deep_schemes="igcvis,vdn")
     deep = {name: ov for name, ov in pc.parts(args).items() if name.startswith("robust_deep_")}
     mobile = {name: ov for name, ov in pc.parts(args).items() if name.startswith("mobility_")}
     assert sorted(mobile) == ["mobility_deep", "mobility_static", "mobility_tabular", "mobility_yardsticks"]
     assert mobile["mobility_yardsticks"][:2] == ["+experiment=static_best,static_best_hold,tracker,oracle", "scenario=paper_mobile,migration,walk,vehicle"]
     assert "algo.state=waypoint_time" in mobile["mobility_tabular"]  # the slot in the state, as moving users need
     assert sorted(deep) == ["robust_deep_alpha_0.8", "robust_deep_alpha_1.0", "robust_deep_co_channel"]
-    assert deep["robust_deep_co_channel"] == ["+experiment=igcvis,jutap", "channel.interference=co_channel", "seed=0", "scenario.seed=0,1,2"]
+    assert deep["robust_deep_co_channel"] == ["+experiment=igcvis,jutap,vdn", "channel.interference=co_channel", "seed=0", "scenario.seed=0,1,2"]
+    assert pc.parts(args)["deep"][0] == "+experiment=igcvis,vdn"  # --deep-schemes
+    # the generalist is scored zero-shot on the deep part's scenarios
+    assert pc.parts(args)["generalist"] == ["+experiment=igcvis_generalist", "seed=0,1,2,3,4", "eval.scenario_seeds=[0,1,2]"]
     with pytest.raises(SystemExit) as e:
         pc.main(["--out", "unused", "--robust-deep-seeds", "0"])
     assert e.value.code == 2
