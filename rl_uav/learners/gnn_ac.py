@@ -13,8 +13,8 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   (its position, its gains and distances to every user). It does not depend on who
   is looking, so it is computed once per distinct (snapshot, waypoint) of the batch
   and gathered: the per-link work is a few hundred waypoints x K, not B x N x D x K.
-* **UAVs** attend over the users from where they are, then mix by a mean over the
-  other UAVs of a message on the relative position.
+* **UAVs**: an embedding of the position and the slot plus the view from the waypoint
+  the UAV is at, then a mean over the other UAVs of a message on the relative position.
 * **Actor** (shared, decentralised): every legal next waypoint of a UAV is scored
   from [the UAV, the waypoint's view, that view minus the view from where the UAV is
   (the relative gain of the move), the other UAVs' mean, the move vector scaled so the
