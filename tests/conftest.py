@@ -52,3 +52,17 @@ def greedy_and_random_utility(task, learner, seed: int) -> tuple[float, float]:
     walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev, 32))
     walked = walk_env.rollout(task.scenario.cfg.horizon, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"]
     return greedy, float(walked.mean())
+
+
+def assert_targets_stop_at_the_horizon(learner, stored, q, q_next, horizon: int, gamma: float) -> None:
+    """A replay learner's loss on single stored transitions: the last slot's TD target is its
+    reward alone, an inner slot's bootstraps (``q``: the taken moves' values, ``q_next``: the
+    next states' greedy values, online = target network at initialisation)."""
+    import pytest
+
+    for t in (horizon - 1, 2):
+        loss = float(learner.loss(stored[t:t + 1])["loss"])
+        r = float(stored["next", "reward"][t])
+        target = r if t == horizon - 1 else r + gamma * float(q_next[t])
+        assert loss == pytest.approx((float(q[t]) - target) ** 2, rel=1e-4)
+    assert abs(float(q_next[-1])) > 1e-3  # bootstrapping past the horizon would have changed the last target

@@ -4,7 +4,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from tests.conftest import greedy_and_random_utility
+from tests.conftest import assert_targets_stop_at_the_horizon, greedy_and_random_utility
 from rl_uav.experiment.configs import EvalConfig, TrainConfig
 from rl_uav.experiment.evaluation import greedy_evaluation
 from rl_uav.experiment.loop import train
@@ -95,12 +95,7 @@ def test_the_horizon_is_terminal_for_the_dqn(task):
     with torch.no_grad():
         q = learner.q_net(stored.clone())["action_value"].gather(-1, stored["joint_action"].unsqueeze(-1)).squeeze(-1)
         q_next = learner.q_net(stored["next"].clone())["chosen_action_value"].squeeze(-1)  # its max over legal moves
-        for t in (env.horizon - 1, 2):
-            loss = float(learner.loss(stored[t:t + 1])["loss"])
-            r = float(stored["next", "reward"][t])
-            target = r if t == env.horizon - 1 else r + 0.5 * float(q_next[t])  # online = target network at init
-            assert loss == pytest.approx((float(q[t]) - target) ** 2, rel=1e-4)
-    assert abs(float(q_next[-1])) > 1e-3  # bootstrapping past the horizon would have changed the last target
+    assert_targets_stop_at_the_horizon(learner, stored, q, q_next, env.horizon, gamma=0.5)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

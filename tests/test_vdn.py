@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from tests.conftest import assert_targets_stop_at_the_horizon
 from rl_uav.condensation import GraphConfig, condense
 from rl_uav.errors import ConfigError
 from rl_uav.experiment.configs import TrainConfig
@@ -40,12 +41,7 @@ def test_vdn_bootstraps_nothing_past_the_horizon(task):
         q = learner.team_value(stored)
         greedy_next = learner.q_net(stored["next"].clone())
         q_next = learner.mixer(greedy_next)["chosen_action_value"].squeeze(-1)  # the sum of the UAVs' legal maxima
-        for t in (env.horizon - 1, 2):
-            loss = float(learner.loss(stored[t:t + 1])["loss"])
-            r = float(stored["next", "reward"][t])
-            target = r if t == env.horizon - 1 else r + 0.5 * float(q_next[t])  # online = target network at init
-            assert loss == pytest.approx((float(q[t]) - target) ** 2, rel=1e-4)
-    assert abs(float(q_next[-1])) > 1e-3  # bootstrapping past the horizon would have changed the last target
+    assert_targets_stop_at_the_horizon(learner, stored, q, q_next, env.horizon, gamma=0.5)
 
 
 def test_vdn_runs_on_a_graph_whose_joint_action_space_the_dqn_refuses(task):

@@ -33,9 +33,9 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import nn
 
-from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
+from rl_uav.errors import ConfigError, check_range
 from rl_uav.learners.base import EnvInfo, on_device
-from rl_uav.learners.replay import ReplayLearner
+from rl_uav.learners.replay import ReplayLearner, check_replay_fields
 from rl_uav.learners.features import MOVE_FEATURES, gain_feature, move_features
 
 OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"),
@@ -65,26 +65,8 @@ class DQNConfig:
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> DQNConfig:
-        check_finite_fields(self, prefix)
-        check_range(f"{prefix}.hidden", self.hidden, 1, 65536)
-        check_range(f"{prefix}.layers", self.layers, 1, 16)
-        check_range(f"{prefix}.lr", self.lr, 0, 1, lo_open=True)
-        check_range(f"{prefix}.gamma", self.gamma, 0, 1)
-        check_range(f"{prefix}.batch_size", self.batch_size, 1, 1_000_000)
-        check_range(f"{prefix}.buffer_size", self.buffer_size, self.batch_size, 100_000_000)
-        check_range(f"{prefix}.warmup_slots", self.warmup_slots, 0, 10**9)
-        check_range(f"{prefix}.update_every", self.update_every, 1, 10**6)
-        check_range(f"{prefix}.updates_per_round", self.updates_per_round, 0, 1000)
-        check_range(f"{prefix}.tau", self.tau, 0, 1, lo_open=True)
-        check_range(f"{prefix}.eps_start", self.eps_start, 0, 1)
-        check_range(f"{prefix}.eps_end", self.eps_end, 0, self.eps_start)
-        check_range(f"{prefix}.eps_decay_episodes", self.eps_decay_episodes, 1, 10**9)
-        check_range(f"{prefix}.reward_scale", self.reward_scale, 0, None, lo_open=True)
-        check_range(f"{prefix}.grad_clip", self.grad_clip, 0, None, lo_open=True)
+        check_replay_fields(self, prefix)
         check_range(f"{prefix}.max_joint_actions", self.max_joint_actions, 1, 10**7)
-        check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
-        if self.device == "cuda" and not torch.cuda.is_available():
-            raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
         return self
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import ModuleLearner
 
 
@@ -94,3 +95,26 @@ class ReplayLearner(ModuleLearner):
         self.slots_seen = int(state["slots_seen"])
         self.epsilon = float(state["epsilon"])
         self.egreedy.eps.fill_(self.epsilon)
+
+
+def check_replay_fields(cfg, prefix: str) -> None:
+    """The checks of the fields every replay learner's config has (one line per bad value)."""
+    check_finite_fields(cfg, prefix)
+    check_range(f"{prefix}.hidden", cfg.hidden, 1, 65536)
+    check_range(f"{prefix}.layers", cfg.layers, 1, 16)
+    check_range(f"{prefix}.lr", cfg.lr, 0, 1, lo_open=True)
+    check_range(f"{prefix}.gamma", cfg.gamma, 0, 1)
+    check_range(f"{prefix}.batch_size", cfg.batch_size, 1, 1_000_000)
+    check_range(f"{prefix}.buffer_size", cfg.buffer_size, cfg.batch_size, 100_000_000)
+    check_range(f"{prefix}.warmup_slots", cfg.warmup_slots, 0, 10**9)
+    check_range(f"{prefix}.update_every", cfg.update_every, 1, 10**6)
+    check_range(f"{prefix}.updates_per_round", cfg.updates_per_round, 0, 1000)
+    check_range(f"{prefix}.tau", cfg.tau, 0, 1, lo_open=True)
+    check_range(f"{prefix}.eps_start", cfg.eps_start, 0, 1)
+    check_range(f"{prefix}.eps_end", cfg.eps_end, 0, cfg.eps_start)
+    check_range(f"{prefix}.eps_decay_episodes", cfg.eps_decay_episodes, 1, 10**9)
+    check_range(f"{prefix}.reward_scale", cfg.reward_scale, 0, None, lo_open=True)
+    check_range(f"{prefix}.grad_clip", cfg.grad_clip, 0, None, lo_open=True)
+    check_choice(f"{prefix}.device", cfg.device, ["cpu", "cuda"])
+    if cfg.device == "cuda" and not torch.cuda.is_available():
+        raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
