@@ -9,7 +9,7 @@ defaults:
 name: vdn
 hidden: 128
 layers: 2
-lr: 5.0e-4
+lr: 1.0e-3                # tuned: 1e-3 over 5e-4 on the held-out scenarios (README)
 gamma: 0.95
 batch_size: 256
 buffer_size: 20000

@@ -40,7 +40,7 @@ class VDNConfig:
     name: str = "vdn"
     hidden: int = 128
     layers: int = 2
-    lr: float = 5e-4
+    lr: float = 1e-3
     gamma: float = 0.95
     batch_size: int = 256
     buffer_size: int = 20_000  # transitions (one per environment and slot)
