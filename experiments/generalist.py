@@ -46,9 +46,10 @@ def main(argv=None) -> int:
     for s in sorted(general):
         a, b = iqm(own[s]), iqm(general[s])
         print(f"| {s} | {a:.1f} ({len(own[s])}) | {b:.1f} ({len(general[s])}) | {b / a:.2f} |")
-    a = iqm([x for s in general for x in own[s]])
-    b = iqm([x for s in general for x in general[s]])
-    print(f"| all | {a:.1f} ({sum(len(own[s]) for s in general)}) | {b:.1f} ({sum(len(v) for v in general.values())}) | {b / a:.2f} |")
+    both = [s for s in general if own[s]]  # the scenario seeds with runs of each
+    a = iqm([x for s in both for x in own[s]])
+    b = iqm([x for s in both for x in general[s]])
+    print(f"| all {len(both)} with both | {a:.1f} ({sum(len(own[s]) for s in both)}) | {b:.1f} ({sum(len(general[s]) for s in both)}) | {b / a:.2f} |")
     return 0
 
 
