@@ -27,10 +27,11 @@ from pathlib import Path
 import numpy as np
 
 # scheme -> {cell name: overrides}; the first cell of each scheme is its default
+# (the defaults are the cells this sweep chose: igcvis with 2 epochs, vdn with lr 1e-3)
 CELLS = {
-    "igcvis": {"igcvis": [], "igcvis_ent0.003": ["algo.entropy_coef=0.003"], "igcvis_epochs2": ["algo.epochs=2"]},
+    "igcvis": {"igcvis": [], "igcvis_epochs4": ["algo.epochs=4"], "igcvis_epochs4_ent0.003": ["algo.epochs=4", "algo.entropy_coef=0.003"]},
     "jutap": {"jutap": [], "jutap_h128": ["algo.hidden=128"]},
-    "vdn": {"vdn": [], "vdn_lr1e-3": ["algo.lr=1e-3"]},
+    "vdn": {"vdn": [], "vdn_lr5e-4": ["algo.lr=5e-4"]},
     "ra_qagc": {"ra_qagc": []},
     "static_best": {"static_best": []},
 }

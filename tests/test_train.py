@@ -288,7 +288,7 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
 
 @pytest.mark.parametrize("args, message", [
     (["+algo=dqn", "algo.lr=0"], "error: algo.lr must be in (0, 1], got 0.0"),
-    (["+algo=dqn", "algo.buffer_size=10"], "error: algo.buffer_size must be in [128, 100000000], got 10"),
+    (["+algo=dqn", "algo.buffer_size=10"], "error: algo.buffer_size must be in [512, 100000000], got 10"),
     (["+algo=gnn_ac", "algo.clip_epsilon=2"], "error: algo.clip_epsilon must be in (0, 1], got 2.0"),
     (["+algo=gnn_ac", "algo.epochs=0"], "error: algo.epochs must be in [1, 1000], got 0"),
     (["+algo=dqn", "graph=grid"], "error: algo.max_joint_actions is 4096, but this graph's joint action space is D^N = 29^3 = 24389"),

@@ -10,7 +10,7 @@ name: gnn_ac
 hidden: 64
 lr: 1.0e-3
 lr_end: 0.1                       # linear decay to lr x lr_end over the budget
-anneal_episodes: ${train.episodes}
+anneal_episodes: 5000              # = the default budget; fixed, so a run extended by train.resume keeps its schedule
 adam_eps: 1.0e-5
 gamma: 0.95
 gae_lambda: 0.95

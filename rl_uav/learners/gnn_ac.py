@@ -57,7 +57,7 @@ class GNNACConfig:
     hidden: int = 64
     lr: float = 1e-3
     lr_end: float = 0.1  # the learning rate falls linearly to lr x lr_end at anneal_episodes
-    anneal_episodes: int = 5000  # the yaml sets it to train.episodes
+    anneal_episodes: int = 5000  # the default budget (train.episodes); a fixed number, so an extended run keeps its schedule
     adam_eps: float = 1e-5
     gamma: float = 0.95
     gae_lambda: float = 0.95
