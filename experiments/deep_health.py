@@ -19,8 +19,9 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import trim_mean
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from rl_uav.reporting import stats
 
 
 def training_curve(job: Path) -> list[float]:
@@ -48,7 +49,7 @@ def main(argv=None) -> int:
     print("|---|---|---|---|---|")
     for scheme, runs in sorted(rows.items()):
         ratios = [x for x, _ in runs]
-        iqm = float(trim_mean(np.array([t for _, t in runs]), 0.25))
+        iqm = float(stats.iqm(np.array([t for _, t in runs])))
         print(f"| {scheme} | {len(runs)} | {sum(x < 1.2 for x in ratios)} | {min(ratios):.2f} | {iqm:.1f} |")
     return 0
 

@@ -18,11 +18,12 @@ from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import trim_mean
+
+from rl_uav.reporting import stats
 
 
 def iqm(x) -> float:
-    return float(trim_mean(np.asarray(x, dtype=float), 0.25)) if len(x) else float("nan")
+    return float(stats.iqm(np.asarray(x, dtype=float))) if len(x) else float("nan")
 
 
 def main(argv=None) -> int:

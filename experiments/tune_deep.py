@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rl_uav.reporting import stats
+
 # scheme -> {cell name: overrides}; the first cell of each scheme is its default
 # (the defaults are the cells this sweep chose: igcvis with 2 epochs, vdn with lr 1e-3)
 CELLS = {
@@ -57,9 +59,7 @@ def run_job(scheme: str, cell: str, overrides: list[str], scenario: int, seed: i
 
 
 def iqm(x: list[float]) -> float:
-    from scipy.stats import trim_mean
-
-    return float(trim_mean(np.asarray(x), 0.25)) if x else float("nan")
+    return float(stats.iqm(np.asarray(x))) if x else float("nan")
 
 
 def table(out: Path, schemes: list[str]) -> str:
