@@ -362,3 +362,90 @@ def test_prescreens_by_hand():
     # nominate on the table is nominate on its snapshot-averaged loss with tier weights
     ref = nominate(table.loss_db.mean(0), torch.where(sc.priority, 4.0, 1.0), 10, score)
     assert prescreen(table, sc.priority, ChannelConfig(), 10, "nominate").tolist() == ref.tolist()
+
+
+def _dense_connect(points, pool, hop_m):
+    """The bridging search written the plain way (dense adjacency rebuilt per bridge, label
+    propagation, breadth-first search over dense rows): the reference for the sparse one."""
+    from rl_uav.condensation.graph import _straight_segment
+
+    def adj_of(x):
+        return (x.unsqueeze(1) - x.unsqueeze(0)).square().sum(-1) <= hop_m * hop_m * (1 + 1e-9)
+
+    def labels_of(adj):
+        m = adj.shape[0]
+        labels = torch.arange(m)
+        while True:
+            new = torch.where(adj, labels.unsqueeze(0).expand(m, m), torch.full((m, m), m)).amin(1)
+            if torch.equal(new, labels):
+                return labels
+            labels = new
+
+    added = 0
+    while True:
+        labels = labels_of(adj_of(points))
+        comps, counts = labels.unique(return_counts=True)
+        if comps.numel() == 1:
+            return points, added
+        in_main = labels == comps[counts.argmax()]
+        m = points.shape[0]
+        nodes = torch.cat([points, pool])
+        adj = adj_of(nodes)
+        other = torch.zeros(nodes.shape[0], dtype=torch.bool)
+        other[:m] = ~in_main
+        parent = torch.full((nodes.shape[0],), -1)
+        frontier = torch.zeros_like(other)
+        frontier[:m] = in_main
+        seen, bridge = frontier.clone(), None
+        while frontier.any() and bridge is None:
+            reach = adj[frontier].any(0) & ~seen
+            src, new = torch.nonzero(frontier).squeeze(1), torch.nonzero(reach).squeeze(1)
+            parent[new] = src[adj[src][:, new].float().argmax(0)]
+            seen |= reach
+            hits = torch.nonzero(reach & other).squeeze(1)
+            if hits.numel():
+                path, node = [], int(parent[hits[0]])
+                while node >= m:
+                    path.append(node)
+                    node = int(parent[node])
+                bridge = nodes[path]
+            frontier = reach
+        if bridge is None:
+            bridge = _straight_segment(points[in_main], points[~in_main], hop_m)
+        points = torch.cat([points, bridge])
+        added += bridge.shape[0]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_sparse_bridging_equals_the_dense_search(seed):
+    from rl_uav.condensation.graph import connect
+
+    g = torch.Generator().manual_seed(seed)
+    points, pool = torch.rand(120, 2, generator=g) * 2000, torch.rand(500, 2, generator=g) * 2000
+    pool[:100, 1] = pool[:100, 1] * 0.05  # a dense strip and empty regions: pool paths and straight segments
+    fast, added = connect(points, pool, 150.0)
+    slow, added_slow = _dense_connect(points, pool, 150.0)
+    assert added == added_slow > 0 and torch.equal(fast, slow)
+
+
+def test_the_fast_stage_1_gives_the_paper_scenario_the_same_graph(monkeypatch):
+    """Same seed, same J, same deployment and waypoints as stage 1 with the plain bridging search."""
+    import rl_uav.condensation.graph as graph_module
+    import rl_uav.physics.channel as channel_module
+
+    sc, ch = make_scenario(ScenarioConfig(seed=0)), ChannelConfig()
+    cfg = GraphConfig(cache_dir=None, compute_optimum=False)
+    fast, _ = condense(sc, ch, cfg)
+    monkeypatch.setattr(graph_module, "connect", _dense_connect)
+
+    def plain_first_argmax(x):  # the association's first argmax as a product of the tie mask and the ranks
+        n = x.shape[-2]
+        top = x.amax(-2, keepdim=True)
+        rank = torch.arange(n, 0, -1, dtype=x.dtype).unsqueeze(-1)
+        return top.squeeze(-2), (n - ((x == top) * rank).amax(-2)).long()
+
+    monkeypatch.setattr(channel_module, "first_argmax", plain_first_argmax)
+    plain, _ = condense(sc, ch, cfg)
+    assert fast.meta["energy"] == pytest.approx(plain.meta["energy"], rel=1e-6)
+    assert torch.equal(fast.deployment, plain.deployment) and torch.equal(fast.waypoints, plain.waypoints)
+    assert torch.equal(fast.neighbours, plain.neighbours) and fast.meta["bridging_added"] == plain.meta["bridging_added"]

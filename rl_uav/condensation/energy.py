@@ -41,7 +41,8 @@ class DeploymentEnergy:
 
     def terms(self, idx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(weighted utility [Mbps], mean interference [dB]) of ``idx`` ``[B, N]``."""
-        gains = self.table.gain[:, idx]  # [S, B, N, K]
+        # index_select on the flat ids: the same gather as gain[:, idx], about 2x faster
+        gains = self.table.gain.index_select(1, idx.reshape(-1)).view(self.table.gain.shape[0], *idx.shape, -1)  # [S, B, N, K]
         fading = None
         if self.fading is not None:
             fading = self.fading[:, :, idx]  # [F, S, B, N, K]: each link's own draws

@@ -12,8 +12,11 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
+from scipy import sparse
+from scipy.sparse import csgraph
 
 from rl_uav.atomic import atomic_write
 from rl_uav.errors import ConfigError
@@ -66,8 +69,18 @@ class WaypointGraph:
 
 def adjacency(points: torch.Tensor, hop_m: float) -> torch.Tensor:
     """Boolean [M, M] hop adjacency (self-loops included)."""
-    d2 = (points.unsqueeze(1) - points.unsqueeze(0)).square().sum(-1)
-    return d2 <= hop_m * hop_m * (1 + 1e-9)
+    return adjacency_between(points, points, hop_m)
+
+
+def adjacency_between(a: torch.Tensor, b: torch.Tensor, hop_m: float) -> torch.Tensor:
+    """Boolean [A, B]: which points of ``b`` are within one hop of each point of ``a``.
+
+    Per coordinate, so no [A, B, 2] intermediate is built (dx^2 + dy^2 is the same sum
+    of the same two squares either way: the edges do not depend on how it is computed).
+    """
+    dx = a[:, 0:1] - b[:, 0]
+    dy = a[:, 1:2] - b[:, 1]
+    return dx * dx + dy * dy <= hop_m * hop_m * (1 + 1e-9)
 
 
 def component_labels(adj: torch.Tensor) -> torch.Tensor:
@@ -90,6 +103,17 @@ def num_components(points: torch.Tensor, hop_m: float) -> int:
     return int(component_labels(adjacency(points, hop_m)).unique().numel())
 
 
+def hop_edges(a: torch.Tensor, b: torch.Tensor, hop_m: float, rows: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+    """(i, j) of every pair with ``b[j]`` within one hop of ``a[i]``: :func:`adjacency_between`
+    in blocks of ``rows``, so a large pool never holds a dense [A, B] matrix."""
+    ii, jj = [], []
+    for start in range(0, a.shape[0], rows):
+        i, j = adjacency_between(a[start:start + rows], b, hop_m).nonzero(as_tuple=True)
+        ii.append(i.numpy() + start)
+        jj.append(j.numpy())
+    return np.concatenate(ii), np.concatenate(jj)
+
+
 def connect(points: torch.Tensor, pool: torch.Tensor, hop_m: float) -> tuple[torch.Tensor, int]:
     """Add bridging points from ``pool`` until the hop graph of ``points`` is connected.
 
@@ -97,45 +121,83 @@ def connect(points: torch.Tensor, pool: torch.Tensor, hop_m: float) -> tuple[tor
     in hops through pool points, adding the pool points on that path. If the pool
     cannot bridge a gap, points are laid on the straight segment at hop spacing.
     Returns (points, number added).
+
+    The hop graph of points + pool is built once, sparse, and grown by the edges of the
+    points each bridge adds; components and the search run on it. Node ids here are
+    fixed (first points, then the pool, then the added points); ``order`` is where a
+    node stands in "points (first and added), then the pool", the order in which ties
+    are broken (the lowest wins), as a dense search over that list would break them.
     """
+    m0, p = points.shape[0], pool.shape[0]
+    nodes = torch.cat([points, pool])
+    i, j = hop_edges(nodes, nodes, hop_m)
     added = 0
     while True:
-        labels = component_labels(adjacency(points, hop_m))
-        comps, counts = labels.unique(return_counts=True)
-        if comps.numel() == 1:
+        n = nodes.shape[0]
+        graph = sparse.csr_matrix((np.ones(i.shape[0], dtype=bool), (i, j)), shape=(n, n))
+        point_ids = np.concatenate([np.arange(m0), np.arange(m0 + p, n)])  # points in their order
+        order = np.empty(n, dtype=np.int64)
+        order[point_ids] = np.arange(point_ids.shape[0])
+        order[m0:m0 + p] = point_ids.shape[0] + np.arange(p)
+        _, comp = csgraph.connected_components(graph[point_ids][:, point_ids], directed=False)
+        # label = the first point of the component (as label propagation by neighbour-min gives)
+        first = np.full(comp.max() + 1, point_ids.shape[0])
+        np.minimum.at(first, comp, np.arange(point_ids.shape[0]))
+        labels = first[comp]
+        comps, counts = np.unique(labels, return_counts=True)
+        if comps.shape[0] == 1:
             return points, added
         in_main = labels == comps[counts.argmax()]
-        bridge = _pool_path(points, in_main, pool, hop_m)
+        bridge = _pool_path(graph, point_ids, order, in_main, nodes)
         if bridge is None:
-            bridge = _straight_segment(points[in_main], points[~in_main], hop_m)
-        points = torch.cat([points, bridge])
-        added += bridge.shape[0]
+            main, rest = torch.from_numpy(in_main), torch.from_numpy(~in_main)
+            bridge = _straight_segment(points[main], points[rest], hop_m)
+        b = bridge.shape[0]
+        bi, bj = hop_edges(bridge, torch.cat([nodes, bridge]), hop_m)  # the new nodes get ids n .. n + b - 1
+        old = bj < n  # links to earlier nodes, mirrored; links among the new nodes are both in (bi, bj)
+        i, j = np.concatenate([i, bi + n, bj[old]]), np.concatenate([j, bj, bi[old] + n])
+        nodes, points = torch.cat([nodes, bridge]), torch.cat([points, bridge])
+        added += b
 
 
-def _pool_path(points: torch.Tensor, in_main: torch.Tensor, pool: torch.Tensor, hop_m: float) -> torch.Tensor | None:
+def _pool_path(graph, point_ids: np.ndarray, order: np.ndarray, in_main: np.ndarray, nodes: torch.Tensor) -> torch.Tensor | None:
     """Pool points on a fewest-hop path from the main component to any other one.
 
     Breadth-first search over points + pool in which only pool nodes extend the
-    search; None when no other component can be reached.
+    search; a node's parent is its first neighbour (by ``order``) in the frontier it was
+    reached from, and the path ends at the first other point reached. None when no
+    other component can be reached.
     """
-    m = points.shape[0]
-    nodes = torch.cat([points, pool])
-    adj = adjacency(nodes, hop_m)
-    other = torch.zeros(nodes.shape[0], dtype=torch.bool)
-    other[:m] = ~in_main
-    parent = torch.full((nodes.shape[0],), -1, dtype=torch.long)
-    frontier = torch.zeros_like(other)
-    frontier[:m] = in_main
-    seen = frontier.clone()
+    n = nodes.shape[0]
+    is_point = np.zeros(n, dtype=bool)
+    is_point[point_ids] = True
+    other = np.zeros(n, dtype=bool)
+    other[point_ids[~in_main]] = True
+    parent = np.full(n, -1, dtype=np.int64)
+    frontier = np.zeros(n, dtype=bool)
+    frontier[point_ids[in_main]] = True
+    seen = frontier.copy()
     while frontier.any():
-        reach = adj[frontier].any(0) & ~seen
-        src, new = torch.nonzero(frontier).squeeze(1), torch.nonzero(reach).squeeze(1)
-        parent[new] = src[adj[src][:, new].float().argmax(0)]  # any frontier node next to it
+        src = np.flatnonzero(frontier)
+        sub = graph[src].tocoo()  # edges out of the frontier (the graph is symmetric)
+        src_of, dst = src[sub.row], sub.col
+        fresh = ~seen[dst]
+        src_of, dst = src_of[fresh], dst[fresh]
+        if dst.shape[0] == 0:
+            return None
+        # per reached node, the frontier neighbour first in order
+        best = np.full(n, np.iinfo(np.int64).max)
+        np.minimum.at(best, dst, order[src_of])
+        reach = best < np.iinfo(np.int64).max
+        by_order = np.empty(n, dtype=np.int64)
+        by_order[order] = np.arange(n)
+        parent[reach] = by_order[best[reach]]
         seen |= reach
-        hits = torch.nonzero(reach & other).squeeze(1)
-        if hits.numel():
-            path, node = [], int(parent[hits[0]])
-            while node >= m:  # walk back through pool nodes to the main component
+        hits = np.flatnonzero(reach & other)
+        if hits.shape[0]:
+            node = int(parent[hits[order[hits].argmin()]])
+            path = []
+            while not is_point[node]:  # walk back through pool nodes to the main component
                 path.append(node)
                 node = int(parent[node])
             return nodes[path]

@@ -165,7 +165,7 @@ def first_argmax(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     n = x.shape[-2]
     top = x.amax(-2, keepdim=True)
     rank = torch.arange(n, 0, -1, dtype=x.dtype, device=x.device).unsqueeze(-1)  # n .. 1
-    first = n - ((x == top) * rank).amax(-2)
+    first = n - torch.where(x == top, rank, 0.0).amax(-2)  # one pass: no bool-to-float copy and product
     return top.squeeze(-2), first.long()
 
 

@@ -1,0 +1,15 @@
+# @package _global_
+# N = 20 UAVs, K = 2000 users on 4 km x 4 km, M = 1000 waypoints, co_channel interference:
+#   python -m rl_uav.train +preset=scale20 +experiment=ra_qagc
+#   python -m rl_uav.train +preset=scale20_inter_cell +experiment=ra_qagc   (the same, inter_cell)
+defaults:
+  - override /scenario: scale20
+  - _self_
+
+channel:
+  interference: co_channel
+graph:
+  n0: 8000
+  n_cand: 2000
+  m: 1000
+  compute_optimum: false   # C(2000, 20) deployments: no exhaustive search
