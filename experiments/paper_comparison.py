@@ -31,7 +31,12 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   cycle, migrating crowds, walkers, vehicles) over ``--mobility-seeds`` x ``--scenario-seeds``:
   ``mobility_yardsticks`` (static_best, its hold from slot 0, the tracker, the oracle),
   ``mobility_static`` (the static schemes), ``mobility_tabular`` (the IQL schemes with the
-  slot in the state) and ``mobility_deep`` (over ``--robust-deep-seeds``).
+  slot in the state) and ``mobility_deep`` (over ``--robust-deep-seeds``);
+- ``scale_<kind>``, ``scale20_<kind>``: the fleet at N = 10 and N = 20 (``+preset=scale`` and
+  ``scale20``, each under co_channel and inter_cell) over ``--scale-scenario-seeds``:
+  ``_static`` (random, K-means, the annealed deployment, static_best, the tracker), ``_iql``
+  (RA-QAGC and GC-K-means over ``--scale-seeds``), ``_vdn`` and ``_gnn_ac`` (over
+  ``--scale-deep-seeds``); ``experiments/scale_table.py`` tabulates them.
 """
 
 from __future__ import annotations
@@ -63,6 +68,16 @@ MOBILE = ["paper_mobile", "migration", "walk", "vehicle"]  # conf/scenario/<pres
 YARDSTICKS = ["static_best", "static_best_hold", "tracker", "oracle"]
 TABULAR = ["ra_qagc", "gc_kmeans", "gc_snrp", "iql_grid"]
 STATIC = ["kmeans", "random", "static_ra_qagc"]
+# the fleet at scale (conf/preset/): N = 10 (K = 1000) and N = 20 (K = 2000), each under co_channel
+# and inter_cell. N = 20 trains 1000 episodes (every learner's exploration schedule shortened to
+# match): 5000 would cost every learner about five times its N = 10 run (README: at scale)
+SCALE = {"scale": ["+preset=scale,scale_inter_cell"], "scale20": ["+preset=scale20,scale20_inter_cell"]}
+SCALE_BUDGET = {"scale": [], "scale20": ["train.episodes=1000"]}
+SCALE_SCHEDULE = {"scale": {}, "scale20": {"iql": ["algo.eps_decay_episodes=1000"], "vdn": ["algo.eps_decay_episodes=1000"],
+                                           "gnn_ac": ["algo.anneal_episodes=1000"]}}
+SCALE_STATIC = ["random", "kmeans", "static_ra_qagc", "static_best", "tracker"]
+SCALE_LEARNERS = {"iql": ["ra_qagc", "gc_kmeans"], "vdn": ["vdn"], "gnn_ac": ["igcvis"]}
+SCALE_REFUSED = ["jutap"]  # the joint DQN: D^N actions (experiments/scale_table.py prints its one-line refusal)
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
 
 
@@ -96,6 +111,12 @@ def parts(args) -> dict[str, list[str]]:
     # the slot in the state: with moving users the best move depends on the time
     out["mobility_tabular"] = [f"+experiment={','.join(TABULAR)}", "algo.state=waypoint_time", *mobile, f"seed={seeds(args.mobility_seeds)}"]
     out["mobility_deep"] = [f"+experiment={','.join(DEEP)}", *mobile, f"seed={seeds(args.robust_deep_seeds)}"]
+    for size, presets in SCALE.items():
+        scale_seeds = [f"scenario.seed={seeds(args.scale_scenario_seeds)}"]
+        out[f"{size}_static"] = [f"+experiment={','.join(SCALE_STATIC)}", *presets, *scale_seeds, f"seed={seeds(args.yardstick_seeds)}"]
+        for algo, schemes in SCALE_LEARNERS.items():
+            out[f"{size}_{algo}"] = [f"+experiment={','.join(schemes)}", *presets, *scale_seeds, *SCALE_BUDGET[size],
+                                     *SCALE_SCHEDULE[size].get(algo, []), f"seed={seeds(args.scale_seeds if algo == 'iql' else args.scale_deep_seeds)}"]
     for name, setting in ROBUST.items():
         out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
     for name, setting in ROBUST_DEEP.items():
@@ -129,7 +150,8 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
-        ["main", "yardsticks", "deep", "generalist", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep"]))
+        ["main", "yardsticks", "deep", "generalist", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
+         *(f"{size}_{kind}" for size in SCALE for kind in ["static", *SCALE_LEARNERS])]))
     # the defaults follow the README's power table (experiments/power_table.py): with the measured
     # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5
     # learning seeds find a 10 % difference in 85 % of simulated comparisons (10 x 3: 32 %)
@@ -142,6 +164,9 @@ def main(argv=None) -> int:
     p.add_argument("--yardstick-seeds", type=count, default=1, help="evaluation seeds of each yardstick (a planner learns nothing)")
     p.add_argument("--deep-seeds", type=count, default=5)
     p.add_argument("--deep-scenario-seeds", type=count, default=3)
+    p.add_argument("--scale-seeds", type=count, default=3, help="learning seeds of the tabular learners at scale")
+    p.add_argument("--scale-deep-seeds", type=count, default=1, help="learning seeds of the deep learners at scale")
+    p.add_argument("--scale-scenario-seeds", type=count, default=3, help="scenario seeds at scale")
     p.add_argument("--deep-schemes", default=",".join(DEEP), help="comma-separated: the schemes of the deep part")
     p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")
     p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])

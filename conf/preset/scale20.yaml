@@ -12,4 +12,7 @@ graph:
   n0: 8000
   n_cand: 2000
   m: 1000
+  # 8 chains, not 32: at N = 20 more steps per chain pay more than more chains (measured, scenario
+  # seeds 0 and 1: J -1951 and -1839 against -1889 and -1753 with 32 chains, at a quarter of the cost)
+  chains: 8
   compute_optimum: false   # C(2000, 20) deployments: no exhaustive search
