@@ -65,8 +65,9 @@ def test_a_rerun_with_resume_auto_skips_finished_jobs(tmp_path, run):
     assert "already finished" in (skipped / "train.log").read_text()
 
 
-@pytest.mark.parametrize("preset, interference", [("scale", "co_channel"), ("scale_inter_cell", "inter_cell")])
-def test_scale_presets_compose_beyond_the_paper(preset, interference):
+@pytest.mark.parametrize("preset, interference, size", [("scale", "co_channel", (10, 1000, 3000.0, 500)), ("scale_inter_cell", "inter_cell", (10, 1000, 3000.0, 500)),
+                                                       ("scale20", "co_channel", (20, 2000, 4000.0, 1000)), ("scale20_inter_cell", "inter_cell", (20, 2000, 4000.0, 1000))])
+def test_scale_presets_compose_beyond_the_paper(preset, interference, size):
     from rl_uav.experiment.cli import typed
     from rl_uav.experiment.configs import register
 
@@ -74,8 +75,8 @@ def test_scale_presets_compose_beyond_the_paper(preset, interference):
     with initialize_config_module(config_module="rl_uav.conf", version_base="1.3"):
         cfg = compose("train", overrides=[f"+preset={preset}", "+experiment=ra_qagc"])
     sc = typed(cfg.scenario, "scenario")
-    assert (sc.num_uavs, sc.num_users, sc.area_m) == (10, 1000, 3000.0)
-    assert cfg.channel.interference == interference and cfg.graph.m == 500 and not cfg.graph.compute_optimum
+    assert (sc.num_uavs, sc.num_users, sc.area_m, cfg.graph.m) == size
+    assert cfg.channel.interference == interference and not cfg.graph.compute_optimum
     typed(cfg.graph, "graph", num_uavs=sc.num_uavs)  # a valid graph config for 10 UAVs
 
 
@@ -87,7 +88,8 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     pc = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pc)
     args = argparse.Namespace(seeds=5, scenario_seeds=10, robust_seeds=2, robust_scenario_seeds=3, robust_deep_seeds=1, deep_seeds=5,
-                              deep_scenario_seeds=3, ablation_seeds=3, mobility_seeds=3, yardstick_seeds=1, deep_schemes="igcvis,vdn")
+                              deep_scenario_seeds=3, ablation_seeds=3, mobility_seeds=3, yardstick_seeds=1, deep_schemes="igcvis,vdn",
+                              scale_seeds=3, scale_deep_seeds=1, scale_scenario_seeds=3)
     deep = {name: ov for name, ov in pc.parts(args).items() if name.startswith("robust_deep_")}
     mobile = {name: ov for name, ov in pc.parts(args).items() if name.startswith("mobility_")}
     assert sorted(mobile) == ["mobility_deep", "mobility_static", "mobility_tabular", "mobility_yardsticks"]
@@ -104,3 +106,8 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     table = pc.parts(args)
     assert table["yardsticks"] == ["+experiment=static_best,static_best_hold,tracker", "seed=0", "scenario.seed=0,1,2,3,4,5,6,7,8,9"]
     assert table["robust_alpha_0.8"][-1] == "scenario.seed=0,1,2"  # the robustness parts' own scenario count
+    # at scale: N = 10 at the full budget, N = 20 at 1000 episodes with every learner's schedule shortened to match
+    assert table["scale_iql"] == ["+experiment=ra_qagc,gc_kmeans", "+preset=scale,scale_inter_cell", "scenario.seed=0,1,2", "seed=0,1,2"]
+    assert table["scale20_gnn_ac"][-3:] == ["train.episodes=1000", "algo.anneal_episodes=1000", "seed=0"]
+    assert table["scale20_vdn"][-3:] == ["train.episodes=1000", "algo.eps_decay_episodes=1000", "seed=0"]
+    assert "static_best" in table["scale20_static"][0] and "tracker" in table["scale20_static"][0]

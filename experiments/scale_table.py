@@ -1,0 +1,106 @@
+"""The comparison at scale as one table: every scheme at N = 10 and N = 20, co_channel and inter_cell.
+
+    python experiments/scale_table.py OUT/scale_static OUT/scale_iql ... [--out scale.md]
+    python experiments/scale_table.py OUT            # every results.json below OUT
+
+Reads the runs of ``experiments/paper_comparison.py --parts scale_* scale20_*`` (any folders of
+``python -m rl_uav.train`` runs under ``+preset=scale*``), groups them by fleet size N, interference
+and scheme, and prints per group the interquartile mean of the time-averaged total throughput
+with the report's 95 % interval (two-level bootstrap over scenario seeds, then runs), the final
+total, the priority throughput, outage and Jain (IQMs), the fraction of ``static_best``'s total
+and the runs (scenario seeds x learning seeds). Schemes that refuse a size are run through the
+CLI (their refusal comes before any training) and listed as "refused (reason)".
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from rl_uav.reporting import stats
+from rl_uav.reporting.tables import paper_name
+
+PRESETS = {(10, "co_channel"): "scale", (10, "inter_cell"): "scale_inter_cell", (20, "co_channel"): "scale20", (20, "inter_cell"): "scale20_inter_cell"}
+REFUSED = ["jutap", "optimal"]  # searches exponential in N: the joint DQN's D^N actions, the exhaustive optimum's C(N_cand, N)
+METRICS = [("final.total_mbps", "final total"), ("time_avg.priority_mbps", "priority"), ("time_avg.outage_fraction", "outage"),
+           ("time_avg.jain", "Jain")]
+ORDER = ["ra_qagc", "gc_kmeans", "vdn", "igcvis", "static_ra_qagc", "kmeans", "random", "static_best", "tracker"]
+
+
+def value(results: dict, path: str) -> float:
+    node = results
+    for key in path.split("."):
+        node = node[key]
+    return float(node)
+
+
+def load(roots: list[Path]) -> dict:
+    groups = defaultdict(lambda: defaultdict(list))  # (N, interference, scheme) -> scenario seed -> results
+    for root in roots:
+        for f in sorted(root.rglob("results.json")):
+            cfg_file = f.parent / ".hydra" / "config.yaml"
+            if not cfg_file.is_file():
+                continue
+            cfg = yaml.safe_load(cfg_file.read_text())
+            r = json.loads(f.read_text())
+            n, interference = int(cfg["scenario"]["num_uavs"]), cfg["channel"]["interference"]
+            if (n, interference) in PRESETS and cfg["scenario"]["name"].startswith("scale"):
+                groups[(n, interference, r["scheme"])][r["scenario_seed"]].append(r)
+    return groups
+
+
+def refusal(scheme: str, preset: str) -> str:
+    r = subprocess.run([sys.executable, "-m", "rl_uav.train", f"+experiment={scheme}", f"+preset={preset}", "train.episodes=0",
+                        "hydra.run.dir=/tmp/rl_uav_scale_refusal", "hydra.output_subdir=null", "logger.figures=false"],
+                       capture_output=True, text=True, timeout=600)
+    if r.returncode == 0:
+        return ""
+    lines = r.stderr.strip().splitlines()
+    return lines[-1].removeprefix("error: ") if lines else f"exit {r.returncode}"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("roots", nargs="+", type=Path)
+    p.add_argument("--out", type=Path)
+    p.add_argument("--no-refusals", action="store_true", help="skip running the refused schemes")
+    args = p.parse_args(argv)
+    groups = load(args.roots)
+    lines = ["| N | interference | scheme | time-avg total [Mbps], IQM [95 % CI] | of static_best | "
+             + " | ".join(h for _, h in METRICS) + " | runs |", "|---|---|---|---|---|" + "---|" * len(METRICS) + "---|"]
+    for (n, interference), preset in PRESETS.items():
+        here = {s: g for (gn, gi, s), g in groups.items() if (gn, gi) == (n, interference)}
+        if not here:
+            continue
+        best = here.get("static_best")
+        best_iqm = float(stats.iqm(np.array([value(r, "time_avg.total_mbps") for rs in best.values() for r in rs]))) if best else np.nan
+        for scheme in sorted(here, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s)):
+            strata = [np.array([value(r, "time_avg.total_mbps") for r in rs]) for _, rs in sorted(here[scheme].items())]
+            point, low, high = stats.iqm_interval(strata)
+            ci = f"{point:.1f} [{low:.1f}, {high:.1f}]" if np.isfinite(low) else f"{point:.1f}"
+            pooled = [r for rs in here[scheme].values() for r in rs]
+            others = " | ".join(f"{float(stats.iqm(np.array([value(r, m) for r in pooled]))):.3g}" for m, _ in METRICS)
+            seeds = len(here[scheme])
+            lines.append(f"| {n} | {interference} | {paper_name(scheme)} | {ci} | {point / best_iqm:.2f} | {others} | "
+                         f"{len(pooled)} ({seeds} scenarios) |")
+        if not args.no_refusals:
+            for scheme in REFUSED:
+                why = refusal(scheme, preset)
+                if why:
+                    lines.append(f"| {n} | {interference} | {paper_name(scheme)} | refused ({why}) | | " + " | " * len(METRICS) + " |")
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        args.out.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
