@@ -37,6 +37,8 @@ SIZES = {
     20: ["+preset=scale20"],
 }
 SCHEMES = ["ra_qagc", "gc_kmeans", "random", "kmeans", "static_ra_qagc", "static_best", "tracker", "vdn", "igcvis", "jutap"]
+# the tracker one slot ahead, as the comparison at scale runs it (its default 10-slot plan costs hours at N = 10)
+SCHEME_OVERRIDES = {"tracker": ["algo.horizon=1"]}
 
 
 def one(scheme: str, n: int, episodes: int) -> dict:
@@ -58,7 +60,7 @@ def one(scheme: str, n: int, episodes: int) -> dict:
     torch.set_num_threads(1)
     register()
     with initialize_config_module(config_module="rl_uav.conf", version_base="1.3"):
-        cfg = compose("train", overrides=[f"+experiment={scheme}", *SIZES[n], "graph.cache_dir=null"])
+        cfg = compose("train", overrides=[f"+experiment={scheme}", *SIZES[n], *SCHEME_OVERRIDES.get(scheme, []), "graph.cache_dir=null"])
     out = {"scheme": scheme, "N": n}
     try:
         scenario = make_scenario(typed(cfg.scenario, "scenario"))

@@ -34,7 +34,8 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   slot in the state) and ``mobility_deep`` (over ``--robust-deep-seeds``);
 - ``scale_<kind>``, ``scale20_<kind>``: the fleet at N = 10 and N = 20 (``+preset=scale`` and
   ``scale20``, each under co_channel and inter_cell) over ``--scale-scenario-seeds``:
-  ``_static`` (random, K-means, the annealed deployment, static_best, the tracker), ``_iql``
+  ``_static`` (random, K-means, the annealed deployment, static_best and its hold), ``_tracker``
+  (the tracker one slot ahead), ``_iql``
   (RA-QAGC and GC-K-means over ``--scale-seeds``), ``_vdn`` and ``_gnn_ac`` (over
   ``--scale-deep-seeds``); ``experiments/scale_table.py`` tabulates them.
 """
@@ -75,7 +76,10 @@ SCALE = {"scale": ["+preset=scale,scale_inter_cell"], "scale20": ["+preset=scale
 SCALE_BUDGET = {"scale": [], "scale20": ["train.episodes=1000"]}
 SCALE_SCHEDULE = {"scale": {}, "scale20": {"iql": ["algo.eps_decay_episodes=1000"], "vdn": ["algo.eps_decay_episodes=1000"],
                                            "gnn_ac": ["algo.anneal_episodes=1000"]}}
-SCALE_STATIC = ["random", "kmeans", "static_ra_qagc", "static_best", "tracker"]
+SCALE_STATIC = ["random", "kmeans", "static_ra_qagc", "static_best", "static_best_hold"]
+# the tracker one slot ahead: its default 10-slot plan scores B x 10 x M deployments per UAV and
+# round (about 2 s per UAV at N = 10, hours per run); one slot ahead it scores each UAV's D moves
+SCALE_TRACKER = ["+experiment=tracker", "algo.horizon=1"]
 SCALE_LEARNERS = {"iql": ["ra_qagc", "gc_kmeans"], "vdn": ["vdn"], "gnn_ac": ["igcvis"]}
 SCALE_REFUSED = ["jutap"]  # the joint DQN: D^N actions (experiments/scale_table.py prints its one-line refusal)
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
@@ -114,6 +118,7 @@ def parts(args) -> dict[str, list[str]]:
     for size, presets in SCALE.items():
         scale_seeds = [f"scenario.seed={seeds(args.scale_scenario_seeds)}"]
         out[f"{size}_static"] = [f"+experiment={','.join(SCALE_STATIC)}", *presets, *scale_seeds, f"seed={seeds(args.yardstick_seeds)}"]
+        out[f"{size}_tracker"] = [*SCALE_TRACKER, *presets, *scale_seeds, f"seed={seeds(args.yardstick_seeds)}"]
         for algo, schemes in SCALE_LEARNERS.items():
             out[f"{size}_{algo}"] = [f"+experiment={','.join(schemes)}", *presets, *scale_seeds, *SCALE_BUDGET[size],
                                      *SCALE_SCHEDULE[size].get(algo, []), f"seed={seeds(args.scale_seeds if algo == 'iql' else args.scale_deep_seeds)}"]
@@ -151,7 +156,7 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
         ["main", "yardsticks", "deep", "generalist", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
-         *(f"{size}_{kind}" for size in SCALE for kind in ["static", *SCALE_LEARNERS])]))
+         *(f"{size}_{kind}" for size in SCALE for kind in ["static", "tracker", *SCALE_LEARNERS])]))
     # the defaults follow the README's power table (experiments/power_table.py): with the measured
     # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5
     # learning seeds find a 10 % difference in 85 % of simulated comparisons (10 x 3: 32 %)

@@ -31,7 +31,12 @@ PRESETS = {(10, "co_channel"): "scale", (10, "inter_cell"): "scale_inter_cell", 
 REFUSED = ["jutap", "optimal"]  # searches exponential in N: the joint DQN's D^N actions, the exhaustive optimum's C(N_cand, N)
 METRICS = [("final.total_mbps", "final total"), ("time_avg.priority_mbps", "priority"), ("time_avg.outage_fraction", "outage"),
            ("time_avg.jain", "Jain")]
-ORDER = ["ra_qagc", "gc_kmeans", "vdn", "igcvis", "static_ra_qagc", "kmeans", "random", "static_best", "tracker"]
+ORDER = ["ra_qagc", "gc_kmeans", "vdn", "igcvis", "static_ra_qagc", "kmeans", "random", "static_best", "static_best_hold", "tracker"]
+
+
+def name_of(scheme: str, results: dict) -> str:
+    horizon = results.get("planner", {}).get("horizon")
+    return paper_name(scheme) + (f" ({horizon} slot{'s' if horizon > 1 else ''} ahead)" if scheme == "tracker" else "")
 
 
 def value(results: dict, path: str) -> float:
@@ -88,7 +93,7 @@ def main(argv=None) -> int:
             pooled = [r for rs in here[scheme].values() for r in rs]
             others = " | ".join(f"{float(stats.iqm(np.array([value(r, m) for r in pooled]))):.3g}" for m, _ in METRICS)
             seeds = len(here[scheme])
-            lines.append(f"| {n} | {interference} | {paper_name(scheme)} | {ci} | {point / best_iqm:.2f} | {others} | "
+            lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {ci} | {point / best_iqm:.2f} | {others} | "
                          f"{len(pooled)} ({seeds} scenarios) |")
         if not args.no_refusals:
             for scheme in REFUSED:

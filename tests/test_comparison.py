@@ -110,4 +110,4 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     assert table["scale_iql"] == ["+experiment=ra_qagc,gc_kmeans", "+preset=scale,scale_inter_cell", "scenario.seed=0,1,2", "seed=0,1,2"]
     assert table["scale20_gnn_ac"][-3:] == ["train.episodes=1000", "algo.anneal_episodes=1000", "seed=0"]
     assert table["scale20_vdn"][-3:] == ["train.episodes=1000", "algo.eps_decay_episodes=1000", "seed=0"]
-    assert "static_best" in table["scale20_static"][0] and "tracker" in table["scale20_static"][0]
+    assert "static_best" in table["scale20_static"][0] and table["scale20_tracker"][:2] == ["+experiment=tracker", "algo.horizon=1"]

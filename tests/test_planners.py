@@ -144,3 +144,28 @@ def test_yardsticks_run_as_named_schemes_and_report_beside_the_learners(tmp_path
     assert "| default | extra: static_best | 1 |" in against and "| 1.00 |" in against.split("extra: static_best |")[1].split("\n")[0]
     assert "| algo.state=waypoint_phase | RA-QAGC | 1 |" in against
     assert (tmp_path / "y" / "figures" / "fig6_trajectories.png").is_file()
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_one_slot_best_move_equals_the_search_over_every_waypoint(seed):
+    """Coordinate ascent one slot ahead scores only each UAV's legal moves: the same moves
+    and values as the M-wide dynamic programme it replaces for H = 1."""
+    sc = make_scenario(ScenarioConfig(num_users=40, num_uavs=4, horizon=6, seed=seed))
+    graph, _ = condense(sc, ChannelConfig(fading="none"), GraphConfig(name="ra_qagc", n0=400, n_cand=60, m=40, i_max=100, chains=4, cache_dir=None,
+                                                                       compute_optimum=False))
+    task = Task(sc, ChannelConfig(fading="none"), graph)
+    tracker = Tracker(TrackerConfig(horizon=1), task, 0)
+    g = torch.Generator().manual_seed(seed)
+    waypoint = torch.rand(6, graph.num_waypoints, generator=g).argsort(-1)[:, :4]
+    plan = waypoint.unsqueeze(1).clone()
+    for agent in range(4):
+        fast, fast_value = tracker.best_move(waypoint, plan, agent, 2)
+        m = graph.num_waypoints  # the M-wide search, written out for one slot
+        trial = plan.unsqueeze(2).expand(6, 1, m, 4).clone()
+        trial[..., agent] = torch.arange(m)
+        u = tracker.utility(trial, torch.tensor([[[3]]]))[:, 0]  # [B, M]
+        here = waypoint[:, agent]
+        first = u.gather(1, graph.neighbours[here]).masked_fill(~graph.mask[here], float("-inf"))
+        total, pick = first.max(-1)
+        assert torch.equal(fast[:, 0], graph.neighbours[here].gather(1, pick.unsqueeze(1))[:, 0])
+        assert torch.allclose(fast_value, total, rtol=1e-6)

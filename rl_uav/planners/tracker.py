@@ -150,6 +150,8 @@ class Tracker(Planner):
         paths in ``plan`` ``[B, H, N]``, and the plan's value with it ``[B]`` (Viterbi)."""
         b, h, n = plan.shape
         m = self.graph.num_waypoints
+        if h == 1:  # one slot: only the UAV's D moves can be its next waypoint, so only they are scored
+            return self.best_move(waypoint, plan, agent, slot)
         trial = plan.unsqueeze(2).expand(b, h, m, n).clone()
         trial[..., agent] = torch.arange(m)
         slots = (slot + 1 + torch.arange(h)).view(1, h, 1)
@@ -170,6 +172,18 @@ class Tracker(Planner):
         for nxt in step:
             path.append(nxt[rows, path[-1]])
         return torch.stack(path, 1), total
+
+    def best_move(self, waypoint: torch.Tensor, plan: torch.Tensor, agent: int, slot: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`best_path` for a one-slot plan ``[B, 1, N]``: U of the D legal moves of UAV
+        ``agent`` instead of all M waypoints (the same result, M / D times fewer deployments;
+        ties go to the first move in the neighbour table, as the M-wide search breaks them)."""
+        here = waypoint[:, agent]
+        nb, mask = self.graph.neighbours[here], self.graph.mask[here]  # [B, D]
+        trial = plan[:, 0].unsqueeze(1).expand(-1, nb.shape[1], -1).clone()  # [B, D, N]
+        trial[..., agent] = nb
+        u = self.utility(trial, slot + 1).masked_fill(~mask, float("-inf"))  # [B, D]
+        best, pick = u.max(-1)
+        return nb.gather(1, pick.unsqueeze(1)), best
 
     def summary(self) -> dict:
         return {"horizon": self.cfg.horizon, "init": self.cfg.init, "plans_cached": len(self.warm)}
