@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
 import subprocess
 import sys
@@ -108,6 +109,7 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=40, help="timed training episodes per (scheme, N)")
     p.add_argument("--one", nargs=2, metavar=("SCHEME", "N"), help=argparse.SUPPRESS)
     p.add_argument("--out", type=Path, help="also write the rows as JSON lines here")
+    p.add_argument("--timeout", type=float, default=600, help="seconds per (scheme, N) before it is reported as not measured")
     args = p.parse_args()
     if args.one:
         print(json.dumps(one(args.one[0], int(args.one[1]), args.episodes)))
@@ -118,11 +120,14 @@ def main() -> None:
     rows = []
     for scheme in args.schemes.split(","):
         for n in map(int, args.sizes.split(",")):
-            r = subprocess.run([sys.executable, __file__, "--one", scheme, str(n), "--episodes", str(args.episodes)],
-                               capture_output=True, text=True, env={"OMP_NUM_THREADS": "1", "PATH": "/usr/bin:/bin", "PYTHONWARNINGS": "ignore",
-                                                                  **{k: v for k, v in __import__("os").environ.items() if k.startswith(("PYTHON", "VIRTUAL"))}})
-            line = r.stdout.strip().splitlines()[-1] if r.returncode == 0 and r.stdout.strip() else None
-            row = json.loads(line) if line else {"scheme": scheme, "N": n, "refused": f"crashed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}"}
+            try:
+                r = subprocess.run([sys.executable, __file__, "--one", scheme, str(n), "--episodes", str(args.episodes)],
+                                   capture_output=True, text=True, timeout=args.timeout, env=dict(os.environ, OMP_NUM_THREADS="1", PYTHONWARNINGS="ignore"))
+            except subprocess.TimeoutExpired:
+                row = {"scheme": scheme, "N": n, "refused": f"not measured: over --timeout {args.timeout:g} s"}
+            else:
+                line = r.stdout.strip().splitlines()[-1] if r.returncode == 0 and r.stdout.strip() else None
+                row = json.loads(line) if line else {"scheme": scheme, "N": n, "refused": f"crashed: {r.stderr.strip().splitlines()[-1] if r.stderr.strip() else r.returncode}"}
             rows.append(row)
             print(json.dumps(row), flush=True)
             if args.out:

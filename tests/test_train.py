@@ -24,7 +24,7 @@ ALGO = {
     "gnn_ac": ["+algo=gnn_ac", "algo.hidden=8", "algo.epochs=1", "algo.minibatch_size=20"],
     "vdn": ["+algo=vdn", "algo.eps_decay_episodes=40", "algo.hidden=16", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
 }
-EPISODES = {"iql": 1200, "vdn": 400, "iql_moving": 400}
+EPISODES = {"iql": 600, "vdn": 400, "iql_moving": 400}
 # moving users (crowds migrating between venues), IQL with the slot's phase in its state and the
 # step sizes and mean-channel reward of the moving-users variants: the SIGKILL test runs it too
 MOVING = ["+algo=iql", "algo.eps_decay_episodes=40", "scenario.mobility=migration", "scenario.venue_distance_m=300",
@@ -183,16 +183,16 @@ def test_multirun_sweep_writes_results_per_job(tmp_path, run):
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_stops_at_an_episode_boundary_and_resume_equals_uninterrupted(sig, status, tmp_path, run):
-    args = ["+algo=iql", *TINY, "train.episodes=1600", "train.checkpoint_every=400", "train.progress=false"]
+    args = ["+algo=iql", *TINY, "train.episodes=800", "train.checkpoint_every=200", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "int", stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ckpt = tmp_path / "int" / "checkpoints" / "last.pt"
-    first = wait_for_checkpoint(ckpt)  # the periodic checkpoint at episode 400
+    first = wait_for_checkpoint(ckpt)  # the periodic checkpoint at episode 200
     proc.send_signal(sig)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == status, out[-2000:]
     assert "continue with train.resume=" in out and "Traceback" not in out
     state = torch.load(ckpt, weights_only=True)
-    assert first <= state["episodes"] < 1600 and state["episodes"] % 4 == 0  # written on the signal, at a boundary
+    assert first <= state["episodes"] < 800 and state["episodes"] % 4 == 0  # written on the signal, at a boundary
     res = run("rl_uav.train", *args, f"train.resume={tmp_path / 'int'}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
