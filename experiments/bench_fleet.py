@@ -7,7 +7,8 @@ Sizes (users per km^2 about constant beyond the paper's): N = 3 the paper scenar
 (K = 100, M = 100, 1 km^2); N = 5 K = 500, M = 250 on 2 km x 2 km; N = 10 ``+preset=scale``
 (K = 1000, M = 500, 3 km x 3 km); N = 20 ``+preset=scale20`` (K = 2000, M = 1000, 4 km x 4 km).
 Each (scheme, N) runs in a fresh process, composed exactly as ``python -m rl_uav.train`` would
-compose it, and reports: stage 1 (the scheme's own graph, no cache), training seconds per
+compose it, and reports: stage 1 (the scheme's own graph, no cache), the learner's or
+planner's construction (static_best's search over deployments happens there), training seconds per
 episode (over ``--episodes`` episodes after one warm-up batch), the greedy evaluation's
 env-steps per second, and the process's peak resident memory. A scheme that refuses a size
 says why in one line. The last table fits log(cost) = a + b log(N) per scheme: b is the
@@ -76,7 +77,9 @@ def one(scheme: str, n: int, episodes: int) -> dict:
         if planner is not None and not planner.hop_limited:
             graph = without_hop_limit(graph)
         task = Task(scenario, channel, graph)
+        t = time.perf_counter()
         learner = planner(algo_cfg, task, 0) if planner else LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), 0)
+        out["setup_s"] = time.perf_counter() - t  # a planner's search (static_best's) happens here
         num_envs = int(cfg.train.num_envs)
         env = task.env(num_envs, 0, **learner.env_options())
         # one warm-up batch, then the timed episodes (the learner's real schedule is not followed: a cost, not a result)
@@ -107,12 +110,17 @@ def main() -> None:
     p.add_argument("--schemes", default=",".join(SCHEMES))
     p.add_argument("--sizes", default="3,5,10,20")
     p.add_argument("--episodes", type=int, default=40, help="timed training episodes per (scheme, N)")
+    p.add_argument("--table", nargs="+", type=Path, metavar="JSONL", help="only print the tables of rows written before with --out")
     p.add_argument("--one", nargs=2, metavar=("SCHEME", "N"), help=argparse.SUPPRESS)
     p.add_argument("--out", type=Path, help="also write the rows as JSON lines here")
     p.add_argument("--timeout", type=float, default=600, help="seconds per (scheme, N) before it is reported as not measured")
     args = p.parse_args()
     if args.one:
         print(json.dumps(one(args.one[0], int(args.one[1]), args.episodes)))
+        return
+    if args.table:  # the last row of each (scheme, N) wins: a rerun replaces an earlier measurement
+        rows = {(r["scheme"], r["N"]): r for f in args.table for r in map(json.loads, f.read_text().splitlines())}
+        table(sorted(rows.values(), key=lambda r: (SCHEMES.index(r["scheme"]) if r["scheme"] in SCHEMES else 99, r["N"])))
         return
     import torch
 
@@ -137,13 +145,13 @@ def main() -> None:
 
 
 def table(rows: list[dict]) -> None:
-    cols = [("stage1_s", "stage 1 [s]"), ("train_s_per_episode", "train [s/episode]"), ("eval_steps_per_s", "eval [env-steps/s]"), ("peak_rss_mb", "peak RSS [MB]")]
+    cols = [("stage1_s", "stage 1 [s]"), ("train_s_per_episode", "train [s/episode]"), ("setup_s", "setup/search [s]"), ("eval_steps_per_s", "eval [env-steps/s]"), ("peak_rss_mb", "peak RSS [MB]")]
     print(f"\n{'scheme':<16}{'N':>4}{'K':>6}{'M':>6} | " + " | ".join(f"{h:>18}" for _, h in cols))
     for r in rows:
         if "refused" in r:
             print(f"{r['scheme']:<16}{r['N']:>4}{'':>12} | refused ({r['refused']})")
             continue
-        print(f"{r['scheme']:<16}{r['N']:>4}{r['K']:>6}{r['M']:>6} | " + " | ".join(f"{r[c]:>18.4g}" for c, _ in cols))
+        print(f"{r['scheme']:<16}{r['N']:>4}{r['K']:>6}{r['M']:>6} | " + " | ".join(f"{r[c]:>18.4g}" if c in r else f"{'-':>18}" for c, _ in cols))
     print(f"\nfitted exponent b of cost ~ N^b (local slopes between sizes in brackets)")
     for scheme in dict.fromkeys(r["scheme"] for r in rows):
         ok = [r for r in rows if r["scheme"] == scheme and "refused" not in r]
@@ -151,12 +159,15 @@ def table(rows: list[dict]) -> None:
             continue
         ns = [r["N"] for r in ok]
         parts = []
-        for c, h in cols[:2]:
-            ys = [max(r[c], 1e-9) for r in ok]
-            if max(ys) <= 1e-8:
-                continue
-            local = [math.log(ys[i + 1] / ys[i]) / math.log(ns[i + 1] / ns[i]) for i in range(len(ns) - 1)]
-            parts.append(f"{h}: {slope(ns, ys):.2f} [{', '.join(f'{s:.2f}' for s in local)}]")
+        costs = {"stage 1": lambda r: r.get("stage1_s"), "train/episode": lambda r: r.get("train_s_per_episode"),
+                 "setup": lambda r: r.get("setup_s"), "eval/step": lambda r: 1.0 / r["eval_steps_per_s"] if r.get("eval_steps_per_s") else None}
+        for h, cost in costs.items():
+            have = [(r["N"], cost(r)) for r in ok if cost(r) is not None]
+            if len(have) < 2 or max(y for _, y in have) < 0.05 * max(1e-9, min(y for _, y in have)) or max(y for _, y in have) <= 1e-3 and h != "eval/step":
+                continue  # not measured, or nothing to speak of (under a millisecond)
+            xs, ys = [n for n, _ in have], [max(y, 1e-9) for _, y in have]
+            local = [math.log(ys[i + 1] / ys[i]) / math.log(xs[i + 1] / xs[i]) for i in range(len(xs) - 1)]
+            parts.append(f"{h}: {slope(xs, ys):.2f} [{', '.join(f'{s:.2f}' for s in local)}]")
         print(f"{scheme:<16}" + "; ".join(parts) + f"  (N = {', '.join(map(str, ns))})")
 
 
