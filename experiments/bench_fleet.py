@@ -163,8 +163,8 @@ def table(rows: list[dict]) -> None:
                  "setup": lambda r: r.get("setup_s"), "eval/step": lambda r: 1.0 / r["eval_steps_per_s"] if r.get("eval_steps_per_s") else None}
         for h, cost in costs.items():
             have = [(r["N"], cost(r)) for r in ok if cost(r) is not None]
-            if len(have) < 2 or max(y for _, y in have) < 0.05 * max(1e-9, min(y for _, y in have)) or max(y for _, y in have) <= 1e-3 and h != "eval/step":
-                continue  # not measured, or nothing to speak of (under a millisecond)
+            if len(have) < 2 or (h != "eval/step" and max(y for _, y in have) < (1.0 if h == "setup" else 1e-3)):
+                continue  # not measured, or nothing to speak of (a setup under a second, a cost under a millisecond)
             xs, ys = [n for n, _ in have], [max(y, 1e-9) for _, y in have]
             local = [math.log(ys[i + 1] / ys[i]) / math.log(xs[i + 1] / xs[i]) for i in range(len(xs) - 1)]
             parts.append(f"{h}: {slope(xs, ys):.2f} [{', '.join(f'{s:.2f}' for s in local)}]")

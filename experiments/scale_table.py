@@ -8,7 +8,8 @@ Reads the runs of ``experiments/paper_comparison.py --parts scale_* scale20_*`` 
 and scheme, and prints per group the interquartile mean of the time-averaged total throughput
 with the report's 95 % interval (two-level bootstrap over scenario seeds, then runs), the final
 total, the priority throughput, outage and Jain (IQMs), the fraction of ``static_best``'s total
-and the runs (scenario seeds x learning seeds). Schemes that refuse a size are run through the
+(flown from the fixed starts, as the learners start) and of its hold from slot 0 (as the static
+schemes are placed), and the runs (scenario seeds x learning seeds). Schemes that refuse a size are run through the
 CLI (their refusal comes before any training) and listed as "refused (reason)".
 """
 
@@ -78,14 +79,17 @@ def main(argv=None) -> int:
     p.add_argument("--no-refusals", action="store_true", help="skip running the refused schemes")
     args = p.parse_args(argv)
     groups = load(args.roots)
-    lines = ["| N | interference | scheme | time-avg total [Mbps], IQM [95 % CI] | of static_best | "
-             + " | ".join(h for _, h in METRICS) + " | runs |", "|---|---|---|---|---|" + "---|" * len(METRICS) + "---|"]
+    lines = ["| N | interference | scheme | time-avg total [Mbps], IQM [95 % CI] | of static_best (flown from the starts) | of static_best held | "
+             + " | ".join(h for _, h in METRICS) + " | runs |", "|---|---|---|---|---|---|" + "---|" * len(METRICS) + "---|"]
     for (n, interference), preset in PRESETS.items():
         here = {s: g for (gn, gi, s), g in groups.items() if (gn, gi) == (n, interference)}
         if not here:
             continue
-        best = here.get("static_best")
-        best_iqm = float(stats.iqm(np.array([value(r, "time_avg.total_mbps") for rs in best.values() for r in rs]))) if best else np.nan
+        def iqm_of(scheme):
+            runs = here.get(scheme)
+            return float(stats.iqm(np.array([value(r, "time_avg.total_mbps") for rs in runs.values() for r in rs]))) if runs else np.nan
+
+        best_iqm, held_iqm = iqm_of("static_best"), iqm_of("static_best_hold")
         for scheme in sorted(here, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s)):
             strata = [np.array([value(r, "time_avg.total_mbps") for r in rs]) for _, rs in sorted(here[scheme].items())]
             point, low, high = stats.iqm_interval(strata)
@@ -93,13 +97,13 @@ def main(argv=None) -> int:
             pooled = [r for rs in here[scheme].values() for r in rs]
             others = " | ".join(f"{float(stats.iqm(np.array([value(r, m) for r in pooled]))):.3g}" for m, _ in METRICS)
             seeds = len(here[scheme])
-            lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {ci} | {point / best_iqm:.2f} | {others} | "
+            lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {ci} | {point / best_iqm:.2f} | {point / held_iqm:.2f} | {others} | "
                          f"{len(pooled)} ({seeds} scenarios) |")
         if not args.no_refusals:
             for scheme in REFUSED:
                 why = refusal(scheme, preset)
                 if why:
-                    lines.append(f"| {n} | {interference} | {paper_name(scheme)} | refused ({why}) | | " + " | " * len(METRICS) + " |")
+                    lines.append(f"| {n} | {interference} | {paper_name(scheme)} | refused ({why}) | | | " + " | " * len(METRICS) + " |")
     text = "\n".join(lines)
     print(text)
     if args.out:
