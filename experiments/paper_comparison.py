@@ -74,12 +74,14 @@ STATIC = ["kmeans", "random", "static_ra_qagc"]
 # match): 5000 would cost every learner about five times its N = 10 run (README: at scale)
 SCALE = {"scale": ["+preset=scale,scale_inter_cell"], "scale20": ["+preset=scale20,scale20_inter_cell"]}
 SCALE_BUDGET = {"scale": [], "scale20": ["train.episodes=1000"]}
-SCALE_SCHEDULE = {"scale": {}, "scale20": {"iql": ["algo.eps_decay_episodes=1000"], "vdn": ["algo.eps_decay_episodes=1000"],
-                                           "gnn_ac": ["algo.anneal_episodes=1000"]}}
+# "++algo.": a multirun over several +experiment values first composes its config without the
+# swept values, where no algo exists yet; a plain algo.<key> override fails there, ++ sets it
+SCALE_SCHEDULE = {"scale": {}, "scale20": {"iql": ["++algo.eps_decay_episodes=1000"], "vdn": ["++algo.eps_decay_episodes=1000"],
+                                           "gnn_ac": ["++algo.anneal_episodes=1000"]}}
 SCALE_STATIC = ["random", "kmeans", "static_ra_qagc", "static_best", "static_best_hold"]
 # the tracker one slot ahead: its default 10-slot plan scores B x 10 x M deployments per UAV and
 # round (about 2 s per UAV at N = 10, hours per run); one slot ahead it scores each UAV's D moves
-SCALE_TRACKER = ["+experiment=tracker", "algo.horizon=1"]
+SCALE_TRACKER = ["+experiment=tracker", "++algo.horizon=1"]
 SCALE_LEARNERS = {"iql": ["ra_qagc", "gc_kmeans"], "vdn": ["vdn"], "gnn_ac": ["igcvis"]}
 SCALE_REFUSED = ["jutap"]  # the joint DQN: D^N actions (experiments/scale_table.py prints its one-line refusal)
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
@@ -113,7 +115,7 @@ def parts(args) -> dict[str, list[str]]:
     out["mobility_yardsticks"] = [f"+experiment={','.join(YARDSTICKS)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]
     out["mobility_static"] = [f"+experiment={','.join(STATIC)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]
     # the slot in the state: with moving users the best move depends on the time
-    out["mobility_tabular"] = [f"+experiment={','.join(TABULAR)}", "algo.state=waypoint_time", *mobile, f"seed={seeds(args.mobility_seeds)}"]
+    out["mobility_tabular"] = [f"+experiment={','.join(TABULAR)}", "++algo.state=waypoint_time", *mobile, f"seed={seeds(args.mobility_seeds)}"]
     out["mobility_deep"] = [f"+experiment={','.join(DEEP)}", *mobile, f"seed={seeds(args.robust_deep_seeds)}"]
     for size, presets in SCALE.items():
         scale_seeds = [f"scenario.seed={seeds(args.scale_scenario_seeds)}"]

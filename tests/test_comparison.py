@@ -4,6 +4,7 @@ import json
 from pathlib import Path
 
 import pytest
+import yaml
 from hydra import compose, initialize_config_module
 
 from rl_uav.reporting.tables import SCHEMES
@@ -94,7 +95,7 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     mobile = {name: ov for name, ov in pc.parts(args).items() if name.startswith("mobility_")}
     assert sorted(mobile) == ["mobility_deep", "mobility_static", "mobility_tabular", "mobility_yardsticks"]
     assert mobile["mobility_yardsticks"][:2] == ["+experiment=static_best,static_best_hold,tracker,oracle", "scenario=paper_mobile,migration,walk,vehicle"]
-    assert "algo.state=waypoint_time" in mobile["mobility_tabular"]  # the slot in the state, as moving users need
+    assert "++algo.state=waypoint_time" in mobile["mobility_tabular"]  # the slot in the state, as moving users need
     assert sorted(deep) == ["robust_deep_alpha_0.8", "robust_deep_alpha_1.0", "robust_deep_co_channel"]
     assert deep["robust_deep_co_channel"] == ["+experiment=igcvis,jutap,vdn", "channel.interference=co_channel", "seed=0", "scenario.seed=0,1,2"]
     assert pc.parts(args)["deep"][0] == "+experiment=igcvis,vdn"  # --deep-schemes
@@ -108,6 +109,34 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     assert table["robust_alpha_0.8"][-1] == "scenario.seed=0,1,2"  # the robustness parts' own scenario count
     # at scale: N = 10 at the full budget, N = 20 at 1000 episodes with every learner's schedule shortened to match
     assert table["scale_iql"] == ["+experiment=ra_qagc,gc_kmeans", "+preset=scale,scale_inter_cell", "scenario.seed=0,1,2", "seed=0,1,2"]
-    assert table["scale20_gnn_ac"][-3:] == ["train.episodes=1000", "algo.anneal_episodes=1000", "seed=0"]
-    assert table["scale20_vdn"][-3:] == ["train.episodes=1000", "algo.eps_decay_episodes=1000", "seed=0"]
-    assert "static_best" in table["scale20_static"][0] and table["scale20_tracker"][:2] == ["+experiment=tracker", "algo.horizon=1"]
+    assert table["scale20_gnn_ac"][-3:] == ["train.episodes=1000", "++algo.anneal_episodes=1000", "seed=0"]
+    assert table["scale20_vdn"][-3:] == ["train.episodes=1000", "++algo.eps_decay_episodes=1000", "seed=0"]
+    assert "static_best" in table["scale20_static"][0] and table["scale20_tracker"][:2] == ["+experiment=tracker", "++algo.horizon=1"]
+
+
+@pytest.mark.parametrize("part", ["mobility_tabular", "scale20_iql"])
+def test_a_part_that_sets_algo_keys_over_several_schemes_runs(part, tmp_path, run):
+    """A multirun over several +experiment values composes a config without them first: its
+    algo settings must survive that (a plain algo.<key> override fails there)."""
+    import argparse
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("paper_comparison", ROOT / "experiments" / "paper_comparison.py")
+    pc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pc)
+    args = argparse.Namespace(seeds=1, scenario_seeds=1, robust_seeds=1, robust_scenario_seeds=1, robust_deep_seeds=1, deep_seeds=1,
+                              deep_scenario_seeds=1, ablation_seeds=1, mobility_seeds=1, yardstick_seeds=1, deep_schemes="igcvis",
+                              scale_seeds=1, scale_deep_seeds=1, scale_scenario_seeds=1)
+    overrides = pc.parts(args)[part]
+    schemes = overrides[0].split("=", 1)[1].split(",")[:2]  # two schemes keep it a sweep over +experiment
+    rest = [o.split(",")[0] for o in overrides[1:]]  # the first value of every other sweep
+    tiny = ["scenario.num_uavs=3", "scenario.num_users=30", "scenario.area_m=1000", "scenario.horizon=5", "graph.n0=300", "graph.n_cand=30", "graph.m=20",
+            "graph.i_max=50", "graph.chains=2", "graph.cache_dir=null", "eval.fading_draws=1", "eval.starts=1", "train.episodes=4",
+            "train.num_envs=4", "logger.figures=false", "train.progress=false"]
+    r = run("rl_uav.train", "-m", f"+experiment={','.join(schemes)}", *rest, *tiny, f"hydra.sweep.dir={tmp_path}",
+            "hydra.sweep.subdir=${hydra.job.num}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    key, value = next(o.lstrip("+").split("=") for o in rest if o.startswith("++algo."))
+    for job in ("0", "1"):
+        cfg = yaml.safe_load((tmp_path / job / ".hydra" / "config.yaml").read_text())
+        assert str(cfg["algo"][key.split(".", 1)[1]]) == value  # the setting reached every scheme's job
