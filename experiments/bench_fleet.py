@@ -7,8 +7,8 @@ Sizes (users per km^2 about constant beyond the paper's): N = 3 the paper scenar
 (K = 100, M = 100, 1 km^2); N = 5 K = 500, M = 250 on 2 km x 2 km; N = 10 ``+preset=scale``
 (K = 1000, M = 500, 3 km x 3 km); N = 20 ``+preset=scale20`` (K = 2000, M = 1000, 4 km x 4 km).
 Each (scheme, N) runs in a fresh process, composed exactly as ``python -m rl_uav.train`` would
-compose it, and reports: stage 1 (the scheme's own graph, no cache), the learner's or
-planner's construction (static_best's search over deployments happens there), training seconds per
+compose it, and reports: stage 1 (the scheme's own graph, no cache), the setup (construction
+and one warm-up batch; static_best's search over deployments happens there), training seconds per
 episode (over ``--episodes`` episodes after one warm-up batch), the greedy evaluation's
 env-steps per second, and the process's peak resident memory. A scheme that refuses a size
 says why in one line. The last table fits log(cost) = a + b log(N) per scheme: b is the
@@ -79,11 +79,12 @@ def one(scheme: str, n: int, episodes: int) -> dict:
         task = Task(scenario, channel, graph)
         t = time.perf_counter()
         learner = planner(algo_cfg, task, 0) if planner else LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), 0)
-        out["setup_s"] = time.perf_counter() - t  # a planner's search (static_best's) happens here
         num_envs = int(cfg.train.num_envs)
         env = task.env(num_envs, 0, **learner.env_options())
-        # one warm-up batch, then the timed episodes (the learner's real schedule is not followed: a cost, not a result)
+        # construction and one warm-up batch (a planner's search, static_best's, runs at the collector's
+        # first policy call), then the timed episodes (the learner's real schedule is not followed: a cost)
         progress = train(learner, env, TrainConfig(episodes=num_envs, num_envs=num_envs, progress=False), log=lambda *a: None)
+        out["setup_s"] = time.perf_counter() - t
         t = time.perf_counter()
         tc = TrainConfig(episodes=episodes, num_envs=num_envs, progress=False)
         progress = train(learner, env, tc, log=lambda *a: None)
@@ -145,7 +146,7 @@ def main() -> None:
 
 
 def table(rows: list[dict]) -> None:
-    cols = [("stage1_s", "stage 1 [s]"), ("train_s_per_episode", "train [s/episode]"), ("setup_s", "setup/search [s]"), ("eval_steps_per_s", "eval [env-steps/s]"), ("peak_rss_mb", "peak RSS [MB]")]
+    cols = [("stage1_s", "stage 1 [s]"), ("train_s_per_episode", "train [s/episode]"), ("setup_s", "setup [s]"), ("eval_steps_per_s", "eval [env-steps/s]"), ("peak_rss_mb", "peak RSS [MB]")]
     print(f"\n{'scheme':<16}{'N':>4}{'K':>6}{'M':>6} | " + " | ".join(f"{h:>18}" for _, h in cols))
     for r in rows:
         if "refused" in r:
