@@ -99,6 +99,9 @@ def main(argv=None) -> int:
             seeds = len(here[scheme])
             lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {ci} | {point / best_iqm:.2f} | {point / held_iqm:.2f} | {others} | "
                          f"{len(pooled)} ({seeds} scenarios) |")
+        for scheme in ORDER:  # a scheme with no runs at this size says so (its cost: experiments/bench_fleet.py)
+            if scheme not in here:
+                lines.append(f"| {n} | {interference} | {paper_name(scheme)} | not run | | | " + " | " * len(METRICS) + " |")
         if not args.no_refusals:
             for scheme in REFUSED:
                 why = refusal(scheme, preset)
