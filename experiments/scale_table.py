@@ -19,6 +19,7 @@ import argparse
 import json
 import subprocess
 import sys
+import tempfile
 from collections import defaultdict
 from pathlib import Path
 
@@ -26,7 +27,7 @@ import numpy as np
 import yaml
 
 from rl_uav.reporting import stats
-from rl_uav.reporting.tables import paper_name
+from rl_uav.reporting.tables import metric, paper_name
 
 PRESETS = {(10, "co_channel"): "scale", (10, "inter_cell"): "scale_inter_cell", (20, "co_channel"): "scale20", (20, "inter_cell"): "scale20_inter_cell"}
 REFUSED = ["jutap", "optimal"]  # searches exponential in N: the joint DQN's D^N actions, the exhaustive optimum's C(N_cand, N)
@@ -38,13 +39,6 @@ ORDER = ["ra_qagc", "gc_kmeans", "vdn", "igcvis", "static_ra_qagc", "kmeans", "r
 def name_of(scheme: str, results: dict) -> str:
     horizon = results.get("planner", {}).get("horizon")
     return paper_name(scheme) + (f" ({horizon} slot{'s' if horizon > 1 else ''} ahead)" if scheme == "tracker" else "")
-
-
-def value(results: dict, path: str) -> float:
-    node = results
-    for key in path.split("."):
-        node = node[key]
-    return float(node)
 
 
 def load(roots: list[Path]) -> dict:
@@ -63,9 +57,10 @@ def load(roots: list[Path]) -> dict:
 
 
 def refusal(scheme: str, preset: str) -> str:
-    r = subprocess.run([sys.executable, "-m", "rl_uav.train", f"+experiment={scheme}", f"+preset={preset}", "train.episodes=0",
-                        "hydra.run.dir=/tmp/rl_uav_scale_refusal", "hydra.output_subdir=null", "logger.figures=false"],
-                       capture_output=True, text=True, timeout=600)
+    with tempfile.TemporaryDirectory() as run_dir:
+        r = subprocess.run([sys.executable, "-m", "rl_uav.train", f"+experiment={scheme}", f"+preset={preset}", "train.episodes=0",
+                            f"hydra.run.dir={run_dir}", "hydra.output_subdir=null", "logger.figures=false"],
+                           capture_output=True, text=True, timeout=600)
     if r.returncode == 0:
         return ""
     lines = r.stderr.strip().splitlines()
@@ -87,15 +82,15 @@ def main(argv=None) -> int:
             continue
         def iqm_of(scheme):
             runs = here.get(scheme)
-            return float(stats.iqm(np.array([value(r, "time_avg.total_mbps") for rs in runs.values() for r in rs]))) if runs else np.nan
+            return float(stats.iqm(np.array([metric(r, "time_avg.total_mbps") for rs in runs.values() for r in rs]))) if runs else np.nan
 
         best_iqm, held_iqm = iqm_of("static_best"), iqm_of("static_best_hold")
         for scheme in sorted(here, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s)):
-            strata = [np.array([value(r, "time_avg.total_mbps") for r in rs]) for _, rs in sorted(here[scheme].items())]
+            strata = [np.array([metric(r, "time_avg.total_mbps") for r in rs]) for _, rs in sorted(here[scheme].items())]
             point, low, high = stats.iqm_interval(strata)
             ci = f"{point:.1f} [{low:.1f}, {high:.1f}]" if np.isfinite(low) else f"{point:.1f}"
             pooled = [r for rs in here[scheme].values() for r in rs]
-            others = " | ".join(f"{float(stats.iqm(np.array([value(r, m) for r in pooled]))):.3g}" for m, _ in METRICS)
+            others = " | ".join(f"{float(stats.iqm(np.array([metric(r, m) for r in pooled]))):.3g}" for m, _ in METRICS)
             seeds = len(here[scheme])
             lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {ci} | {point / best_iqm:.2f} | {point / held_iqm:.2f} | {others} | "
                          f"{len(pooled)} ({seeds} scenarios) |")

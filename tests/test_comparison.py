@@ -81,16 +81,27 @@ def test_scale_presets_compose_beyond_the_paper(preset, interference, size):
     typed(cfg.graph, "graph", num_uavs=sc.num_uavs)  # a valid graph config for 10 UAVs
 
 
-def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_and_checks_its_counts():
+def paper_comparison_parts(seeds: int, scenario_seeds: int, **counts):
+    """``experiments/paper_comparison.py`` loaded as a module, and its parts for these seed counts
+    (``seeds`` and ``scenario_seeds`` for every part unless ``counts`` names one)."""
     import argparse
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("paper_comparison", ROOT / "experiments" / "paper_comparison.py")
     pc = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(pc)
-    args = argparse.Namespace(seeds=5, scenario_seeds=10, robust_seeds=2, robust_scenario_seeds=3, robust_deep_seeds=1, deep_seeds=5,
-                              deep_scenario_seeds=3, ablation_seeds=3, mobility_seeds=3, yardstick_seeds=1, deep_schemes="igcvis,vdn",
-                              scale_seeds=3, scale_deep_seeds=1, scale_scenario_seeds=3)
+    keys = ["seeds", "scenario_seeds", "robust_seeds", "robust_scenario_seeds", "robust_deep_seeds", "deep_seeds", "deep_scenario_seeds",
+            "ablation_seeds", "mobility_seeds", "yardstick_seeds", "scale_seeds", "scale_deep_seeds", "scale_scenario_seeds"]
+    values = {k: scenario_seeds if "scenario" in k else seeds for k in keys}
+    values.update(counts)
+    args = argparse.Namespace(deep_schemes=values.pop("deep_schemes", "igcvis"), **values)
+    return pc, args
+
+
+def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_and_checks_its_counts():
+    pc, args = paper_comparison_parts(5, 10, robust_seeds=2, robust_scenario_seeds=3, robust_deep_seeds=1, deep_scenario_seeds=3, ablation_seeds=3,
+                                      mobility_seeds=3, yardstick_seeds=1, deep_schemes="igcvis,vdn", scale_seeds=3, scale_deep_seeds=1,
+                                      scale_scenario_seeds=3)
     deep = {name: ov for name, ov in pc.parts(args).items() if name.startswith("robust_deep_")}
     mobile = {name: ov for name, ov in pc.parts(args).items() if name.startswith("mobility_")}
     assert sorted(mobile) == ["mobility_deep", "mobility_static", "mobility_tabular", "mobility_yardsticks"]
@@ -118,15 +129,7 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
 def test_a_part_that_sets_algo_keys_over_several_schemes_runs(part, tmp_path, run):
     """A multirun over several +experiment values composes a config without them first: its
     algo settings must survive that (a plain algo.<key> override fails there)."""
-    import argparse
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("paper_comparison", ROOT / "experiments" / "paper_comparison.py")
-    pc = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pc)
-    args = argparse.Namespace(seeds=1, scenario_seeds=1, robust_seeds=1, robust_scenario_seeds=1, robust_deep_seeds=1, deep_seeds=1,
-                              deep_scenario_seeds=1, ablation_seeds=1, mobility_seeds=1, yardstick_seeds=1, deep_schemes="igcvis",
-                              scale_seeds=1, scale_deep_seeds=1, scale_scenario_seeds=1)
+    pc, args = paper_comparison_parts(1, 1)
     overrides = pc.parts(args)[part]
     schemes = overrides[0].split("=", 1)[1].split(",")[:2]  # two schemes keep it a sweep over +experiment
     rest = [o.split(",")[0] for o in overrides[1:]]  # the first value of every other sweep

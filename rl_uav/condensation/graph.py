@@ -177,6 +177,8 @@ def _pool_path(graph, point_ids: np.ndarray, order: np.ndarray, in_main: np.ndar
     frontier = np.zeros(n, dtype=bool)
     frontier[point_ids[in_main]] = True
     seen = frontier.copy()
+    by_order = np.empty(n, dtype=np.int64)
+    by_order[order] = np.arange(n)  # the node at each position of the order
     while frontier.any():
         src = np.flatnonzero(frontier)
         sub = graph[src].tocoo()  # edges out of the frontier (the graph is symmetric)
@@ -189,8 +191,6 @@ def _pool_path(graph, point_ids: np.ndarray, order: np.ndarray, in_main: np.ndar
         best = np.full(n, np.iinfo(np.int64).max)
         np.minimum.at(best, dst, order[src_of])
         reach = best < np.iinfo(np.int64).max
-        by_order = np.empty(n, dtype=np.int64)
-        by_order[order] = np.arange(n)
         parent[reach] = by_order[best[reach]]
         seen |= reach
         hits = np.flatnonzero(reach & other)
