@@ -1,6 +1,7 @@
 """Held-out tuning of the deep learners: scenario seeds the report never shows.
 
     python experiments/tune_deep.py --out /tmp/tune [--jobs 2] [--schemes igcvis,jutap,vdn]
+    python experiments/tune_deep.py --out /tmp/tune --cells jutap_n3,vdn_n3     # only these cells
     python experiments/tune_deep.py --out /tmp/tune --table-only     # the table of what has finished
 
 Every cell (a scheme and one setting of its hyperparameters, ``CELLS``) is trained on
@@ -32,8 +33,10 @@ from rl_uav.reporting import stats
 # (the defaults are the cells this sweep chose: igcvis with 2 epochs, vdn with lr 1e-3)
 CELLS = {
     "igcvis": {"igcvis": [], "igcvis_epochs4": ["algo.epochs=4"], "igcvis_epochs4_ent0.003": ["algo.epochs=4", "algo.entropy_coef=0.003"]},
-    "jutap": {"jutap": [], "jutap_h128": ["algo.hidden=128"]},
-    "vdn": {"vdn": [], "vdn_lr5e-4": ["algo.lr=5e-4"]},
+    "jutap": {"jutap": [], "jutap_h128": ["algo.hidden=128"], "jutap_n3": ["algo.n_step=3"],
+              "jutap_rr3.2": ["algo.batch_size=256"]},  # half the replay ratio: 256 x 1 / (20 x 4) = 3.2 samples per transition
+    "vdn": {"vdn": [], "vdn_lr5e-4": ["algo.lr=5e-4"], "vdn_n3": ["algo.n_step=3"]},
+    "qmix": {"qmix": []},
     "ra_qagc": {"ra_qagc": []},
     "static_best": {"static_best": []},
 }
@@ -83,6 +86,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--schemes", default=",".join(CELLS), help="comma-separated, of " + ", ".join(CELLS))
+    p.add_argument("--cells", default=None, help="comma-separated cells to run (default: every cell of the schemes); the table shows what has finished")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--table-only", action="store_true")
     p.add_argument("extra", nargs="*", help="more overrides for every job")
@@ -93,7 +97,11 @@ def main(argv=None) -> int:
         p.error(f"--schemes: unknown {', '.join(unknown)}; choose from {', '.join(CELLS)}")
     failed = 0
     if not args.table_only:
-        jobs = [(s, c, o, sc, l) for s in schemes for c, o in CELLS[s].items() for sc, l in RUNS]
+        cells = args.cells.split(",") if args.cells else None
+        known = {c for s in schemes for c in CELLS[s]}
+        if cells and set(cells) - known:
+            p.error(f"--cells: unknown {', '.join(sorted(set(cells) - known))}; the schemes' cells are {', '.join(sorted(known))}")
+        jobs = [(s, c, o, sc, l) for s in schemes for c, o in CELLS[s].items() for sc, l in RUNS if cells is None or c in cells]
         with ThreadPoolExecutor(args.jobs) as pool:
             failed = sum(1 for rc in pool.map(lambda j: run_job(*j, args.out, args.extra), jobs) if rc != 0)
     text = table(args.out, schemes)

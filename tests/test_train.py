@@ -22,7 +22,9 @@ ALGO = {
     "iql": ["+algo=iql", "algo.eps_decay_episodes=40"],
     "dqn": ["+algo=dqn", "algo.eps_decay_episodes=40", "algo.hidden=32", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
     "gnn_ac": ["+algo=gnn_ac", "algo.hidden=8", "algo.epochs=1", "algo.minibatch_size=20"],
-    "vdn": ["+algo=vdn", "algo.eps_decay_episodes=40", "algo.hidden=16", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2"],
+    # n-step returns here: their pending slots must survive a checkpoint (dqn covers n_step=1)
+    "vdn": ["+algo=vdn", "algo.eps_decay_episodes=40", "algo.hidden=16", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2",
+            "algo.n_step=3"],
 }
 EPISODES = {"iql": 600, "vdn": 400, "iql_moving": 400}
 # moving users (crowds migrating between venues), IQL with the slot's phase in its state and the

@@ -31,6 +31,23 @@ def test_the_team_value_is_the_sum_of_the_uavs_values(task):
     torch.testing.assert_close(team, by_hand)
 
 
+def test_qmix_team_value_rises_with_every_uavs_value_and_depends_on_the_state(task):
+    learner = VDN(VDNConfig(hidden=16, mixer="qmix"), task.env_info(), seed=0)
+    env = task.env(8, seed=0, **learner.env_options())
+    with torch.no_grad():
+        td = env.rollout(3, learner.as_module(explore=True), break_when_any_done=False)[:, -1]
+        td = learner.q_net(td)
+    local = td["agents", "chosen_action_value"].clone().requires_grad_(True)
+    td.set(("agents", "chosen_action_value"), local)
+    team = learner.mixer(td)["chosen_action_value"]
+    (grad,) = torch.autograd.grad(team.sum(), local)
+    assert (grad >= 0).all()  # monotonic: a UAV's greedy move is the team's
+    assert not torch.allclose(grad, torch.ones_like(grad))  # not VDN's plain sum
+    other = td.clone()
+    other.set(("agents", "vdn_features"), td["agents", "vdn_features"].roll(1, 0))  # the same values in other states
+    assert not torch.allclose(learner.mixer(other)["chosen_action_value"], team)
+
+
 def test_vdn_bootstraps_nothing_past_the_horizon(task):
     learner = VDN(VDNConfig(hidden=16, gamma=0.5, reward_scale=1.0), task.env_info(), seed=0)
     env = task.env(1, seed=0, **learner.env_options())
@@ -55,6 +72,38 @@ def test_vdn_runs_on_a_graph_whose_joint_action_space_the_dqn_refuses(task):
     train(learner, wide.env(4, 0, **learner.env_options()), TrainConfig(episodes=8, num_envs=4, progress=False))
     assert learner.slots_seen == 2 * task.scenario.cfg.horizon and len(learner.buffer) == 8 * task.scenario.cfg.horizon
     assert learner.q_net(learner.buffer.sample())["agents", "action_value"].shape[-1] == g.max_degree  # N x D outputs, not D^N
+
+
+def test_n_step_transitions_sum_the_rewards_and_stop_at_the_episode_end(task):
+    from tensordict import TensorDict
+
+    learner = VDN(VDNConfig(hidden=16, gamma=0.5, n_step=3), task.env_info(), seed=0)
+    assert learner.loss.value_estimator.gamma == 0.125  # the bootstrap after 3 rewards is discounted by gamma^3
+    # two environments, five slots; environment 1's episode ends at slot 1 and a new one starts at slot 2
+    reward = torch.tensor([[1.0, 2.0, 4.0, 8.0, 16.0], [3.0, 5.0, 7.0, 11.0, 13.0]])
+    done = torch.zeros(2, 5, dtype=torch.bool)
+    done[1, 1] = True
+    emitted = []
+    for t in range(5):
+        step = TensorDict({"action": torch.full((2, 1), t), "next": {"reward": reward[:, t:t + 1], "done": done[:, t:t + 1],
+                           "terminated": done[:, t:t + 1], "state": torch.full((2, 1), t + 1)}}, [2])
+        out = learner.n_step_transition(step)
+        assert (out is None) == (t < 2)  # a slot's transition is complete 2 slots later
+        emitted += [out] if out is not None else []
+    first, second, third = emitted
+    assert first["action"].flatten().tolist() == [0, 0] and third["action"].flatten().tolist() == [2, 2]
+    # environment 0: three rewards, the state 3 slots on
+    assert first["next", "reward"][0].item() == 1 + 0.5 * 2 + 0.25 * 4 and first["next", "state"][0].item() == 3
+    assert second["next", "reward"][0].item() == 2 + 0.5 * 4 + 0.25 * 8 and not second["next", "done"][0]
+    # environment 1: cut at its episode's end (terminal there), nothing of the next episode added
+    assert first["next", "reward"][1].item() == 3 + 0.5 * 5 and first["next", "state"][1].item() == 2 and first["next", "terminated"][1]
+    assert second["next", "reward"][1].item() == 5 and second["next", "state"][1].item() == 2 and second["next", "done"][1]
+    assert third["next", "reward"][1].item() == 7 + 0.5 * 11 + 0.25 * 13 and third["next", "state"][1].item() == 5
+    assert not third["next", "done"][1]
+    assert len(learner.pending) == 2  # slots 3 and 4 wait for theirs (and are in the checkpoint)
+    restored = VDN(VDNConfig(hidden=16, gamma=0.5, n_step=3), task.env_info(), seed=0)
+    restored.load_state_dict(learner.state_dict())
+    assert len(restored.pending) == 2 and all((a == b).all() for a, b in zip(restored.pending, learner.pending))
 
 
 def test_vdn_reaches_the_joint_optimum_of_a_two_uav_toy(tmp_path):

@@ -11,6 +11,7 @@ hidden: 128
 layers: 2
 lr: 1.0e-3                # tuned: 1e-3 over 5e-4 on the held-out scenarios (README)
 gamma: 0.95
+n_step: 1                # rewards summed before bootstrapping with gamma^n (swept: 1, 3)
 batch_size: 256
 buffer_size: 20000
 warmup_slots: 10
@@ -22,4 +23,6 @@ eps_end: 0.05
 eps_decay_episodes: 2500
 reward_scale: 0.01
 grad_clip: 10.0
+mixer: vdn               # vdn: the sum of the UAVs' values; qmix: QMIX's monotonic mixing of the global state
+mixing_embed_dim: 32     # QMIX's mixing layer width
 device: cpu

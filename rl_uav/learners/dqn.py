@@ -50,6 +50,7 @@ class DQNConfig:
     dueling: bool = True
     lr: float = 2.5e-4
     gamma: float = 0.95
+    n_step: int = 1  # rewards summed before bootstrapping (with gamma^n_step)
     batch_size: int = 128
     buffer_size: int = 20_000  # transitions (one per environment and slot)
     warmup_slots: int = 10  # slots of B environments collected before the first update
@@ -185,7 +186,7 @@ class DQN(ReplayLearner):
         self.features = self.value_net[0]
         self.loss = DQNLoss(self.q_net, action_space=spec, double_dqn=True, delay_value=True)
         self.loss.set_keys(action="joint_action", reward="reward", done="done", terminated="terminated")
-        self.loss.make_value_estimator(gamma=cfg.gamma)
+        self.loss.make_value_estimator(gamma=self.bootstrap_gamma)
         self.target_update = SoftUpdate(self.loss, tau=cfg.tau)
         self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, foreach=True)
         self.state_keys, self.action_key = ["dqn_features", "joint_mask"], "joint_action"

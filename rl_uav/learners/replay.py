@@ -1,7 +1,8 @@
 """What the two replay-based value learners (``dqn``, ``vdn``) share: the online loop.
 
 One slot of B environments per batch goes into the replay buffer (``transitions``:
-features computed once, the team reward at the root, the horizon terminal); every
+features computed once, the team reward at the root, the horizon terminal; with
+``n_step`` > 1 as n-step transitions, ``n_step_transition``); every
 ``update_every`` slots, after ``warmup_slots``, ``updates_per_round`` gradient steps on
 ``batch_size`` samples, each followed by the soft target update; epsilon falls linearly
 per episode. Subclasses build ``features``, ``loss``, ``target_update``, ``optimiser``,
@@ -11,7 +12,7 @@ per episode. Subclasses build ``features``, ``loss``, ``target_update``, ``optim
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import ModuleLearner
@@ -22,6 +23,12 @@ class ReplayLearner(ModuleLearner):
         super().__init__(cfg, info, seed)
         self.slots_seen = 0
         self.epsilon = cfg.eps_start
+        self.pending: list[TensorDictBase] = []  # the last n_step - 1 one-step transitions, oldest first
+
+    @property
+    def bootstrap_gamma(self) -> float:
+        """The discount of the bootstrapped value: gamma^n after n rewards (the loss's TD(0) gamma)."""
+        return self.cfg.gamma**self.cfg.n_step
 
     def slots_per_batch(self, horizon: int) -> int:
         return 1
@@ -58,9 +65,36 @@ class ReplayLearner(ModuleLearner):
         keys = [self.action_key, *self.state_keys, *nested, ("next", "reward"), ("next", "done"), ("next", "terminated")]
         return batch.select(*keys).reshape(-1)
 
+    def n_step_transition(self, step: TensorDictBase) -> TensorDictBase | None:
+        """The n-step transition of the oldest pending slot, once ``n_step`` slots are pending
+        (None before). Its reward is sum_k gamma^k r_k over the n slots, cut after the first
+        that ends its episode; its next state is the one n slots on, or that terminal one
+        (where the loss bootstraps nothing: the horizon is terminal). A transition reaches
+        the buffer n - 1 slots after it happened; the pending slots are in the checkpoint,
+        so a resumed run stores the same transitions."""
+        self.pending.append(step.clone())  # (its own memory: the collector's batch may be reused)
+        if len(self.pending) < self.cfg.n_step:
+            return None
+        first = self.pending.pop(0)
+        nxt = first.get("next")
+        reward = nxt.get("reward").clone()
+        alive = ~nxt.get("done").reshape(-1)  # [B]: no episode end yet in this environment's window
+        for k, later in enumerate(self.pending, start=1):
+            later_next = later.get("next")
+            reward = reward + self.cfg.gamma**k * alive.unsqueeze(-1) * later_next.get("reward")
+            nxt = later_next.where(alive, nxt)
+            alive = alive & ~later_next.get("done").reshape(-1)
+        nxt.set("reward", reward)
+        first.set("next", nxt)
+        return first
+
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         c = self.cfg
-        self.buffer.extend(self.transitions(batch))
+        stored = self.transitions(batch)
+        if c.n_step > 1:
+            stored = self.n_step_transition(stored)
+        if stored is not None:
+            self.buffer.extend(stored)
         self.slots_seen += 1
         if self.slots_seen <= c.warmup_slots or c.updates_per_round == 0 or self.slots_seen % c.update_every:
             return {}
@@ -85,6 +119,7 @@ class ReplayLearner(ModuleLearner):
             "buffer": self.buffer.state_dict(),
             "slots_seen": torch.tensor(self.slots_seen),
             "epsilon": torch.tensor(self.epsilon, dtype=torch.float64),
+            "pending": torch.stack(self.pending).state_dict() if self.pending else {},
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -95,6 +130,8 @@ class ReplayLearner(ModuleLearner):
         self.slots_seen = int(state["slots_seen"])
         self.epsilon = float(state["epsilon"])
         self.egreedy.eps.fill_(self.epsilon)
+        pending = state.get("pending") or {}
+        self.pending = list(TensorDict().load_state_dict(pending, strict=False).clone().unbind(0)) if pending else []
 
 
 def check_replay_fields(cfg, prefix: str) -> None:
@@ -104,6 +141,7 @@ def check_replay_fields(cfg, prefix: str) -> None:
     check_range(f"{prefix}.layers", cfg.layers, 1, 16)
     check_range(f"{prefix}.lr", cfg.lr, 0, 1, lo_open=True)
     check_range(f"{prefix}.gamma", cfg.gamma, 0, 1)
+    check_range(f"{prefix}.n_step", cfg.n_step, 1, 100)
     check_range(f"{prefix}.batch_size", cfg.batch_size, 1, 1_000_000)
     check_range(f"{prefix}.buffer_size", cfg.buffer_size, cfg.batch_size, 100_000_000)
     check_range(f"{prefix}.warmup_slots", cfg.warmup_slots, 0, 10**9)

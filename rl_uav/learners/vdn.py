@@ -1,8 +1,11 @@
-"""VDN: a factorised value learner, one Q over each UAV's own D moves, their sum the team's.
+"""VDN and QMIX: factorised value learners, one Q over each UAV's own D moves, mixed into the team's.
 
-Sunehag et al. (AAMAS 2018): Q_team(s, a_1..a_N) = sum_n Q(o_n, a_n), trained end to end
-on the team reward, so each UAV's greedy move is the team's greedy joint move under the
-decomposition. Its output grows as N x D, not D^N as the joint DQN's (``dqn``), so it
+VDN (Sunehag et al., AAMAS 2018; ``algo.mixer=vdn``): Q_team(s, a_1..a_N) = sum_n Q(o_n, a_n),
+trained end to end on the team reward, so each UAV's greedy move is the team's greedy
+joint move under the decomposition. QMIX (Rashid et al., ICML 2018; ``algo.mixer=qmix``,
+``+experiment=qmix``): Q_team = f_s(Q_1, .., Q_N), a mixing network whose non-negative
+weights come from hypernetworks of the global state s (here every UAV's features side by
+side), so it is monotonic in each Q_n and the greedy moves still agree. Its output grows as N x D, not D^N as the joint DQN's (``dqn``), so it
 runs on condensed graphs (D = dozens) and with many UAVs, where the joint DQN refuses.
 
 What each UAV's (shared) network sees, ``LocalObservation``: its position and the slot,
@@ -13,7 +16,7 @@ legality). It observes the slot, so the horizon is terminal.
 
 Built from TorchRL's pieces: ``QValueModule`` with the per-agent mask inside the network
 (the target's max is over legal moves only), ``EGreedyModule`` over legal moves,
-``VDNMixer`` and ``QMixerLoss`` (TD(0), soft target), a ``TensorDictReplayBuffer``
+``VDNMixer`` or ``QMixer``, and ``QMixerLoss`` (TD(0), soft target), a ``TensorDictReplayBuffer``
 holding the features (computed once per transition). Online, like ``dqn``: one slot of
 B environments per batch, ``updates_per_round`` gradient steps every ``update_every``.
 """
@@ -27,6 +30,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import nn
 
+from rl_uav.errors import check_choice, check_range
 from rl_uav.learners.base import EnvInfo, on_device
 from rl_uav.learners.replay import ReplayLearner, check_replay_fields
 from rl_uav.learners.features import MOVE_FEATURES, gain_feature, move_features
@@ -42,6 +46,7 @@ class VDNConfig:
     layers: int = 2
     lr: float = 1e-3
     gamma: float = 0.95
+    n_step: int = 1  # rewards summed before bootstrapping (with gamma^n_step)
     batch_size: int = 256
     buffer_size: int = 20_000  # transitions (one per environment and slot)
     warmup_slots: int = 10
@@ -53,10 +58,14 @@ class VDNConfig:
     eps_decay_episodes: int = 2500
     reward_scale: float = 0.01
     grad_clip: float = 10.0
+    mixer: str = "vdn"  # vdn: the sum of the UAVs' values; qmix: a monotonic mixing network of the global state
+    mixing_embed_dim: int = 32  # QMIX's mixing layer width
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> VDNConfig:
         check_replay_fields(self, prefix)
+        check_choice(f"{prefix}.mixer", self.mixer, ["vdn", "qmix"])
+        check_range(f"{prefix}.mixing_embed_dim", self.mixing_embed_dim, 1, 4096)
         return self
 
 
@@ -79,6 +88,19 @@ class LocalObservation(nn.Module):
         others = others.gather(-2, order.unsqueeze(-1).expand_as(others))
         return torch.cat([position, slot.float() / self.horizon, gain_feature(gain_db), others.flatten(-2),
                           move_features(position, gain_db, nb_position, nb_gain_db, mask).flatten(-2)], -1)
+
+
+class StateMixer(nn.Module):
+    """QMIX's mixer on the global state: every UAV's features ``[*B, N, F]`` side by side."""
+
+    def __init__(self, num_agents: int, n_features: int, embed_dim: int, device):
+        super().__init__()
+        from torchrl.modules import QMixer
+
+        self.qmix = QMixer(state_shape=(num_agents * n_features,), mixing_embed_dim=embed_dim, n_agents=num_agents, device=device)
+
+    def forward(self, chosen_action_value, features):
+        return self.qmix(chosen_action_value, features.flatten(-2))
 
 
 class VDN(ReplayLearner):
@@ -107,13 +129,17 @@ class VDN(ReplayLearner):
         self.value_net = TensorDictSequential(self.features, self.q_net)
         self.egreedy = EGreedyModule(spec, eps_init=cfg.eps_start, eps_end=cfg.eps_end, annealing_num_steps=1,
                                      action_key=("agents", "action"), action_mask_key=("agents", "action_mask")).to(self.device)
-        self.mixer = TensorDictModule(VDNMixer(n_agents=n, device=self.device), in_keys=[("agents", "chosen_action_value")],
-                                      out_keys=["chosen_action_value"])
+        if cfg.mixer == "qmix":
+            self.mixer = TensorDictModule(StateMixer(n, n_in, cfg.mixing_embed_dim, self.device),
+                                          in_keys=[("agents", "chosen_action_value"), ("agents", "vdn_features")], out_keys=["chosen_action_value"])
+        else:
+            self.mixer = TensorDictModule(VDNMixer(n_agents=n, device=self.device), in_keys=[("agents", "chosen_action_value")],
+                                          out_keys=["chosen_action_value"])
         self.loss = QMixerLoss(self.q_net, self.mixer, delay_value=True, action_space=spec)
         self.loss.set_keys(action_value=("agents", "action_value"), local_value=("agents", "chosen_action_value"),
                            global_value="chosen_action_value", action=("agents", "action"), reward="reward", done="done",
                            terminated="terminated")
-        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+        self.loss.make_value_estimator(ValueEstimators.TD0, gamma=self.bootstrap_gamma)
         self.target_update = SoftUpdate(self.loss, tau=cfg.tau)
         self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, foreach=True)
         self.state_keys, self.action_key = [("agents", "vdn_features"), ("agents", "action_mask")], ("agents", "action")
@@ -124,7 +150,7 @@ class VDN(ReplayLearner):
         return on_device(TensorDictSequential(self.value_net, self.egreedy) if explore else self.value_net, self.device)
 
     def team_value(self, td: TensorDictBase) -> torch.Tensor:
-        """The mixed value of the moves in ``td`` (``("agents", "action")``): the sum over UAVs ``[*B]``."""
+        """The mixed value of the moves in ``td`` (``("agents", "action")``) ``[*B]``: VDN's sum over UAVs, or QMIX's mixing."""
         out = self.q_net(td.clone())
         local = out.get(("agents", "action_value")).gather(-1, td.get(("agents", "action")).unsqueeze(-1))
         out.set(("agents", "chosen_action_value"), local)

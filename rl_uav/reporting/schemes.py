@@ -10,6 +10,7 @@ SCHEMES = {
     "random": ("Random", "static", "random"),
     "jutap": ("JUTAP", "dqn", "grid"),
     "vdn": ("extra: VDN", "vdn", "grid"),
+    "qmix": ("extra: QMIX", "vdn", "grid"),
     "igcvis_generalist": ("extra: iGCVis, one policy for any layout", "gnn_ac", "grid"),
     "optimal": ("extra: optimal static", "static", "optimal"),
     "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
