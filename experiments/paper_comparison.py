@@ -37,7 +37,10 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   ``_static`` (random, K-means, the annealed deployment, static_best and its hold), ``_tracker``
   (the tracker one slot ahead), ``_iql``
   (RA-QAGC and GC-K-means over ``--scale-seeds``), ``_vdn`` and ``_gnn_ac`` (over
-  ``--scale-deep-seeds``); ``experiments/scale_table.py`` tabulates them.
+  ``--scale-deep-seeds``); ``experiments/scale_table.py`` tabulates them. ``--scale-budget E``
+  gives every learner of the N = 10 parts E episodes (and its exploration schedule E), as the
+  N = 20 parts give 1000: the same budget for the deep learners and IQL where 5000 episodes of
+  the deep ones do not fit; ``--scale-interference`` runs one setting of the two.
 """
 
 from __future__ import annotations
@@ -72,7 +75,8 @@ STATIC = ["kmeans", "random", "static_ra_qagc"]
 # the fleet at scale (conf/preset/): N = 10 (K = 1000) and N = 20 (K = 2000), each under co_channel
 # and inter_cell. N = 20 trains 1000 episodes (every learner's exploration schedule shortened to
 # match): 5000 would cost every learner about five times its N = 10 run (README: at scale)
-SCALE = {"scale": ["+preset=scale,scale_inter_cell"], "scale20": ["+preset=scale20,scale20_inter_cell"]}
+SCALE = {"scale": {"co_channel": "scale", "inter_cell": "scale_inter_cell"},
+         "scale20": {"co_channel": "scale20", "inter_cell": "scale20_inter_cell"}}
 SCALE_BUDGET = {"scale": [], "scale20": ["train.episodes=1000"]}
 # "++algo.": a multirun over several +experiment values first composes its config without the
 # swept values, where no algo exists yet; a plain algo.<key> override fails there, ++ sets it
@@ -117,13 +121,20 @@ def parts(args) -> dict[str, list[str]]:
     # the slot in the state: with moving users the best move depends on the time
     out["mobility_tabular"] = [f"+experiment={','.join(TABULAR)}", "++algo.state=waypoint_time", *mobile, f"seed={seeds(args.mobility_seeds)}"]
     out["mobility_deep"] = [f"+experiment={','.join(DEEP)}", *mobile, f"seed={seeds(args.robust_deep_seeds)}"]
-    for size, presets in SCALE.items():
+    budget = dict(SCALE_BUDGET)
+    schedule = dict(SCALE_SCHEDULE)
+    if args.scale_budget is not None:  # N = 10 on a budget of its own, every learner's schedule with it
+        budget["scale"] = [f"train.episodes={args.scale_budget}"]
+        schedule["scale"] = {algo: [o.replace("1000", str(args.scale_budget)) for o in over] for algo, over in SCALE_SCHEDULE["scale20"].items()}
+    for size, by_interference in SCALE.items():
+        chosen = by_interference.values() if args.scale_interference == "both" else [by_interference[args.scale_interference]]
+        presets = [f"+preset={','.join(chosen)}"]
         scale_seeds = [f"scenario.seed={seeds(args.scale_scenario_seeds)}"]
         out[f"{size}_static"] = [f"+experiment={','.join(SCALE_STATIC)}", *presets, *scale_seeds, f"seed={seeds(args.yardstick_seeds)}"]
         out[f"{size}_tracker"] = [*SCALE_TRACKER, *presets, *scale_seeds, f"seed={seeds(args.yardstick_seeds)}"]
         for algo, schemes in SCALE_LEARNERS.items():
-            out[f"{size}_{algo}"] = [f"+experiment={','.join(schemes)}", *presets, *scale_seeds, *SCALE_BUDGET[size],
-                                     *SCALE_SCHEDULE[size].get(algo, []), f"seed={seeds(args.scale_seeds if algo == 'iql' else args.scale_deep_seeds)}"]
+            out[f"{size}_{algo}"] = [f"+experiment={','.join(schemes)}", *presets, *scale_seeds, *budget[size],
+                                     *schedule[size].get(algo, []), f"seed={seeds(args.scale_seeds if algo == 'iql' else args.scale_deep_seeds)}"]
     for name, setting in ROBUST.items():
         out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
     for name, setting in ROBUST_DEEP.items():
@@ -174,6 +185,8 @@ def main(argv=None) -> int:
     p.add_argument("--scale-seeds", type=count, default=3, help="learning seeds of the tabular learners at scale")
     p.add_argument("--scale-deep-seeds", type=count, default=1, help="learning seeds of the deep learners at scale")
     p.add_argument("--scale-scenario-seeds", type=count, default=3, help="scenario seeds at scale")
+    p.add_argument("--scale-budget", type=count, default=None, help="episodes of every learner at N = 10 (default: the learners' own, 5000)")
+    p.add_argument("--scale-interference", choices=["both", "co_channel", "inter_cell"], default="both", help="the scale parts' interference settings")
     p.add_argument("--deep-schemes", default=",".join(DEEP), help="comma-separated: the schemes of the deep part")
     p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")
     p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])

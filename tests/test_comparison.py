@@ -94,7 +94,8 @@ def paper_comparison_parts(seeds: int, scenario_seeds: int, **counts):
             "ablation_seeds", "mobility_seeds", "yardstick_seeds", "scale_seeds", "scale_deep_seeds", "scale_scenario_seeds"]
     values = {k: scenario_seeds if "scenario" in k else seeds for k in keys}
     values.update(counts)
-    args = argparse.Namespace(deep_schemes=values.pop("deep_schemes", "igcvis"), **values)
+    args = argparse.Namespace(deep_schemes=values.pop("deep_schemes", "igcvis"), scale_budget=values.pop("scale_budget", None),
+                              scale_interference=values.pop("scale_interference", "both"), **values)
     return pc, args
 
 
@@ -122,6 +123,12 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     assert table["scale_iql"] == ["+experiment=ra_qagc,gc_kmeans", "+preset=scale,scale_inter_cell", "scenario.seed=0,1,2", "seed=0,1,2"]
     assert table["scale20_gnn_ac"][-3:] == ["train.episodes=1000", "++algo.anneal_episodes=1000", "seed=0"]
     assert table["scale20_vdn"][-3:] == ["train.episodes=1000", "++algo.eps_decay_episodes=1000", "seed=0"]
+    # N = 10 on a budget of its own: every learner and its schedule, one interference setting
+    _, args = paper_comparison_parts(1, 3, scale_budget=800, scale_interference="co_channel")
+    budget = pc.parts(args)
+    assert budget["scale_vdn"] == ["+experiment=vdn", "+preset=scale", "scenario.seed=0,1,2", "train.episodes=800", "++algo.eps_decay_episodes=800", "seed=0"]
+    assert budget["scale_iql"][-2:] == ["++algo.eps_decay_episodes=800", "seed=0"] and budget["scale_gnn_ac"][-2] == "++algo.anneal_episodes=800"
+    assert budget["scale20_vdn"][1] == "+preset=scale20" and budget["scale20_vdn"][3] == "train.episodes=1000"  # N = 20 keeps its 1000
     assert "static_best" in table["scale20_static"][0] and table["scale20_tracker"][:2] == ["+experiment=tracker", "++algo.horizon=1"]
 
 
