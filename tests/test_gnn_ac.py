@@ -32,15 +32,19 @@ def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task
     td = rows(env)[:, -1]  # states with moved UAVs
     actor, critic = learner.actor_net.module, learner.critic.module
     x = inputs(td)
-    logits, value = actor(*x), critic(*x)
+
+    def critic_of(x):  # the critic reads no candidate moves
+        return critic(*x[:4], x[7])
+
+    logits, value = actor(*x), critic_of(x)
     uav_perm = torch.tensor([2, 0, 1])
     xp = [v[:, uav_perm] for v in x[:7]] + [x[7]]
     torch.testing.assert_close(actor(*xp), logits[:, uav_perm], rtol=1e-5, atol=1e-5)
-    torch.testing.assert_close(critic(*xp), value[:, uav_perm], rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(critic_of(xp), value[:, uav_perm], rtol=1e-5, atol=1e-5)
     user_perm = torch.randperm(30, generator=torch.Generator().manual_seed(0))
     xu = [x[0], x[1], x[2], x[3][..., user_perm], x[4], x[5], x[6][..., user_perm], x[7][:, user_perm]]
     torch.testing.assert_close(actor(*xu), logits, rtol=1e-5, atol=1e-5)
-    torch.testing.assert_close(critic(*xu), value, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(critic_of(xu), value, rtol=1e-5, atol=1e-5)
     assert torch.equal(value, value[:, :1].expand_as(value))  # one team value
 
 

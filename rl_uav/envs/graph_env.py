@@ -244,12 +244,13 @@ class GraphEnv(EnvBase):
         if self.user_features:
             snapshot = self.snapshot(self._slot)  # [B]
             users = (self._users if self.resample else self.scenario.users[snapshot]) / self.scenario.cfg.area_m  # [B, K, 2]
-            loss_db = self.table.loss_db[snapshot]  # [B, M, K]
-            rows = torch.arange(b).view(b, 1)
-            agents["user_gain_db"] = -loss_db[rows, wp]  # [B, N, K]
+            # gathered straight from the [S, M, K] table: the [B, M, K] slice of every waypoint
+            # would copy B x M x K floats per step (72 MB at N = 10) to read B x N x (1 + D) x K
+            snap = snapshot.view(b, 1)
+            agents["user_gain_db"] = -self.table.loss_db[snap, wp]  # [B, N, K]
             nb = self.graph.neighbours[wp]  # [B, N, D]
             agents["neighbour_position"] = self.norm_xy[nb]
-            agents["neighbour_gain_db"] = -loss_db[rows.unsqueeze(-1), nb]  # [B, N, D, K]
+            agents["neighbour_gain_db"] = -self.table.loss_db[snap.unsqueeze(-1), nb]  # [B, N, D, K]
             tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
             info = {**info, "users": torch.cat([users, tier], -1)}
         return TensorDict({"agents": agents, **info}, batch_size=(b,))

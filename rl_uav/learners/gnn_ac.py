@@ -231,10 +231,10 @@ class UAVUserGNN(nn.Module):
         return uav, torch.tanh(per_uav.unsqueeze(2) + per_move)
 
 
-def flat_inputs(*xs):
-    """Any leading batch dims (envs, slots) folded into one: (lead shape, inputs)."""
+def flat_inputs(*xs, tails=(2, 2, 1, 2, 2, 3, 3, 2)):
+    """Any leading batch dims (envs, slots) folded into one: (lead shape, inputs). ``tails``: the
+    trailing dims of each (position, slot, waypoint, gains, neighbours, nb position, nb gains, users)."""
     lead = xs[0].shape[:-2]
-    tails = (2, 2, 1, 2, 2, 3, 3, 2)  # position, slot, waypoint, gains, neighbours, nb position, nb gains, users
     return lead, [x.reshape(-1, *x.shape[x.dim() - t:]) for x, t in zip(xs, tails)]
 
 
@@ -259,9 +259,9 @@ class CriticHead(nn.Module):
         self.gnn, self.value = gnn, mlp(2 * hidden, hidden, 1)
         self.register_buffer("bias_set", torch.tensor(False))  # the output bias starts at the first batch's mean return
 
-    def forward(self, *inputs):
-        lead, xs = flat_inputs(*inputs)
-        uav, _ = self.gnn(*xs, candidates=False)
+    def forward(self, position, slot, waypoint, gain_db, users):
+        lead, (position, slot, waypoint, gain_db, users) = flat_inputs(position, slot, waypoint, gain_db, users, tails=(2, 2, 1, 2, 2))
+        uav, _ = self.gnn(position, slot, waypoint, gain_db, None, None, None, users, candidates=False)
         pooled = torch.cat([uav.mean(-2), uav.amax(-2)], -1)
         value = self.value(pooled).unsqueeze(-2).expand(*uav.shape[:-1], 1)
         return value.reshape(*lead, *value.shape[1:])
@@ -302,7 +302,10 @@ class GNNAC(ModuleLearner):
         h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
         self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m), h), in_keys=in_keys, out_keys=[("agents", "logits")])
-        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m), h), in_keys=in_keys, out_keys=[("agents", "state_value")])
+        # the critic reads no candidate moves: GAE stacks every key it reads for s and s', and the
+        # moves' gains [B, T, N, D, K] are most of an observation
+        critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
+        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
         self.actor = ProbabilisticActor(
             self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
@@ -355,8 +358,12 @@ class GNNAC(ModuleLearner):
             with torch.no_grad():
                 critic.value[-1].bias.fill_(mean_return(nxt.get(("agents", "reward")).cpu(), c.gamma))
                 critic.bias_set.fill_(True)
+        keys = [*self.critic.in_keys, ("agents", "reward"), ("agents", "done"), ("agents", "terminated")]
+        critic_view = batch.select(*self.critic.in_keys, *(("next", *k) if isinstance(k, tuple) else ("next", k) for k in keys))
         with torch.no_grad():
-            self.gae(batch)
+            self.gae(critic_view)  # on what the critic reads: GAE stacks s and s' of every key it is given
+        for key in (("agents", "advantage"), ("agents", "value_target"), ("agents", "state_value")):
+            batch.set(key, critic_view.get(key))
         return batch
 
     def update(self, batch: TensorDictBase) -> dict[str, float]:
