@@ -12,7 +12,8 @@ same scenarios. Each job is ``python -m rl_uav.train +experiment=<scheme> <setti
 ``OUT/<cell>/scenario<S>_seed<L>`` (a finished job is skipped on a rerun), ``--jobs`` at a
 time with one thread each. The table: per cell the interquartile mean (whole-run trim, as
 the report) of the time-averaged total throughput over its runs, its worst run, and its
-mean training time; the chosen cell is the best IQM of each scheme.
+mean training time; the chosen cell is the best IQM of each scheme among its cells with
+every run finished.
 """
 
 from __future__ import annotations
@@ -74,7 +75,9 @@ def table(out: Path, schemes: list[str]) -> str:
             res = [json.loads(p.read_text()) for s, l in RUNS if (p := job_dir(out, cell, s, l) / "results.json").is_file()]
             totals = [r["time_avg"]["total_mbps"] for r in res]
             rows.append((cell, overrides, totals, np.mean([r.get("train_seconds", 0.0) for r in res]) if res else float("nan")))
-        best = max(rows, key=lambda r: iqm(r[2]) if r[2] else -1)[0]
+        # only a cell with every run can be chosen: an IQM of fewer runs is not comparable
+        complete = [r for r in rows if len(r[2]) == len(RUNS)]
+        best = max(complete, key=lambda r: iqm(r[2]))[0] if complete else None
         for cell, overrides, totals, secs in rows:
             worst = f"{min(totals):.1f}" if totals else ""
             mark = "yes" if cell == best and len(rows) > 1 else ""
