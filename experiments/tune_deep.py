@@ -13,7 +13,8 @@ same scenarios. Each job is ``python -m rl_uav.train +experiment=<scheme> <setti
 time with one thread each. The table: per cell the interquartile mean (whole-run trim, as
 the report) of the time-averaged total throughput over its runs, its worst run, and its
 mean training time; the chosen cell is the best IQM of each scheme among its cells with
-every run finished.
+every run finished, unless it beats the default (the scheme's first cell) by no more than
+``MARGIN`` (1 %): a tie keeps the default.
 """
 
 from __future__ import annotations
@@ -42,6 +43,10 @@ CELLS = {
     "static_best": {"static_best": []},
 }
 RUNS = [(100, 0), (101, 1), (102, 2)]  # (held-out scenario seed, learning seed)
+# a cell replaces its scheme's default only when its IQM is higher by more than this fraction:
+# three runs per cell resolve a few per cent at best, so a smaller lead is a tie, and a tie keeps
+# the default (every earlier choice cleared it: 2 epochs for igcvis by 7 %, lr 1e-3 for vdn by 1.1 %)
+MARGIN = 0.01
 
 
 def job_dir(out: Path, cell: str, scenario: int, seed: int) -> Path:
@@ -75,9 +80,13 @@ def table(out: Path, schemes: list[str]) -> str:
             res = [json.loads(p.read_text()) for s, l in RUNS if (p := job_dir(out, cell, s, l) / "results.json").is_file()]
             totals = [r["time_avg"]["total_mbps"] for r in res]
             rows.append((cell, overrides, totals, np.mean([r.get("train_seconds", 0.0) for r in res]) if res else float("nan")))
-        # only a cell with every run can be chosen: an IQM of fewer runs is not comparable
+        # only a cell with every run can be chosen (an IQM of fewer runs is not comparable), and
+        # another cell replaces the default (the first) only when it beats it by over MARGIN
         complete = [r for r in rows if len(r[2]) == len(RUNS)]
         best = max(complete, key=lambda r: iqm(r[2]))[0] if complete else None
+        by_cell, default = {r[0]: r[2] for r in rows}, rows[0][0]
+        if best is not None and len(by_cell[default]) == len(RUNS) and iqm(by_cell[best]) <= (1 + MARGIN) * iqm(by_cell[default]):
+            best = default
         for cell, overrides, totals, secs in rows:
             worst = f"{min(totals):.1f}" if totals else ""
             mark = "yes" if cell == best and len(rows) > 1 else ""
