@@ -5,7 +5,7 @@
 
 Reads the runs of ``experiments/paper_comparison.py --parts scale_* scale20_*`` (any folders of
 ``python -m rl_uav.train`` runs under ``+preset=scale*``), groups them by fleet size N, interference
-and scheme, and prints per group the interquartile mean of the time-averaged total throughput
+and scheme (and, for a learner, the episodes it trained: one row per budget), and prints per group the interquartile mean of the time-averaged total throughput
 with the report's 95 % interval (two-level bootstrap over scenario seeds, then runs), the final
 total, the priority throughput, outage and Jain (IQMs), the fraction of ``static_best``'s total
 (flown from the fixed starts, as the learners start) and of its hold from slot 0 (as the static
@@ -42,7 +42,8 @@ def name_of(scheme: str, results: dict) -> str:
 
 
 def load(roots: list[Path]) -> dict:
-    groups = defaultdict(lambda: defaultdict(list))  # (N, interference, scheme) -> scenario seed -> results
+    # (N, interference, scheme, episodes trained) -> scenario seed -> results: one budget a row
+    groups = defaultdict(lambda: defaultdict(list))
     for root in roots:
         for f in sorted(root.rglob("results.json")):
             cfg_file = f.parent / ".hydra" / "config.yaml"
@@ -52,7 +53,7 @@ def load(roots: list[Path]) -> dict:
             r = json.loads(f.read_text())
             n, interference = int(cfg["scenario"]["num_uavs"]), cfg["channel"]["interference"]
             if (n, interference) in PRESETS and cfg["scenario"]["name"].startswith("scale"):
-                groups[(n, interference, r["scheme"])][r["scenario_seed"]].append(r)
+                groups[(n, interference, r["scheme"], int(r["episodes"]))][r["scenario_seed"]].append(r)
     return groups
 
 
@@ -74,34 +75,35 @@ def main(argv=None) -> int:
     p.add_argument("--no-refusals", action="store_true", help="skip running the refused schemes")
     args = p.parse_args(argv)
     groups = load(args.roots)
-    lines = ["| N | interference | scheme | time-avg total [Mbps], IQM [95 % CI] | of static_best (flown from the starts) | of static_best held | "
-             + " | ".join(h for _, h in METRICS) + " | runs |", "|---|---|---|---|---|---|" + "---|" * len(METRICS) + "---|"]
+    blank = " | " * len(METRICS)
+    lines = ["| N | interference | scheme | episodes | time-avg total [Mbps], IQM [95 % CI] | of static_best (flown from the starts) | of static_best held | "
+             + " | ".join(h for _, h in METRICS) + " | runs |", "|---|---|---|---|---|---|---|" + "---|" * len(METRICS) + "---|"]
     for (n, interference), preset in PRESETS.items():
-        here = {s: g for (gn, gi, s), g in groups.items() if (gn, gi) == (n, interference)}
+        here = {(s, e): g for (gn, gi, s, e), g in groups.items() if (gn, gi) == (n, interference)}
         if not here:
             continue
-        def iqm_of(scheme):
-            runs = here.get(scheme)
+        def iqm_of(scheme):  # the yardsticks train nothing: one row each
+            runs = here.get((scheme, 0))
             return float(stats.iqm(np.array([metric(r, "time_avg.total_mbps") for rs in runs.values() for r in rs]))) if runs else np.nan
 
         best_iqm, held_iqm = iqm_of("static_best"), iqm_of("static_best_hold")
-        for scheme in sorted(here, key=lambda s: (ORDER.index(s) if s in ORDER else len(ORDER), s)):
-            strata = [np.array([metric(r, "time_avg.total_mbps") for r in rs]) for _, rs in sorted(here[scheme].items())]
+        for scheme, episodes in sorted(here, key=lambda k: (ORDER.index(k[0]) if k[0] in ORDER else len(ORDER), k[0], -k[1])):
+            runs = here[(scheme, episodes)]
+            strata = [np.array([metric(r, "time_avg.total_mbps") for r in rs]) for _, rs in sorted(runs.items())]
             point, low, high = stats.iqm_interval(strata)
             ci = f"{point:.1f} [{low:.1f}, {high:.1f}]" if np.isfinite(low) else f"{point:.1f}"
-            pooled = [r for rs in here[scheme].values() for r in rs]
+            pooled = [r for rs in runs.values() for r in rs]
             others = " | ".join(f"{float(stats.iqm(np.array([metric(r, m) for r in pooled]))):.3g}" for m, _ in METRICS)
-            seeds = len(here[scheme])
-            lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {ci} | {point / best_iqm:.2f} | {point / held_iqm:.2f} | {others} | "
-                         f"{len(pooled)} ({seeds} scenarios) |")
+            lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {episodes or '-'} | {ci} | {point / best_iqm:.2f} | {point / held_iqm:.2f} | "
+                         f"{others} | {len(pooled)} ({len(runs)} scenarios) |")
         for scheme in ORDER:  # a scheme with no runs at this size says so (its cost: experiments/bench_fleet.py)
-            if scheme not in here:
-                lines.append(f"| {n} | {interference} | {paper_name(scheme)} | not run | | | " + " | " * len(METRICS) + " |")
+            if not any(s == scheme for s, _ in here):
+                lines.append(f"| {n} | {interference} | {paper_name(scheme)} | | not run | | | {blank} |")
         if not args.no_refusals:
             for scheme in REFUSED:
                 why = refusal(scheme, preset)
                 if why:
-                    lines.append(f"| {n} | {interference} | {paper_name(scheme)} | refused ({why}) | | | " + " | " * len(METRICS) + " |")
+                    lines.append(f"| {n} | {interference} | {paper_name(scheme)} | | refused ({why}) | | | {blank} |")
     text = "\n".join(lines)
     print(text)
     if args.out:
