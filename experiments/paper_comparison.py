@@ -80,8 +80,15 @@ SCALE = {"scale": {"co_channel": "scale", "inter_cell": "scale_inter_cell"},
 SCALE_BUDGET = {"scale": [], "scale20": ["train.episodes=1000"]}
 # "++algo.": a multirun over several +experiment values first composes its config without the
 # swept values, where no algo exists yet; a plain algo.<key> override fails there, ++ sets it
-SCALE_SCHEDULE = {"scale": {}, "scale20": {"iql": ["++algo.eps_decay_episodes=1000"], "vdn": ["++algo.eps_decay_episodes=1000"],
-                                           "gnn_ac": ["++algo.anneal_episodes=1000"]}}
+SCHEDULE_KEY = {"iql": "eps_decay_episodes", "vdn": "eps_decay_episodes", "gnn_ac": "anneal_episodes"}  # each learner's schedule length
+
+
+def schedule_for(episodes: int) -> dict[str, list[str]]:
+    """Every learner's exploration or learning-rate schedule set to a budget of ``episodes``."""
+    return {algo: [f"++algo.{key}={episodes}"] for algo, key in SCHEDULE_KEY.items()}
+
+
+SCALE_SCHEDULE = {"scale": {}, "scale20": schedule_for(1000)}
 SCALE_STATIC = ["random", "kmeans", "static_ra_qagc", "static_best", "static_best_hold"]
 # the tracker one slot ahead: its default 10-slot plan scores B x 10 x M deployments per UAV and
 # round (about 2 s per UAV at N = 10, hours per run); one slot ahead it scores each UAV's D moves
@@ -125,7 +132,7 @@ def parts(args) -> dict[str, list[str]]:
     schedule = dict(SCALE_SCHEDULE)
     if args.scale_budget is not None:  # N = 10 on a budget of its own, every learner's schedule with it
         budget["scale"] = [f"train.episodes={args.scale_budget}"]
-        schedule["scale"] = {algo: [o.replace("1000", str(args.scale_budget)) for o in over] for algo, over in SCALE_SCHEDULE["scale20"].items()}
+        schedule["scale"] = schedule_for(args.scale_budget)
     for size, by_interference in SCALE.items():
         chosen = by_interference.values() if args.scale_interference == "both" else [by_interference[args.scale_interference]]
         presets = [f"+preset={','.join(chosen)}"]

@@ -302,8 +302,7 @@ class GNNAC(ModuleLearner):
         h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
         self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m), h), in_keys=in_keys, out_keys=[("agents", "logits")])
-        # the critic reads no candidate moves: GAE stacks every key it reads for s and s', and the
-        # moves' gains [B, T, N, D, K] are most of an observation
+        # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
         self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
         self.actor = ProbabilisticActor(
@@ -358,10 +357,11 @@ class GNNAC(ModuleLearner):
             with torch.no_grad():
                 critic.value[-1].bias.fill_(mean_return(nxt.get(("agents", "reward")).cpu(), c.gamma))
                 critic.bias_set.fill_(True)
+        # GAE on what the critic reads (it stacks s and s' of every key it is given)
         keys = [*self.critic.in_keys, ("agents", "reward"), ("agents", "done"), ("agents", "terminated")]
-        critic_view = batch.select(*self.critic.in_keys, *(("next", *k) if isinstance(k, tuple) else ("next", k) for k in keys))
+        critic_view = batch.select(*self.critic.in_keys, *(("next", *((k,) if isinstance(k, str) else k)) for k in keys))
         with torch.no_grad():
-            self.gae(critic_view)  # on what the critic reads: GAE stacks s and s' of every key it is given
+            self.gae(critic_view)
         for key in (("agents", "advantage"), ("agents", "value_target"), ("agents", "state_value")):
             batch.set(key, critic_view.get(key))
         return batch

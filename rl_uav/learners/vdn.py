@@ -5,8 +5,8 @@ trained end to end on the team reward, so each UAV's greedy move is the team's g
 joint move under the decomposition. QMIX (Rashid et al., ICML 2018; ``algo.mixer=qmix``,
 ``+experiment=qmix``): Q_team = f_s(Q_1, .., Q_N), a mixing network whose non-negative
 weights come from hypernetworks of the global state s (here every UAV's features side by
-side), so it is monotonic in each Q_n and the greedy moves still agree. Its output grows as N x D, not D^N as the joint DQN's (``dqn``), so it
-runs on condensed graphs (D = dozens) and with many UAVs, where the joint DQN refuses.
+side), so it is monotonic in each Q_n and the greedy moves still agree. Their outputs grow as N x D, not D^N as the joint DQN's (``dqn``), so they
+run on condensed graphs (D = dozens) and with many UAVs, where the joint DQN refuses.
 
 What each UAV's (shared) network sees, ``LocalObservation``: its position and the slot,
 its mean-channel gain feature to every user, the other UAVs' positions relative to it
