@@ -172,18 +172,20 @@ class IQL(Learner):
         n_states, d = self.q.shape[1:]
         flat = ((self._agents * n_states + s) * d + a).reshape(-1)  # [B * N] cells of Q
         q_flat = self.q.view(-1)
-        # k colliding updates of one cell: k sequential steps towards their mean target
-        sums = torch.zeros_like(q_flat).index_add_(0, flat, target.reshape(-1))
-        counts = torch.zeros_like(q_flat).index_add_(0, flat, torch.ones_like(flat, dtype=q_flat.dtype))
-        cells = counts.nonzero().squeeze(-1)
-        error = target.reshape(-1) - q_flat[flat]
-        k = counts[cells]
+        # k colliding updates of one cell: k sequential steps towards their mean target.
+        # The touched cells (sorted) and their sums and counts come from the B x N updates
+        # alone: zero arrays the size of the whole table cost O(N M D) a slot at scale
+        cells, inverse = torch.unique(flat, sorted=True, return_inverse=True)
+        targets = target.reshape(-1)
+        sums = targets.new_zeros(cells.shape[0]).index_add_(0, inverse, targets)
+        k = targets.new_zeros(cells.shape[0]).index_add_(0, inverse, torch.ones_like(targets))
+        error = targets - q_flat[flat]
         alpha = self.cfg.alpha
         if self.visits is not None:  # the cell's step size at its next update, from its visit count
             seen = self.visits.view(-1)
             alpha = (seen[cells] + 1).pow(-self.cfg.omega).clamp_min(self.cfg.alpha_min)
             seen[cells] += k
-        q_flat[cells] += (1.0 - (1.0 - alpha) ** k) * (sums[cells] / k - q_flat[cells])
+        q_flat[cells] += (1.0 - (1.0 - alpha) ** k) * (sums / k - q_flat[cells])
         return error
 
     def state_dict(self) -> dict[str, torch.Tensor]:

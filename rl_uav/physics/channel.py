@@ -141,7 +141,8 @@ def rayleigh_fading(shape, generator: torch.Generator | None, dtype=torch.float3
     """|f|^2 ~ Exp(1), drawn from the caller's generator (reproducible)."""
     u = torch.rand(shape, generator=generator, dtype=dtype, device=device)
     # -log(1-u) keeps u=0 finite; u < 1 always, so the result is finite and >= 0
-    return -torch.log1p(-u)
+    # (in place: the draw is B x N x K floats a slot, and two copies of it cost as much as the draw)
+    return u.neg_().log1p_().neg_()
 
 
 class Uplink(NamedTuple):
