@@ -206,3 +206,21 @@ def test_instantaneous_association_follows_the_faded_gain():
     assert average.serving.tolist() == [0] and instant.serving.tolist() == [1]
     # power control still follows the serving link's mean loss
     assert float(instant.tx_power_w[0]) == pytest.approx(dbm_to_watt(min(20.0, -90 + 0.9 * _hand_loss_db(200.0) + 20)), rel=1e-9)
+
+
+def test_first_argmax_is_the_first_of_equal_maxima_as_argmax_gives():
+    """The association's argmax over UAVs, with ties (co-located UAVs, equal gains): the
+    lowest index, as ``torch.argmax`` picks it, on 3-d and 4-d link tensors."""
+    from rl_uav.physics.channel import first_argmax
+
+    g = torch.Generator().manual_seed(0)
+    for shape in [(7, 5, 300), (3, 4, 6, 200)]:
+        x = 10.0 ** (-8.0 - 5.0 * torch.rand(shape, generator=g))  # gains of 80..130 dB
+        x[..., 3, :] = x[..., 1, :]  # UAVs 1 and 3 co-located
+        x[..., 0, ::4] = x[..., 2, ::4] = x.amax(-2)[..., ::4]  # and UAVs 0 and 2 tied at the top on every 4th user
+        x[..., :, 1] = 1e-12  # every UAV equal on user 1
+        top, first = first_argmax(x)
+        expect = torch.argmax(x.transpose(-1, -2).contiguous(), dim=-1)  # innermost: argmax's first-index rule
+        assert torch.equal(first, expect)
+        assert torch.equal(top, x.amax(-2))
+        assert bool((first[..., ::4] == 0).all()) and bool((first[..., 1] == 0).all())

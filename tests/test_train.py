@@ -166,6 +166,29 @@ def test_resume_with_another_config_is_refused(tmp_path, run):
     assert r.returncode == 2 and r.stderr.strip().startswith("error: train.resume holds a checkpoint of a different configuration")
 
 
+def test_a_finished_run_is_scored_again_with_its_behaviour_policy_without_training(tmp_path, run):
+    """``train.resume=<checkpoint> eval.policy=behaviour``: the evaluation settings are not part
+    of the run's identity, so the trained policy is scored again, sampled, with no training;
+    the sampled rollouts are seeded (the same twice) and reported as a scheme of their own."""
+    from rl_uav.reporting.schemes import named_scheme
+    from rl_uav.reporting.tables import paper_name
+
+    args = ["+experiment=igcvis", *ALGO["gnn_ac"][1:], *TINY[:-1], "train.episodes=8"]
+    first = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'greedy'}", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-3000:]
+    again = [run("rl_uav.train", *args, "eval.policy=behaviour", f"train.resume={tmp_path / 'greedy'}", f"hydra.run.dir={tmp_path / d}",
+                 cwd=tmp_path) for d in ("b1", "b2")]
+    assert all(r.returncode == 0 for r in again), again[0].stderr[-3000:]
+    greedy, b1, b2 = results(tmp_path / "greedy"), results(tmp_path / "b1"), results(tmp_path / "b2")
+    assert b1["episodes"] == greedy["episodes"] == 8 and b1["train_seconds"] == greedy["train_seconds"]  # nothing trained
+    assert b1["time_avg"] == b2["time_avg"] and b1["trajectory"] == b2["trajectory"]
+    assert b1["trajectory"] != greedy["trajectory"]  # sampled moves, not the argmax
+    assert (greedy["eval_policy"], b1["eval_policy"]) == ("greedy", "behaviour")
+    assert named_scheme(b1) == "igcvis/behaviour" and paper_name(named_scheme(b1)) == "iGCVis (GVis&Comm), behaviour policy"
+    bad = run("rl_uav.train", *args, "eval.policy=sampled", f"hydra.run.dir={tmp_path / 'bad'}", cwd=tmp_path)
+    assert bad.returncode == 2 and bad.stderr.strip().startswith("error: eval.policy")
+
+
 def test_multirun_sweep_writes_results_per_job(tmp_path, run):
     r = run("rl_uav.train", "-m", "+algo=iql,static", "graph=ra_qagc,kmeans", "seed=0,1", *TINY[:-1], "train.episodes=8", "logger.figures=false",
             f"hydra.sweep.dir={tmp_path / 'sweep'}", cwd=tmp_path, timeout=600)

@@ -40,8 +40,10 @@ def fingerprint(cfg: DictConfig) -> str:
     """Everything that must match for a resume to continue the same run.
 
     The users CSV enters by its content, not its name: an edited file is another run.
+    The evaluation settings do not enter: a finished run's checkpoint can be scored again
+    under others (``train.resume=<its checkpoint> eval.policy=behaviour``) without training.
     """
-    keep = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in ("train", "logger")}
+    keep = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k not in ("train", "logger", "eval")}
     keep["num_envs"] = cfg.train.num_envs
     csv = OmegaConf.select(cfg, "scenario.users_csv")
     if csv and Path(csv).is_file():

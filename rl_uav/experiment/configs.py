@@ -30,9 +30,16 @@ class EvalConfig:
     # zero-shot: the trained policy is also scored on the users of these scenario seeds (same
     # config, same graph), into results.json's "zero_shot"; e.g. after scenario.resample=episode
     scenario_seeds: list[int] = field(default_factory=list)
+    # which policy is scored: "greedy" (the learner's best move, the comparison's default) or
+    # "behaviour", the policy it trained with as training left it (PPO samples its
+    # categorical, the epsilon-greedy learners explore at their final epsilon). A greedy
+    # policy of homogeneous agents can send them all to one place; the behaviour policy
+    # shows what the learner's own training scores saw. Its draws are seeded by the run's seed
+    policy: str = "greedy"
 
     def validate(self, prefix: str = "eval") -> EvalConfig:
         check_finite_fields(self, prefix)
+        check_choice(f"{prefix}.policy", self.policy, ["greedy", "behaviour"])
         check_range(f"{prefix}.fading_draws", self.fading_draws, 1, 100_000)
         check_range(f"{prefix}.starts", self.starts, 1, 100_000)
         check_range(f"{prefix}.start_seed", self.start_seed, 0, 2**63 - 1)

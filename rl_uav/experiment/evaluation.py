@@ -65,12 +65,20 @@ def fixed_start(task, learner, ev, rollouts: int | None = None) -> torch.Tensor:
 
 @torch.no_grad()
 def greedy_evaluation(task, learner, ev, seed: int) -> dict:
-    """Greedy rollouts from the fixed starts, one per fading draw: time-averaged and final-slot metrics."""
+    """Rollouts of the greedy policy (or, with ``eval.policy=behaviour``, of the behaviour
+    policy) from the fixed starts, one per fading draw: time-averaged and final-slot metrics."""
     rollouts = eval_rollouts(task, ev)
     # the observations the learner needs; the global reward (metrics come from the info keys)
     options = {k: v for k, v in learner.env_options().items() if k not in ("reward", "reward_channel")}
     env = task.env(rollouts, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev, rollouts), **options)
-    td = env.rollout(env.horizon, policy=learner.as_module(explore=False), break_when_any_done=False)
+    if ev.policy == "greedy":
+        td = env.rollout(env.horizon, policy=learner.as_module(explore=False), break_when_any_done=False)
+    else:  # sampled moves (as the collector samples them in training), from a stream of their own
+        from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+        with torch.random.fork_rng(devices=[]), set_exploration_type(ExplorationType.RANDOM):
+            torch.manual_seed(seed + 2_000_003)  # seeded by the run; the process's stream is left as it was
+            td = env.rollout(env.horizon, policy=learner.as_module(explore=True), break_when_any_done=False)
     nxt = td.get("next")
     per_user = nxt.get("per_user_mbps")  # [D, T, K]
     per_slot = {k: nxt.get(k).squeeze(-1) for k in ("total_mbps", "priority_mbps", "outage_fraction", "utility")}

@@ -161,12 +161,17 @@ def first_argmax(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
     ``torch.argmax`` over a non-innermost axis is ~20x slower than ``amax`` on CPU;
     ranking the maxima keeps argmax's tie rule (lowest index, e.g. for co-located
-    UAVs) at the cost of three cheap passes.
+    UAVs) at the cost of a few cheap passes. ``x`` is finite (gains are).
+
+    The maxima are found by arithmetic, not by ``x == top``: on CPU a comparison that
+    writes bools costs about as much as the four float passes together. For finite
+    floats x - top is 0 exactly when x == top, and negative otherwise, so
+    sign(x - top) + 1 is 1 at the maxima and 0 elsewhere.
     """
     n = x.shape[-2]
     top = x.amax(-2, keepdim=True)
     rank = torch.arange(n, 0, -1, dtype=x.dtype, device=x.device).unsqueeze(-1)  # n .. 1
-    first = n - torch.where(x == top, rank, 0.0).amax(-2)  # one pass: no bool-to-float copy and product
+    first = n - (x - top).sign_().add_(1.0).mul_(rank).amax(-2)  # the highest rank among the maxima
     return top.squeeze(-2), first.long()
 
 

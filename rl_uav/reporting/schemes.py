@@ -44,8 +44,15 @@ PAPER_CLAIMS = [("ra_qagc", "gc_kmeans"), ("gc_kmeans", "kmeans"), ("kmeans", "g
 def named_scheme(results: dict) -> str:
     """The scheme a results.json belongs to: its ``+experiment`` name when the run used that
     scheme's algorithm and graph, ``<name>@<algo>@<graph>`` when an override changed either
-    (``+experiment=ra_qagc graph=kmeans`` is not RA-QAGC), ``<algo>@<graph>`` without one."""
+    (``+experiment=ra_qagc graph=kmeans`` is not RA-QAGC), ``<algo>@<graph>`` without one;
+    with ``/behaviour`` after it when the behaviour policy, not the greedy one, was scored."""
     scheme = results.get("scheme") or f"{results['algo']}@{results['graph']}"
     if scheme in SCHEMES and (results.get("algo"), results.get("graph")) != SCHEMES[scheme][1:]:
-        return f"{scheme}@{results.get('algo')}@{results.get('graph')}"
+        scheme = f"{scheme}@{results.get('algo')}@{results.get('graph')}"
+    if results.get("eval_policy", "greedy") != "greedy":  # another policy of the same learner: its own row
+        scheme += BEHAVIOUR
     return scheme
+
+
+#: the suffix of a scheme scored with ``eval.policy=behaviour``
+BEHAVIOUR = "/behaviour"

@@ -15,7 +15,7 @@ from collections import defaultdict
 import numpy as np
 
 from rl_uav.reporting.runs import RunSet
-from rl_uav.reporting.schemes import ORDER, PAPER, PAPER_CLAIMS, SCHEMES
+from rl_uav.reporting.schemes import BEHAVIOUR, ORDER, PAPER, PAPER_CLAIMS, SCHEMES
 from rl_uav.reporting.stats import iqm_interval, per_task_improvement, probability_of_improvement
 
 # results.json paths (and three derived from the per-user rates and tiers)
@@ -36,6 +36,8 @@ IGNORED_BY_GRAPH = {"grid": ("graph.prescreen", "graph.chains")}
 
 def paper_name(scheme: str) -> str:
     """The paper's name of a scheme id, or of ``<algo>@<graph>`` (a run without +experiment)."""
+    if scheme.endswith(BEHAVIOUR):
+        return f"{paper_name(scheme.removesuffix(BEHAVIOUR))}, behaviour policy"
     if scheme in SCHEMES:
         return SCHEMES[scheme][0]
     if scheme.count("@") == 2:  # a named scheme whose algo or graph an override changed
