@@ -176,9 +176,15 @@ def test_a_finished_run_is_scored_again_with_its_behaviour_policy_without_traini
     args = ["+experiment=igcvis", *ALGO["gnn_ac"][1:], *TINY[:-1], "train.episodes=8"]
     first = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'greedy'}", cwd=tmp_path)
     assert first.returncode == 0, first.stderr[-3000:]
-    again = [run("rl_uav.train", *args, "eval.policy=behaviour", f"train.resume={tmp_path / 'greedy'}", f"hydra.run.dir={tmp_path / d}",
-                 cwd=tmp_path) for d in ("b1", "b2")]
-    assert all(r.returncode == 0 for r in again), again[0].stderr[-3000:]
+    again = run("rl_uav.train", *args, "eval.policy=behaviour", f"train.resume={tmp_path / 'greedy'}", f"hydra.run.dir={tmp_path / 'b1'}",
+                cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-3000:]
+    # the same through experiments/rescore.py, which reruns a folder of runs with their own overrides
+    rescore = [sys.executable, str(Path(__file__).resolve().parents[1] / "experiments" / "rescore.py"), str(tmp_path / "greedy"), str(tmp_path / "b2")]
+    r = subprocess.run([*rescore, "eval.policy=behaviour"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-3000:]
+    refused = subprocess.run([*rescore, "seed=3"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert refused.returncode == 2 and "only eval.* settings" in refused.stderr.strip().splitlines()[-1]
     greedy, b1, b2 = results(tmp_path / "greedy"), results(tmp_path / "b1"), results(tmp_path / "b2")
     assert b1["episodes"] == greedy["episodes"] == 8 and b1["train_seconds"] == greedy["train_seconds"]  # nothing trained
     assert b1["time_avg"] == b2["time_avg"] and b1["trajectory"] == b2["trajectory"]

@@ -51,6 +51,19 @@ def fingerprint(cfg: DictConfig) -> str:
     return json.dumps(keep, sort_keys=True, default=str)
 
 
+def same_run(saved: str | None, current: str) -> bool:
+    """Whether a checkpoint's fingerprint is this configuration's. Checkpoints written before
+    the evaluation settings left the fingerprint still hold them: they are ignored."""
+    try:
+        saved_keys = json.loads(saved) if saved else None
+    except ValueError:
+        return False
+    if not isinstance(saved_keys, dict):
+        return False
+    saved_keys.pop("eval", None)
+    return saved_keys == json.loads(current)
+
+
 def global_rng_state() -> dict[str, torch.Tensor]:
     """The process-wide RNGs a run may draw from (torch's global generator)."""
     return {"torch": torch.get_rng_state()}

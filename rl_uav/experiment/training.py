@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from rl_uav.condensation import WaypointGraph
 from rl_uav.envs import GraphEnv
 from rl_uav.errors import ConfigError
-from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, load_checkpoint
+from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, load_checkpoint, same_run
 from rl_uav.experiment.configs import EvalConfig, LoggerConfig, TrainConfig
 from rl_uav.experiment.evaluation import greedy_evaluation
 from rl_uav.experiment.loop import train
@@ -62,7 +62,7 @@ def resume_state_for(cfg: DictConfig, out: Path | None = None, log=print) -> dic
             return None
         resume = str(out / CHECKPOINT)
     state = load_checkpoint(resume)
-    if state.get("fingerprint") != fingerprint(cfg):
+    if not same_run(state.get("fingerprint"), fingerprint(cfg)):
         raise ConfigError("train.resume", "holds a checkpoint of a different configuration (scenario, users CSV, graph, algo, seed or train.num_envs differ)")
     log(f"resuming from {resume} at episode {int(state['episodes'])}")
     return state
