@@ -86,7 +86,8 @@ def paper_value(scheme: str, path: str):
 
 def _sort_key(group):
     scheme, setting = group
-    return (setting, ORDER.index(scheme) if scheme in ORDER else len(ORDER), scheme)
+    base = scheme.removesuffix(BEHAVIOUR)  # a behaviour-policy row right after its greedy one
+    return (setting, ORDER.index(base) if base in ORDER else len(ORDER), scheme)
 
 
 def grouped(runs: RunSet) -> dict[tuple[str, str], list[dict]]:
