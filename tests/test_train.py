@@ -347,3 +347,19 @@ def test_gnn_ac_diagnosis_reads_a_finished_job(tmp_path):
     assert all(0 <= float(row[3]) <= 1 for row in rows)
     bad = subprocess.run([sys.executable, str(script), str(tmp_path)], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and bad.stderr.strip().endswith("no checkpoint")
+
+
+def test_a_checkpoint_from_before_a_field_existed_matches_only_that_fields_old_value():
+    """Checkpoints written before ``algo.n_step`` (or with the evaluation settings still in
+    their fingerprint) resume where the field has its old value, and only there."""
+    import json
+
+    from rl_uav.experiment.checkpoints import same_run
+
+    current = {"algo": {"name": "dqn", "lr": 0.001, "n_step": 1}, "seed": 0}
+    old = json.dumps({"algo": {"name": "dqn", "lr": 0.001}, "seed": 0, "eval": {"fading_draws": 32}})
+    assert same_run(old, json.dumps(current))
+    assert not same_run(old, json.dumps({**current, "algo": {**current["algo"], "n_step": 3}}))
+    assert not same_run(old, json.dumps({**current, "seed": 1}))
+    assert not same_run(json.dumps({"algo": {"name": "dqn", "lr": 0.002}, "seed": 0}), json.dumps(current))
+    assert not same_run("not json", json.dumps(current)) and not same_run(None, json.dumps(current))

@@ -51,9 +51,15 @@ def fingerprint(cfg: DictConfig) -> str:
     return json.dumps(keep, sort_keys=True, default=str)
 
 
+#: config fields added after checkpoints were written, with the value that reproduces the runs
+#: written without them: a checkpoint that lacks one is of a configuration that has this value
+ADDED_FIELDS = {("algo", "n_step"): 1}
+
+
 def same_run(saved: str | None, current: str) -> bool:
     """Whether a checkpoint's fingerprint is this configuration's. Checkpoints written before
-    the evaluation settings left the fingerprint still hold them: they are ignored."""
+    the evaluation settings left the fingerprint still hold them: they are ignored. A field of
+    ``ADDED_FIELDS`` that the checkpoint lacks matches only its old value."""
     try:
         saved_keys = json.loads(saved) if saved else None
     except ValueError:
@@ -61,7 +67,12 @@ def same_run(saved: str | None, current: str) -> bool:
     if not isinstance(saved_keys, dict):
         return False
     saved_keys.pop("eval", None)
-    return saved_keys == json.loads(current)
+    current_keys = json.loads(current)
+    for (group, name), old_value in ADDED_FIELDS.items():
+        if isinstance(saved_keys.get(group), dict) and isinstance(current_keys.get(group), dict) and name not in saved_keys[group]:
+            if name in current_keys[group] and current_keys[group][name] == old_value:
+                saved_keys[group][name] = old_value
+    return saved_keys == current_keys
 
 
 def global_rng_state() -> dict[str, torch.Tensor]:
