@@ -191,8 +191,11 @@ def test_a_finished_run_is_scored_again_with_its_behaviour_policy_without_traini
     assert b1["trajectory"] != greedy["trajectory"]  # sampled moves, not the argmax
     assert (greedy["eval_policy"], b1["eval_policy"]) == ("greedy", "behaviour")
     assert named_scheme(b1) == "igcvis/behaviour" and paper_name(named_scheme(b1)) == "iGCVis (GVis&Comm), behaviour policy"
-    bad = run("rl_uav.train", *args, "eval.policy=sampled", f"hydra.run.dir={tmp_path / 'bad'}", cwd=tmp_path)
-    assert bad.returncode == 2 and bad.stderr.strip().startswith("error: eval.policy")
+    from rl_uav.errors import ConfigError
+    from rl_uav.experiment.configs import EvalConfig
+
+    with pytest.raises(ConfigError, match="eval.policy"):
+        EvalConfig(policy="sampled").validate()
 
 
 def test_multirun_sweep_writes_results_per_job(tmp_path, run):
