@@ -31,7 +31,9 @@ def load_checkpoint(resume: str) -> dict:
     if not path.is_file():
         raise ConfigError("train.resume", "must be a checkpoint file or a run dir holding checkpoints/last.pt", resume)
     try:
-        return torch.load(path, weights_only=True)
+        # memory-mapped: a replay buffer at N = 20 is 6.7 GB, and a plain load holds it twice or
+        # more while the learner copies it in (a rescore of one such run was killed at 21 GB)
+        return torch.load(path, weights_only=True, mmap=True)
     except Exception as e:  # a truncated or foreign file: say so in one line
         raise ConfigError("train.resume", f"is not a readable rl_uav checkpoint ({type(e).__name__})", str(path)) from None
 
