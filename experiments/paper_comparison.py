@@ -127,7 +127,7 @@ def parts(args) -> dict[str, list[str]]:
     out["mobility_static"] = [f"+experiment={','.join(STATIC)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]
     # the slot in the state: with moving users the best move depends on the time
     out["mobility_tabular"] = [f"+experiment={','.join(TABULAR)}", "++algo.state=waypoint_time", *mobile, f"seed={seeds(args.mobility_seeds)}"]
-    out["mobility_deep"] = [f"+experiment={','.join(DEEP)}", *mobile, f"seed={seeds(args.robust_deep_seeds)}"]
+    out["mobility_deep"] = [f"+experiment={args.deep_schemes}", *mobile, f"seed={seeds(args.robust_deep_seeds)}"]
     budget = dict(SCALE_BUDGET)
     schedule = dict(SCALE_SCHEDULE)
     if args.scale_budget is not None:  # N = 10 on a budget of its own, every learner's schedule with it
@@ -145,7 +145,7 @@ def parts(args) -> dict[str, list[str]]:
     for name, setting in ROBUST.items():
         out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
     for name, setting in ROBUST_DEEP.items():
-        out[name] = [f"+experiment={','.join(DEEP)}", *setting, f"seed={seeds(args.robust_deep_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
+        out[name] = [f"+experiment={args.deep_schemes}", *setting, f"seed={seeds(args.robust_deep_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     return out
 
 
@@ -194,7 +194,7 @@ def main(argv=None) -> int:
     p.add_argument("--scale-scenario-seeds", type=count, default=3, help="scenario seeds at scale")
     p.add_argument("--scale-budget", type=count, default=None, help="episodes of every learner at N = 10 (default: the learners' own, 5000)")
     p.add_argument("--scale-interference", choices=["both", "co_channel", "inter_cell"], default="both", help="the scale parts' interference settings")
-    p.add_argument("--deep-schemes", default=",".join(DEEP), help="comma-separated: the schemes of the deep part")
+    p.add_argument("--deep-schemes", default=",".join(DEEP), help="comma-separated: the schemes of the deep, robust_deep and mobility_deep parts")
     p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")
     p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])
     p.add_argument("--jobs", type=count, default=max(1, os.cpu_count() or 1), help="joblib: parallel jobs")

@@ -109,8 +109,9 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     assert mobile["mobility_yardsticks"][:2] == ["+experiment=static_best,static_best_hold,tracker,oracle", "scenario=paper_mobile,migration,walk,vehicle"]
     assert "++algo.state=waypoint_time" in mobile["mobility_tabular"]  # the slot in the state, as moving users need
     assert sorted(deep) == ["robust_deep_alpha_0.8", "robust_deep_alpha_1.0", "robust_deep_co_channel"]
-    assert deep["robust_deep_co_channel"] == ["+experiment=igcvis,jutap,vdn", "channel.interference=co_channel", "seed=0", "scenario.seed=0,1,2"]
-    assert pc.parts(args)["deep"][0] == "+experiment=igcvis,vdn"  # --deep-schemes
+    # --deep-schemes: the deep part and the deep robustness and mobility parts
+    assert deep["robust_deep_co_channel"] == ["+experiment=igcvis,vdn", "channel.interference=co_channel", "seed=0", "scenario.seed=0,1,2"]
+    assert pc.parts(args)["deep"][0] == "+experiment=igcvis,vdn" and mobile["mobility_deep"][0] == "+experiment=igcvis,vdn"
     # the generalist is scored zero-shot on the deep part's scenarios
     assert pc.parts(args)["generalist"] == ["+experiment=igcvis_generalist", "seed=0,1,2,3,4", "eval.scenario_seeds=[0,1,2]"]
     with pytest.raises(SystemExit) as e:
