@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 
 from rl_uav.reporting import stats
-from rl_uav.reporting.schemes import BEHAVIOUR
+from rl_uav.reporting.schemes import named_scheme, scheme_rank
 from rl_uav.reporting.tables import metric, paper_name
 
 PRESETS = {(10, "co_channel"): "scale", (10, "inter_cell"): "scale_inter_cell", (20, "co_channel"): "scale20", (20, "inter_cell"): "scale20_inter_cell"}
@@ -54,8 +54,7 @@ def load(roots: list[Path]) -> dict:
             r = json.loads(f.read_text())
             n, interference = int(cfg["scenario"]["num_uavs"]), cfg["channel"]["interference"]
             if (n, interference) in PRESETS and cfg["scenario"]["name"].startswith("scale"):
-                scheme = r["scheme"] + (BEHAVIOUR if r.get("eval_policy", "greedy") != "greedy" else "")
-                groups[(n, interference, scheme, int(r["episodes"]))][r["scenario_seed"]].append(r)
+                groups[(n, interference, named_scheme(r), int(r["episodes"]))][r["scenario_seed"]].append(r)
     return groups
 
 
@@ -89,12 +88,7 @@ def main(argv=None) -> int:
             return float(stats.iqm(np.array([metric(r, "time_avg.total_mbps") for rs in runs.values() for r in rs]))) if runs else np.nan
 
         best_iqm, held_iqm = iqm_of("static_best"), iqm_of("static_best_hold")
-
-        def rank(scheme):  # a scheme's behaviour-policy row right after its greedy one
-            base = scheme.removesuffix(BEHAVIOUR)
-            return ORDER.index(base) if base in ORDER else len(ORDER)
-
-        for scheme, episodes in sorted(here, key=lambda k: (rank(k[0]), k[0], -k[1])):
+        for scheme, episodes in sorted(here, key=lambda k: (scheme_rank(k[0], ORDER), k[0], -k[1])):
             runs = here[(scheme, episodes)]
             strata = [np.array([metric(r, "time_avg.total_mbps") for r in rs]) for _, rs in sorted(runs.items())]
             point, low, high = stats.iqm_interval(strata)

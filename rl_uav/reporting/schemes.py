@@ -56,3 +56,10 @@ def named_scheme(results: dict) -> str:
 
 #: the suffix of a scheme scored with ``eval.policy=behaviour``
 BEHAVIOUR = "/behaviour"
+
+
+def scheme_rank(scheme: str, order: list[str] = ORDER) -> int:
+    """Where a scheme sorts in ``order``: a behaviour-policy row at its greedy one's place
+    (ties broken by name put it right after), unknown schemes last."""
+    base = scheme.removesuffix(BEHAVIOUR)
+    return order.index(base) if base in order else len(order)

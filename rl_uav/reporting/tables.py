@@ -15,7 +15,7 @@ from collections import defaultdict
 import numpy as np
 
 from rl_uav.reporting.runs import RunSet
-from rl_uav.reporting.schemes import BEHAVIOUR, ORDER, PAPER, PAPER_CLAIMS, SCHEMES
+from rl_uav.reporting.schemes import BEHAVIOUR, PAPER, PAPER_CLAIMS, SCHEMES, scheme_rank
 from rl_uav.reporting.stats import iqm_interval, per_task_improvement, probability_of_improvement
 
 # results.json paths (and three derived from the per-user rates and tiers)
@@ -86,8 +86,7 @@ def paper_value(scheme: str, path: str):
 
 def _sort_key(group):
     scheme, setting = group
-    base = scheme.removesuffix(BEHAVIOUR)  # a behaviour-policy row right after its greedy one
-    return (setting, ORDER.index(base) if base in ORDER else len(ORDER), scheme)
+    return (setting, scheme_rank(scheme), scheme)
 
 
 def grouped(runs: RunSet) -> dict[tuple[str, str], list[dict]]:
