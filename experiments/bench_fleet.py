@@ -52,7 +52,7 @@ def one(scheme: str, n: int, episodes: int) -> dict:
     from rl_uav.errors import ConfigError
     from rl_uav.experiment.cli import typed
     from rl_uav.experiment.configs import EvalConfig, TrainConfig, register
-    from rl_uav.experiment.evaluation import eval_rollouts, greedy_evaluation
+    from rl_uav.experiment.evaluation import eval_rollouts, policy_evaluation
     from rl_uav.experiment.loop import train
     from rl_uav.experiment.training import Task
     from rl_uav.learners import LEARNERS
@@ -91,7 +91,7 @@ def one(scheme: str, n: int, episodes: int) -> dict:
         out["train_s_per_episode"] = (time.perf_counter() - t) / max(progress.episodes, 1) if progress.episodes else 0.0
         ev = EvalConfig(fading_draws=8, starts=8)
         t = time.perf_counter()
-        greedy_evaluation(task, learner, ev, 0)
+        policy_evaluation(task, learner, ev, 0)
         dt = time.perf_counter() - t
         out["eval_steps_per_s"] = eval_rollouts(task, ev) * scenario.cfg.horizon / dt
     except ConfigError as e:

@@ -26,7 +26,7 @@ import torch
 from rl_uav.condensation import GraphConfig, condense
 from rl_uav.condensation.exhaustive import exhaustive_best
 from rl_uav.experiment.configs import EvalConfig, TrainConfig
-from rl_uav.experiment.evaluation import greedy_evaluation
+from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.loop import train
 from rl_uav.experiment.training import Task
 from rl_uav.learners import IQL, IQLConfig
@@ -98,7 +98,7 @@ def main():
                 cfg = IQLConfig(eps_decay_episodes=episodes, **VARIANTS[v]).validate()
                 learner = IQL(cfg, task.env_info(), seed=seed)
                 train(learner, task.env(num_envs, seed, **learner.env_options()), tc)
-                traj = torch.tensor(greedy_evaluation(task, learner, ev, seed)["trajectory"])
+                traj = torch.tensor(policy_evaluation(task, learner, ev, seed)["trajectory"])
                 rows.append(score(traj, table, w, best))
             fr = [r[0] for r in rows]
             per_variant[v].append((statistics.median(fr), rows))

@@ -20,7 +20,7 @@ import time
 
 from rl_uav.condensation import GraphConfig
 from rl_uav.experiment.configs import EvalConfig
-from rl_uav.experiment.evaluation import greedy_evaluation
+from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
@@ -56,7 +56,7 @@ def yardsticks(overrides: dict, scenario_seed: int, horizons, graph: str, fading
     out = {}
     for name, (kind, cfg, graph_used) in planners.items():
         task = Task(sc, ch, graph_used)
-        res = greedy_evaluation(task, PLANNERS[kind](cfg, task, 0, utility), ev, 0)["time_avg"]
+        res = policy_evaluation(task, PLANNERS[kind](cfg, task, 0, utility), ev, 0)["time_avg"]
         out[name] = (res["total_mbps"], res["utility"])
     return out
 

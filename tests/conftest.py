@@ -44,11 +44,11 @@ def grid_task():
 def greedy_and_random_utility(task, learner, seed: int) -> tuple[float, float]:
     """Time-averaged utility of the learner's greedy policy and of 32 random legal walks from the same starts."""
     from rl_uav.experiment.configs import EvalConfig
-    from rl_uav.experiment.evaluation import fixed_start, greedy_evaluation
+    from rl_uav.experiment.evaluation import fixed_start, policy_evaluation
     from rl_uav.learners import RandomLegalPolicy
 
     ev = EvalConfig(fading_draws=1)
-    greedy = greedy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
+    greedy = policy_evaluation(task, learner, ev, seed)["time_avg"]["utility"]
     walk_env = task.env(32, seed=seed + 7, fixed_start=fixed_start(task, learner, ev, 32))
     walked = walk_env.rollout(task.scenario.cfg.horizon, policy=RandomLegalPolicy(seed), break_when_any_done=False)["next", "utility"]
     return greedy, float(walked.mean())

@@ -6,7 +6,7 @@ from tensordict import TensorDict
 
 from tests.conftest import assert_targets_stop_at_the_horizon, greedy_and_random_utility
 from rl_uav.experiment.configs import EvalConfig, TrainConfig
-from rl_uav.experiment.evaluation import greedy_evaluation
+from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.loop import train
 from rl_uav.learners import DQN, DQNConfig
 
@@ -115,7 +115,7 @@ def test_dqn_and_gnn_ac_train_on_cuda(task):
     for learner in (DQN(DQNConfig(device="cuda", warmup_slots=1, batch_size=16), task.env_info(), seed=0),
                     GNNAC(GNNACConfig(device="cuda", hidden=8, minibatch_size=20), task.env_info(), seed=0)):
         train(learner, task.env(4, 0, **learner.env_options()), TrainConfig(episodes=8, num_envs=4, progress=False))
-        res = greedy_evaluation(task, learner, EvalConfig(fading_draws=1), 0)
+        res = policy_evaluation(task, learner, EvalConfig(fading_draws=1), 0)
         assert len(res["trajectory"]) == task.scenario.cfg.horizon + 1
 
 

@@ -7,7 +7,7 @@ from tensordict import TensorDict
 from rl_uav.condensation import GraphConfig, condense
 from rl_uav.condensation.graph import neighbour_table
 from rl_uav.experiment.configs import EvalConfig
-from rl_uav.experiment.evaluation import greedy_evaluation
+from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.training import Task
 from rl_uav.learners import IQL, EnvInfo, IQLConfig
 from rl_uav.physics import CandidateGainTable, ChannelConfig, ScenarioConfig, make_scenario, tier_weights
@@ -137,7 +137,7 @@ def test_single_uav_iql_ends_on_the_best_waypoint(scenario_seed):
     task = Task(sc, ch, graph)
     learner = IQL(IQLConfig(eps_decay_episodes=1200), task.env_info(), seed=0)
     train(learner, task.env(16, seed=0), TrainConfig(episodes=1600, num_envs=16, progress=False))
-    traj = greedy_evaluation(task, learner, EvalConfig(fading_draws=1), seed=0)["trajectory"]
+    traj = policy_evaluation(task, learner, EvalConfig(fading_draws=1), seed=0)["trajectory"]
     table = CandidateGainTable(graph.waypoints, sc.users, sc.cfg.altitude_m, ch)
     utility = weighted_utility_mbps(table.uplink(torch.arange(graph.num_waypoints).unsqueeze(-1)).rate_bps, tier_weights(sc.priority, ch))
     best = int(utility.argmax())

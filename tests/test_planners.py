@@ -13,7 +13,7 @@ import torch
 from rl_uav.condensation import GraphConfig, condense
 from rl_uav.condensation.graph import build_graph
 from rl_uav.experiment.configs import EvalConfig
-from rl_uav.experiment.evaluation import greedy_evaluation
+from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.training import Task
 from rl_uav.physics import ChannelConfig, Scenario, ScenarioConfig, make_scenario, tier_weights, uplink_rates, weighted_utility_mbps
 from rl_uav.planners import Oracle, OracleConfig, StaticBest, StaticBestConfig, Tracker, TrackerConfig, without_hop_limit
@@ -99,10 +99,10 @@ def test_the_oracle_bounds_the_tracker_and_static_best_in_every_slot(seed, mobil
     graph, _ = condense(sc, CH, GraphConfig(name="grid", grid_spacing_m=200.0, cache_dir=None))  # 25 waypoints, 225 m hops
     task, free = Task(sc, CH, graph), Task(sc, CH, without_hop_limit(graph))
     ev = EvalConfig(fading_draws=1, starts=3)
-    oracle = greedy_evaluation(free, Oracle(OracleConfig(), free, 0), ev, 0)["per_slot_utility"]
+    oracle = policy_evaluation(free, Oracle(OracleConfig(), free, 0), ev, 0)["per_slot_utility"]
     for planner in (StaticBest(StaticBestConfig(), task, 0), Tracker(TrackerConfig(horizon=1), task, 0),
                     Tracker(TrackerConfig(horizon=3), task, 0), StaticBest(StaticBestConfig(start="deployment"), task, 0)):
-        other = greedy_evaluation(task, planner, ev, 0)["per_slot_utility"]
+        other = policy_evaluation(task, planner, ev, 0)["per_slot_utility"]
         assert all(o >= p - 1e-4 * abs(o) for o, p in zip(oracle, other)), (type(planner).__name__, oracle, other)
 
 
@@ -111,7 +111,7 @@ def test_static_best_flies_the_fewest_hops_to_its_deployment_then_holds():
     graph, _ = condense(sc, CH, GraphConfig(name="grid", grid_spacing_m=150.0, cache_dir=None))  # 49 waypoints
     task = Task(sc, CH, graph)
     planner = StaticBest(StaticBestConfig(), task, 0)
-    res = greedy_evaluation(task, planner, EvalConfig(fading_draws=1, starts=4), 0)
+    res = policy_evaluation(task, planner, EvalConfig(fading_draws=1, starts=4), 0)
     path = torch.tensor(res["trajectory"])  # [T+1, N], from the first fixed start
     target = sorted(planner.deployment.tolist())
     arrived = next(t for t in range(path.shape[0]) if sorted(path[t].tolist()) == target)

@@ -64,7 +64,7 @@ def fixed_start(task, learner, ev, rollouts: int | None = None) -> torch.Tensor:
 
 
 @torch.no_grad()
-def greedy_evaluation(task, learner, ev, seed: int) -> dict:
+def policy_evaluation(task, learner, ev, seed: int) -> dict:
     """Rollouts of the greedy policy (or, with ``eval.policy=behaviour``, of the behaviour
     policy) from the fixed starts, one per fading draw: time-averaged and final-slot metrics."""
     rollouts = eval_rollouts(task, ev)

@@ -22,7 +22,7 @@ from rl_uav.envs import GraphEnv
 from rl_uav.errors import ConfigError
 from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, load_checkpoint, same_run
 from rl_uav.experiment.configs import EvalConfig, LoggerConfig, TrainConfig
-from rl_uav.experiment.evaluation import greedy_evaluation
+from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.loop import train
 from rl_uav.experiment.results import check_finite_results, config_sha256, log_final, write_json_atomic
 from rl_uav.learners import EnvInfo, Learner
@@ -101,7 +101,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     env = task.env(tc.num_envs, seed, resample=task.scenario.cfg.resample == "episode", **learner.env_options())
     progress = train(learner, env, tc, logger, out / CHECKPOINT, print_, resume_state, log)
 
-    evaluation = greedy_evaluation(task, learner, ev, seed)  # a planner plans here
+    evaluation = policy_evaluation(task, learner, ev, seed)  # a planner plans here
     results = {
         "scheme": scheme_of(cfg),
         "config_sha256": config_sha256(cfg),
@@ -123,7 +123,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
         results["zero_shot"] = {}
         for s in ev.scenario_seeds:
             other = Task(make_scenario(replace(task.scenario.cfg, seed=int(s), resample="none")), task.channel, task.graph)
-            scored = greedy_evaluation(other, learner, ev, seed)
+            scored = policy_evaluation(other, learner, ev, seed)
             results["zero_shot"][str(s)] = {k: scored[k] for k in ("time_avg", "final")}
     if hasattr(learner, "summary"):  # a planner: what it found (deployment, its mean-channel U, the search)
         results["planner"] = learner.summary()
