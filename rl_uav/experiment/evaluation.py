@@ -1,4 +1,4 @@
-"""Evaluation: fixed deployments on a scenario, and greedy rollouts of a learner's policy."""
+"""Evaluation: fixed deployments on a scenario, and rollouts of a learner's greedy (or behaviour) policy."""
 
 from __future__ import annotations
 
