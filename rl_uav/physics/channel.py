@@ -204,9 +204,10 @@ def uplink_from_gains(
     tx_w = torch.clamp(p_open_w * serving_mean_gain.pow(-cfg.alpha_ol), max=dbm_to_watt(cfg.p_max_dbm))  # [..., K]
 
     signal = serving_gain * tx_w  # [..., K]
-    total_at_uav = torch.matmul(gain, tx_w.unsqueeze(-1)).squeeze(-1)  # [..., N]
     zeros = signal.new_zeros(*signal.shape[:-1], n)
     users_per_uav = zeros.scatter_add(-1, serving, torch.ones_like(signal))  # [..., N]
+    if cfg.interference in ("inter_cell", "all"):  # (co_channel never needs the total: not computed there)
+        total_at_uav = torch.matmul(gain, tx_w.unsqueeze(-1)).squeeze(-1)  # [..., N]
     if cfg.interference == "inter_cell":
         # users of the same UAV share its band orthogonally: only other cells interfere
         in_cell = zeros.scatter_add(-1, serving, signal)
