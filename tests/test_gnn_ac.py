@@ -48,6 +48,25 @@ def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task
     assert torch.equal(value, value[:, :1].expand_as(value))  # one team value
 
 
+def test_two_uavs_on_one_waypoint_score_alike_unless_the_actor_reads_agent_ids(task):
+    """Why greedy iGCVis can end with its UAVs stacked: the shared actor gives co-located UAVs
+    the same logits, so the same argmax, forever. One-hot agent ids (algo.agent_id) part them."""
+    env = task.env(4, seed=0, user_features=True)
+    x = inputs(rows(env)[:, -1])
+    stacked = [v.clone() for v in x]
+    for i in range(7):  # UAV 1 is where UAV 0 is, with the same moves and links
+        stacked[i][:, 1] = stacked[i][:, 0]
+    for agent_id in (False, True):
+        learner = GNNAC(GNNACConfig(hidden=16, agent_id=agent_id), task.env_info(), seed=0)
+        with torch.no_grad():
+            logits = learner.actor_net.module(*stacked)
+        apart = (logits[:, 0] - logits[:, 1]).abs().amax()
+        if agent_id:
+            assert apart > 1e-4  # (the output layer's gain is 0.01: logits are small at the start)
+        else:
+            assert apart <= 1e-6
+
+
 def plain_forward(gnn, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users):
     """The GNN written the obvious way: the user tower on every row, every waypoint's view
     computed for every UAV and move that looks from it with its links materialised, one

@@ -22,4 +22,5 @@ minibatch_size: 500
 reward_scale: 0.01
 grad_clip: 1.0                    # the actor's gradient norm
 critic_grad_clip: 10.0            # the critic's, on its own
+agent_id: false                   # the actor reads a one-hot of the UAV's index (MAPPO's agent id): co-located UAVs can part
 device: cpu

@@ -69,6 +69,10 @@ class GNNACConfig:
     reward_scale: float = 0.01
     grad_clip: float = 1.0  # the actor's gradient norm
     critic_grad_clip: float = 10.0  # the critic's, clipped on its own
+    # the actor also reads a one-hot of each UAV's index (MAPPO's agent id). The actor is
+    # shared, so without it two UAVs on one waypoint see the same inputs, take the same
+    # greedy move and never part again; with it the network is no longer equivariant in the UAVs
+    agent_id: bool = False
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -133,11 +137,12 @@ class UAVUserGNN(nn.Module):
     symmetric means), invariant to the order of the users.
     """
 
-    def __init__(self, hidden: int, horizon: int, num_waypoints: int):
+    def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0):
         super().__init__()
         h = hidden
         self.hidden, self.horizon, self.num_waypoints, self.scale = h, horizon, num_waypoints, h**-0.5
-        self.uav_in = mlp(3, h, h)  # position, slot
+        self.agent_ids = agent_ids  # N: a one-hot of the UAV's index joins its input (0: none, equivariant)
+        self.uav_in = mlp(3 + agent_ids, h, h)  # position, slot[, agent id]
         self.user_in = mlp(3, h, h)  # position, tier
         self.waypoint_in = mlp(2, h, h)  # position
         self.key, self.value, self.query_w = nn.Linear(h, h), nn.Linear(h, h), nn.Linear(h, h)
@@ -206,7 +211,12 @@ class UAVUserGNN(nn.Module):
         moves = (neighbours, nb_position, nb_gain_db) if candidates else ()
         views, which = self.waypoint_views(keys, values, distinct, snap, waypoint, position, gain_db, *moves)
         here = views[which[..., 0]]  # [B, N, H]: what each UAV sees from where it is
-        uav = self.uav_in(torch.cat([position, slot.float() / self.horizon], -1)) + here
+        own = [position, slot.float() / self.horizon]
+        if self.agent_ids:
+            if n != self.agent_ids:
+                raise ValueError(f"UAVUserGNN: built for {self.agent_ids} agent ids, given {n} UAVs")
+            own.append(torch.eye(n, dtype=position.dtype, device=position.device).expand(b, n, n))
+        uav = self.uav_in(torch.cat(own, -1)) + here
         # UAV -> UAV: mean over the others of a message on [self, other, relative position]; the
         # message's first layer is split, so its self and other parts run once per UAV
         first, rest = self.uav_uav[0], self.uav_uav[1:]
@@ -301,7 +311,8 @@ class GNNAC(ModuleLearner):
         in_keys = [*AGENT_IN, "users"]
         h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
-        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m), h), in_keys=in_keys, out_keys=[("agents", "logits")])
+        ids = info.num_agents if cfg.agent_id else 0  # the actor only: the critic's team value stays invariant
+        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids), h), in_keys=in_keys, out_keys=[("agents", "logits")])
         # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
         self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
