@@ -12,6 +12,7 @@ SCHEMES = {
     "vdn": ("extra: VDN", "vdn", "grid"),
     "qmix": ("extra: QMIX", "vdn", "grid"),
     "igcvis_generalist": ("extra: iGCVis, one policy for any layout", "gnn_ac", "grid"),
+    "igcvis_id": ("extra: iGCVis with agent ids", "gnn_ac", "grid"),
     "optimal": ("extra: optimal static", "static", "optimal"),
     "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
     "iql_grid": ("extra: IQL on grid", "iql", "grid"),
