@@ -34,7 +34,7 @@ PRESETS = {(10, "co_channel"): "scale", (10, "inter_cell"): "scale_inter_cell", 
 REFUSED = ["jutap", "optimal"]  # searches exponential in N: the joint DQN's D^N actions, the exhaustive optimum's C(N_cand, N)
 METRICS = [("final.total_mbps", "final total"), ("time_avg.priority_mbps", "priority"), ("time_avg.outage_fraction", "outage"),
            ("time_avg.jain", "Jain")]
-ORDER = ["ra_qagc", "gc_kmeans", "vdn", "igcvis", "igcvis_id", "static_ra_qagc", "kmeans", "random", "static_best", "static_best_hold", "tracker"]
+ORDER = ["ra_qagc", "gc_kmeans", "vdn", "vdn_id", "igcvis", "igcvis_id", "static_ra_qagc", "kmeans", "random", "static_best", "static_best_hold", "tracker"]
 
 
 def name_of(scheme: str, results: dict) -> str:

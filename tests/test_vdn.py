@@ -31,6 +31,22 @@ def test_the_team_value_is_the_sum_of_the_uavs_values(task):
     torch.testing.assert_close(team, by_hand)
 
 
+def test_two_uavs_on_one_waypoint_have_the_same_values_unless_they_read_agent_ids(task):
+    """The shared Q network gives co-located UAVs the same values, so the same greedy move;
+    one-hot agent ids (algo.agent_id) let it tell them apart."""
+    env = task.env(4, seed=0, user_features=True)
+    with torch.no_grad():
+        td = env.rollout(3, break_when_any_done=False)[:, -1]
+    for key in [("agents", k) for k in ("position", "slot", "action_mask", "user_gain_db", "neighbour_position", "neighbour_gain_db")]:
+        td.get(key)[:, 1] = td.get(key)[:, 0]  # UAV 1 is where UAV 0 is, with the same moves and links
+    for agent_id in (False, True):
+        learner = VDN(VDNConfig(hidden=16, agent_id=agent_id), task.env_info(), seed=0)
+        with torch.no_grad():
+            values = learner.value_net(td.clone()).get(("agents", "action_value"))
+        apart = (values[:, 0] - values[:, 1]).abs().amax()
+        assert (apart > 1e-4) if agent_id else (apart <= 1e-6)
+
+
 def test_qmix_team_value_rises_with_every_uavs_value_and_depends_on_the_state(task):
     learner = VDN(VDNConfig(hidden=16, mixer="qmix"), task.env_info(), seed=0)
     env = task.env(8, seed=0, **learner.env_options())

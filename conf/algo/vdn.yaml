@@ -25,4 +25,5 @@ reward_scale: 0.01
 grad_clip: 10.0
 mixer: vdn               # vdn: the sum of the UAVs' values; qmix: QMIX's monotonic mixing of the global state
 mixing_embed_dim: 32     # QMIX's mixing layer width
+agent_id: false          # each UAV also sees a one-hot of its index (MAPPO's agent id): co-located UAVs can part
 device: cpu

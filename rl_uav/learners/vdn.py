@@ -60,6 +60,9 @@ class VDNConfig:
     grad_clip: float = 10.0
     mixer: str = "vdn"  # vdn: the sum of the UAVs' values; qmix: a monotonic mixing network of the global state
     mixing_embed_dim: int = 32  # QMIX's mixing layer width
+    # each UAV also sees a one-hot of its index (MAPPO's agent id). The Q network is shared, so
+    # without it two UAVs on one waypoint have the same values, the same greedy move, and never part
+    agent_id: bool = False
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> VDNConfig:
@@ -72,13 +75,14 @@ class VDNConfig:
 class LocalObservation(nn.Module):
     """Each UAV's features ``[*B, N, F]`` from the group's observations."""
 
-    def __init__(self, horizon: int):
+    def __init__(self, horizon: int, agent_ids: int = 0):
         super().__init__()
         self.horizon = horizon
+        self.agent_ids = agent_ids  # N: a one-hot of the UAV's index is appended (0: none)
 
     @staticmethod
-    def size(num_agents: int, max_degree: int, num_users: int) -> int:
-        return 3 + num_users + 2 * (num_agents - 1) + max_degree * MOVE_FEATURES
+    def size(num_agents: int, max_degree: int, num_users: int, agent_id: bool = False) -> int:
+        return 3 + num_users + 2 * (num_agents - 1) + max_degree * MOVE_FEATURES + (num_agents if agent_id else 0)
 
     def forward(self, position, slot, mask, gain_db, nb_position, nb_gain_db):
         n = position.shape[-2]
@@ -86,8 +90,13 @@ class LocalObservation(nn.Module):
         others = rel[..., ~torch.eye(n, dtype=torch.bool, device=position.device), :].view(*rel.shape[:-3], n, n - 1, 2)
         order = others.norm(dim=-1).argsort(-1)  # nearest first: the same features whatever the UAVs' numbering
         others = others.gather(-2, order.unsqueeze(-1).expand_as(others))
-        return torch.cat([position, slot.float() / self.horizon, gain_feature(gain_db), others.flatten(-2),
-                          move_features(position, gain_db, nb_position, nb_gain_db, mask).flatten(-2)], -1)
+        parts = [position, slot.float() / self.horizon, gain_feature(gain_db), others.flatten(-2),
+                 move_features(position, gain_db, nb_position, nb_gain_db, mask).flatten(-2)]
+        if self.agent_ids:
+            if n != self.agent_ids:
+                raise ValueError(f"LocalObservation: built for {self.agent_ids} agent ids, given {n} UAVs")
+            parts.append(torch.eye(n, dtype=position.dtype, device=position.device).expand(*position.shape[:-2], n, n))
+        return torch.cat(parts, -1)
 
 
 class StateMixer(nn.Module):
@@ -118,8 +127,9 @@ class VDN(ReplayLearner):
         torch.manual_seed(seed)  # network initialisation
         n, d = info.num_agents, info.max_degree
         spec = Categorical(d)  # one agent's move (the modules read the agents' batch dims from the data)
-        self.features = TensorDictModule(LocalObservation(info.horizon), in_keys=OBS_KEYS, out_keys=[("agents", "vdn_features")])
-        n_in = LocalObservation.size(n, d, info.num_users)
+        self.features = TensorDictModule(LocalObservation(info.horizon, n if cfg.agent_id else 0), in_keys=OBS_KEYS,
+                                         out_keys=[("agents", "vdn_features")])
+        n_in = LocalObservation.size(n, d, info.num_users, cfg.agent_id)
         self.q_net = TensorDictSequential(
             TensorDictModule(MLP(in_features=n_in, out_features=d, num_cells=[cfg.hidden] * cfg.layers, activation_class=nn.ReLU),
                              in_keys=[("agents", "vdn_features")], out_keys=[("agents", "action_value")]),

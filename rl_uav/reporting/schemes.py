@@ -11,6 +11,7 @@ SCHEMES = {
     "jutap": ("JUTAP", "dqn", "grid"),
     "vdn": ("extra: VDN", "vdn", "grid"),
     "qmix": ("extra: QMIX", "vdn", "grid"),
+    "vdn_id": ("extra: VDN with agent ids", "vdn", "grid"),
     "igcvis_generalist": ("extra: iGCVis, one policy for any layout", "gnn_ac", "grid"),
     "igcvis_id": ("extra: iGCVis with agent ids", "gnn_ac", "grid"),
     "optimal": ("extra: optimal static", "static", "optimal"),
