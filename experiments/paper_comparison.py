@@ -36,8 +36,8 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   ``scale20``, each under co_channel and inter_cell) over ``--scale-scenario-seeds``:
   ``_static`` (random, K-means, the annealed deployment, static_best and its hold), ``_tracker``
   (the tracker one slot ahead), ``_iql``
-  (RA-QAGC and GC-K-means over ``--scale-seeds``), ``_vdn`` and ``_gnn_ac`` (over
-  ``--scale-deep-seeds``); ``experiments/scale_table.py`` tabulates them. ``--scale-budget E``
+  (RA-QAGC and GC-K-means over ``--scale-seeds``), ``_vdn`` and ``_gnn_ac`` (each with and without
+  agent ids, over ``--scale-deep-seeds``); ``experiments/scale_table.py`` tabulates them. ``--scale-budget E``
   gives every learner of the N = 10 parts E episodes (and its exploration schedule E), as the
   N = 20 parts give 1000: the same budget for the deep learners and IQL where 5000 episodes of
   the deep ones do not fit; ``--scale-interference`` runs one setting of the two.
@@ -93,7 +93,8 @@ SCALE_STATIC = ["random", "kmeans", "static_ra_qagc", "static_best", "static_bes
 # the tracker one slot ahead: its default 10-slot plan scores B x 10 x M deployments per UAV and
 # round (about 2 s per UAV at N = 10, hours per run); one slot ahead it scores each UAV's D moves
 SCALE_TRACKER = ["+experiment=tracker", "++algo.horizon=1"]
-SCALE_LEARNERS = {"iql": ["ra_qagc", "gc_kmeans"], "vdn": ["vdn"], "gnn_ac": ["igcvis"]}
+# the shared-network learners with and without agent ids (at scale their greedy UAVs stack up without)
+SCALE_LEARNERS = {"iql": ["ra_qagc", "gc_kmeans"], "vdn": ["vdn", "vdn_id"], "gnn_ac": ["igcvis", "igcvis_id"]}
 SCALE_REFUSED = ["jutap"]  # the joint DQN: D^N actions (experiments/scale_table.py prints its one-line refusal)
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
 

@@ -127,7 +127,7 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     # N = 10 on a budget of its own: every learner and its schedule, one interference setting
     _, args = paper_comparison_parts(1, 3, scale_budget=800, scale_interference="co_channel")
     budget = pc.parts(args)
-    assert budget["scale_vdn"] == ["+experiment=vdn", "+preset=scale", "scenario.seed=0,1,2", "train.episodes=800", "++algo.eps_decay_episodes=800", "seed=0"]
+    assert budget["scale_vdn"] == ["+experiment=vdn,vdn_id", "+preset=scale", "scenario.seed=0,1,2", "train.episodes=800", "++algo.eps_decay_episodes=800", "seed=0"]
     assert budget["scale_iql"][-2:] == ["++algo.eps_decay_episodes=800", "seed=0"] and budget["scale_gnn_ac"][-2] == "++algo.anneal_episodes=800"
     assert budget["scale20_vdn"][1] == "+preset=scale20" and budget["scale20_vdn"][3] == "train.episodes=1000"  # N = 20 keeps its 1000
     assert "static_best" in table["scale20_static"][0] and table["scale20_tracker"][:2] == ["+experiment=tracker", "++algo.horizon=1"]
