@@ -13,8 +13,10 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   (its position, its gains and distances to every user). It does not depend on who
   is looking, so it is computed once per distinct (snapshot, waypoint) of the batch
   and gathered: the per-link work is a few hundred waypoints x K, not B x N x D x K.
-* **UAVs**: an embedding of the position and the slot plus the view from the waypoint
-  the UAV is at, then a mean over the other UAVs of a message on the relative position.
+* **UAVs**: an embedding of the position and the slot (and, with ``algo.agent_id``, a
+  one-hot of the UAV's index: the actor's only input that is not equivariant in the UAVs)
+  plus the view from the waypoint the UAV is at, then a mean over the other UAVs of a
+  message on the relative position.
 * **Actor** (shared, decentralised): every legal next waypoint of a UAV is scored
   from [the UAV, the waypoint's view, that view minus the view from where the UAV is
   (the relative gain of the move), the other UAVs' mean, the move vector scaled so the
@@ -134,7 +136,7 @@ class UAVUserGNN(nn.Module):
     Attention over users: score = <query, key_k> / sqrt(H) + f(edge_k), edge_k = (gain
     feature, distance) of that link, f linear; the message is the weighted values plus a
     projection of the weighted edge features. Equivariant in the UAVs (shared weights,
-    symmetric means), invariant to the order of the users.
+    symmetric means) unless ``agent_ids`` is set, invariant to the order of the users.
     """
 
     def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0):

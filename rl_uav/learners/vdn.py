@@ -12,7 +12,8 @@ What each UAV's (shared) network sees, ``LocalObservation``: its position and th
 its mean-channel gain feature to every user, the other UAVs' positions relative to it
 (nearest first), and for each of its moves the ``features.move_features`` (gain change,
 users it would newly serve beyond what the others give them now, the move vector,
-legality). It observes the slot, so the horizon is terminal.
+legality), and with ``algo.agent_id`` a one-hot of its own index. It observes the slot, so
+the horizon is terminal.
 
 Built from TorchRL's pieces: ``QValueModule`` with the per-agent mask inside the network
 (the target's max is over legal moves only), ``EGreedyModule`` over legal moves,
