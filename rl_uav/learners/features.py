@@ -40,3 +40,12 @@ def move_features(position, gain_db, nb_position, nb_gain_db, mask) -> torch.Ten
 
 def gain_feature(gain_db: torch.Tensor) -> torch.Tensor:
     return (gain_db + 100.0) / 10.0  # ~[-1, 2] for gains of -110..-80 dB
+
+
+def agent_ids(position: torch.Tensor, expected: int) -> torch.Tensor:
+    """A one-hot of each UAV's index ``[*B, N, N]`` (MAPPO's agent id), for a network built for
+    ``expected`` UAVs: it breaks the symmetry of a shared network between co-located UAVs."""
+    n = position.shape[-2]
+    if n != expected:
+        raise ValueError(f"agent ids: the network was built for {expected} UAVs, given {n}")
+    return torch.eye(n, dtype=position.dtype, device=position.device).expand(*position.shape[:-2], n, n)

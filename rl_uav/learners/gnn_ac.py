@@ -46,6 +46,7 @@ from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
+from rl_uav.learners.features import agent_ids
 
 AGENT_IN = [
     ("agents", k)
@@ -215,9 +216,7 @@ class UAVUserGNN(nn.Module):
         here = views[which[..., 0]]  # [B, N, H]: what each UAV sees from where it is
         own = [position, slot.float() / self.horizon]
         if self.agent_ids:
-            if n != self.agent_ids:
-                raise ValueError(f"UAVUserGNN: built for {self.agent_ids} agent ids, given {n} UAVs")
-            own.append(torch.eye(n, dtype=position.dtype, device=position.device).expand(b, n, n))
+            own.append(agent_ids(position, self.agent_ids))
         uav = self.uav_in(torch.cat(own, -1)) + here
         # UAV -> UAV: mean over the others of a message on [self, other, relative position]; the
         # message's first layer is split, so its self and other parts run once per UAV

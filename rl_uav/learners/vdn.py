@@ -34,7 +34,7 @@ from torch import nn
 from rl_uav.errors import check_choice, check_range
 from rl_uav.learners.base import EnvInfo, on_device
 from rl_uav.learners.replay import ReplayLearner, check_replay_fields
-from rl_uav.learners.features import MOVE_FEATURES, gain_feature, move_features
+from rl_uav.learners.features import MOVE_FEATURES, agent_ids, gain_feature, move_features
 
 OBS_KEYS = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask"), ("agents", "user_gain_db"),
             ("agents", "neighbour_position"), ("agents", "neighbour_gain_db")]
@@ -94,9 +94,7 @@ class LocalObservation(nn.Module):
         parts = [position, slot.float() / self.horizon, gain_feature(gain_db), others.flatten(-2),
                  move_features(position, gain_db, nb_position, nb_gain_db, mask).flatten(-2)]
         if self.agent_ids:
-            if n != self.agent_ids:
-                raise ValueError(f"LocalObservation: built for {self.agent_ids} agent ids, given {n} UAVs")
-            parts.append(torch.eye(n, dtype=position.dtype, device=position.device).expand(*position.shape[:-2], n, n))
+            parts.append(agent_ids(position, self.agent_ids))
         return torch.cat(parts, -1)
 
 
