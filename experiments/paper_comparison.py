@@ -27,6 +27,9 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   (each part changes one setting from its default; the default is the ``main`` part);
 - ``robust_deep_<name>``: the deep schemes under the channel settings of ``robust_<name>``
   over ``--robust-deep-seeds`` x ``--scenario-seeds``;
+- ``robust_yardsticks_<name>``: static_best, its hold from slot 0 and the tracker under the same
+  channel settings, over ``--robust-scenario-seeds`` (``--yardstick-seeds`` evaluation seeds), so
+  every learner there stands beside the yardsticks as in the ``main`` part;
 - ``mobility_<kind>``: moving users, on every mobility preset (``MOBILE``: the paper's Fig. 6
   cycle, migrating crowds, walkers, vehicles) over ``--mobility-seeds`` x ``--scenario-seeds``:
   ``mobility_yardsticks`` (static_best, its hold from slot 0, the tracker, the oracle),
@@ -68,6 +71,8 @@ ROBUST = {
 # borrows them, and says so)
 ROBUST_DEEP = {name.replace("robust_", "robust_deep_"): setting for name, setting in ROBUST.items()
                if setting[0].startswith("channel.")}
+# the yardsticks under the same channel settings: every learner there is judged beside them too
+ROBUST_YARDSTICKS = {name.replace("robust_deep_", "robust_yardsticks_"): setting for name, setting in ROBUST_DEEP.items()}
 MOBILE = ["paper_mobile", "migration", "walk", "vehicle"]  # conf/scenario/<preset>.yaml
 YARDSTICKS = ["static_best", "static_best_hold", "tracker", "oracle"]
 TABULAR = ["ra_qagc", "gc_kmeans", "gc_snrp", "iql_grid"]
@@ -147,6 +152,8 @@ def parts(args) -> dict[str, list[str]]:
         out[name] = [f"+experiment={','.join(CLAIMED)}", *setting, *robust_seeds]
     for name, setting in ROBUST_DEEP.items():
         out[name] = [f"+experiment={args.deep_schemes}", *setting, f"seed={seeds(args.robust_deep_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
+    for name, setting in ROBUST_YARDSTICKS.items():
+        out[name] = [out["yardsticks"][0], *setting, f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     return out
 
 
@@ -176,7 +183,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
-        ["main", "yardsticks", "deep", "generalist", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
+        ["main", "yardsticks", "deep", "generalist", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, *ROBUST_YARDSTICKS, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
          *(f"{size}_{kind}" for size in SCALE for kind in ["static", "tracker", *SCALE_LEARNERS])]))
     # the defaults follow the README's power table (experiments/power_table.py): with the measured
     # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5

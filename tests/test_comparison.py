@@ -120,6 +120,10 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     table = pc.parts(args)
     assert table["yardsticks"] == ["+experiment=static_best,static_best_hold,tracker", "seed=0", "scenario.seed=0,1,2,3,4,5,6,7,8,9"]
     assert table["robust_alpha_0.8"][-1] == "scenario.seed=0,1,2"  # the robustness parts' own scenario count
+    # the yardsticks under each channel setting, on the robustness parts' scenarios
+    assert sorted(n for n in table if n.startswith("robust_yardsticks_")) == ["robust_yardsticks_alpha_0.8", "robust_yardsticks_alpha_1.0",
+                                                                             "robust_yardsticks_co_channel"]
+    assert table["robust_yardsticks_alpha_1.0"] == ["+experiment=static_best,static_best_hold,tracker", "channel.alpha_ol=1.0", "seed=0", "scenario.seed=0,1,2"]
     # at scale: N = 10 at the full budget, N = 20 at 1000 episodes with every learner's schedule shortened to match
     assert table["scale_iql"] == ["+experiment=ra_qagc,gc_kmeans", "+preset=scale,scale_inter_cell", "scenario.seed=0,1,2", "seed=0,1,2"]
     assert table["scale20_gnn_ac"][-3:] == ["train.episodes=1000", "++algo.anneal_episodes=1000", "seed=0"]
