@@ -75,6 +75,7 @@ ROBUST_DEEP = {name.replace("robust_", "robust_deep_"): setting for name, settin
 ROBUST_YARDSTICKS = {name.replace("robust_deep_", "robust_yardsticks_"): setting for name, setting in ROBUST_DEEP.items()}
 MOBILE = ["paper_mobile", "migration", "walk", "vehicle"]  # conf/scenario/<preset>.yaml
 YARDSTICKS = ["static_best", "static_best_hold", "tracker", "oracle"]
+STATIC_USER_YARDSTICKS = YARDSTICKS[:3]  # the oracle (the best deployment of every slot) is run with moving users only
 TABULAR = ["ra_qagc", "gc_kmeans", "gc_snrp", "iql_grid"]
 STATIC = ["kmeans", "random", "static_ra_qagc"]
 # the fleet at scale (conf/preset/): N = 10 (K = 1000) and N = 20 (K = 2000), each under co_channel
@@ -121,7 +122,7 @@ def parts(args) -> dict[str, list[str]]:
     robust_seeds = [f"seed={seeds(args.robust_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     out = {
         "main": [f"+experiment={','.join(CHEAP)}", *main_seeds],
-        "yardsticks": ["+experiment=static_best,static_best_hold,tracker", f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"],
+        "yardsticks": [f"+experiment={','.join(STATIC_USER_YARDSTICKS)}", f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.scenario_seeds)}"],
         "deep": [f"+experiment={args.deep_schemes}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
         "deep_ra_qagc": ["+experiment=igcvis_ra_qagc", f"seed={seeds(args.ablation_seeds)}", "scenario.seed=0"],
         # one policy for any layout: trained on a fresh layout every episode, scored zero-shot on the
@@ -153,7 +154,7 @@ def parts(args) -> dict[str, list[str]]:
     for name, setting in ROBUST_DEEP.items():
         out[name] = [f"+experiment={args.deep_schemes}", *setting, f"seed={seeds(args.robust_deep_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     for name, setting in ROBUST_YARDSTICKS.items():
-        out[name] = [out["yardsticks"][0], *setting, f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
+        out[name] = [f"+experiment={','.join(STATIC_USER_YARDSTICKS)}", *setting, f"seed={seeds(args.yardstick_seeds)}", f"scenario.seed={seeds(args.robust_scenario_seeds)}"]
     return out
 
 
