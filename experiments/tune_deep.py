@@ -3,6 +3,7 @@
     python experiments/tune_deep.py --out /tmp/tune [--jobs 2] [--schemes igcvis,jutap,vdn]
     python experiments/tune_deep.py --out /tmp/tune --cells jutap_n3,vdn_n3     # only these cells
     python experiments/tune_deep.py --out /tmp/tune --table-only     # the table of what has finished
+    python experiments/tune_deep.py --out /tmp/tune --cells vdn,vdn_id --grid   # 9 runs per cell, to settle a near tie
 
 Every cell (a scheme and one setting of its hyperparameters, ``CELLS``) is trained on
 the held-out scenario seeds 100, 101, 102, each with its own learning seed (0, 1, 2):
@@ -14,7 +15,9 @@ time with one thread each. The table: per cell the interquartile mean (whole-run
 the report) of the time-averaged total throughput over its runs, its worst run, and its
 mean training time; the chosen cell is the best IQM of each scheme among its cells with
 every run finished, unless it beats the default (the scheme's first cell) by no more than
-``MARGIN`` (1 %): a tie keeps the default.
+``MARGIN`` (1 %): a tie keeps the default. ``--grid`` trains every held-out scenario with
+every learning seed (3 x 3 = 9 runs per cell, the 3 runs above among them) and chooses on
+those; it is for cells whose 3-run IQMs are too close to tell apart.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ CELLS = {
     "static_best": {"static_best": []},
 }
 RUNS = [(100, 0), (101, 1), (102, 2)]  # (held-out scenario seed, learning seed)
+GRID = [(s, l) for s in (100, 101, 102) for l in (0, 1, 2)]  # --grid: every scenario with every learning seed
 # a cell replaces its scheme's default only when its IQM is higher by more than this fraction:
 # three runs per cell resolve a few per cent at best, so a smaller lead is a tie, and a tie keeps
 # the default (every earlier choice cleared it: 2 epochs for igcvis by 7 %, lr 1e-3 for vdn by 1.1 %)
@@ -72,21 +76,21 @@ def iqm(x: list[float]) -> float:
     return float(stats.iqm(np.asarray(x))) if x else float("nan")
 
 
-def table(out: Path, schemes: list[str]) -> str:
+def table(out: Path, schemes: list[str], runs: list[tuple[int, int]] = RUNS) -> str:
     lines = ["| scheme | cell | overrides | runs | IQM time-avg total [Mbps] | worst run | mean training [s] | chosen |",
              "|---|---|---|---|---|---|---|---|"]
     for scheme in schemes:
         rows = []
         for cell, overrides in CELLS[scheme].items():
-            res = [json.loads(p.read_text()) for s, l in RUNS if (p := job_dir(out, cell, s, l) / "results.json").is_file()]
+            res = [json.loads(p.read_text()) for s, l in runs if (p := job_dir(out, cell, s, l) / "results.json").is_file()]
             totals = [r["time_avg"]["total_mbps"] for r in res]
             rows.append((cell, overrides, totals, np.mean([r.get("train_seconds", 0.0) for r in res]) if res else float("nan")))
         # only a cell with every run can be chosen (an IQM of fewer runs is not comparable), and
         # another cell replaces the default (the first) only when it beats it by over MARGIN
-        complete = [r for r in rows if len(r[2]) == len(RUNS)]
+        complete = [r for r in rows if len(r[2]) == len(runs)]
         best = max(complete, key=lambda r: iqm(r[2]))[0] if complete else None
         by_cell, default = {r[0]: r[2] for r in rows}, rows[0][0]
-        if best is not None and len(by_cell[default]) == len(RUNS) and iqm(by_cell[best]) <= (1 + MARGIN) * iqm(by_cell[default]):
+        if best is not None and len(by_cell[default]) == len(runs) and iqm(by_cell[best]) <= (1 + MARGIN) * iqm(by_cell[default]):
             best = default
         for cell, overrides, totals, secs in rows:
             worst = f"{min(totals):.1f}" if totals else ""
@@ -102,25 +106,26 @@ def main(argv=None) -> int:
     p.add_argument("--cells", default=None, help="comma-separated cells to run (default: every cell of the schemes); the table shows what has finished")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--table-only", action="store_true")
+    p.add_argument("--grid", action="store_true", help="every held-out scenario with every learning seed (9 runs per cell, not 3)")
     p.add_argument("extra", nargs="*", help="more overrides for every job")
     args = p.parse_args(argv)
     schemes = args.schemes.split(",")
     unknown = [s for s in schemes if s not in CELLS]
     if unknown:
         p.error(f"--schemes: unknown {', '.join(unknown)}; choose from {', '.join(CELLS)}")
-    failed = 0
+    failed, runs = 0, GRID if args.grid else RUNS
     if not args.table_only:
         cells = args.cells.split(",") if args.cells else None
         known = {c for s in schemes for c in CELLS[s]}
         if cells and set(cells) - known:
             p.error(f"--cells: unknown {', '.join(sorted(set(cells) - known))}; the schemes' cells are {', '.join(sorted(known))}")
-        jobs = [(s, c, o, sc, l) for s in schemes for c, o in CELLS[s].items() for sc, l in RUNS if cells is None or c in cells]
+        jobs = [(s, c, o, sc, l) for s in schemes for c, o in CELLS[s].items() for sc, l in runs if cells is None or c in cells]
         with ThreadPoolExecutor(args.jobs) as pool:
             failed = sum(1 for rc in pool.map(lambda j: run_job(*j, args.out, args.extra), jobs) if rc != 0)
-    text = table(args.out, schemes)
+    text = table(args.out, schemes, runs)
     print(text)
     (args.out / "tuning.md").parent.mkdir(parents=True, exist_ok=True)
-    (args.out / "tuning.md").write_text(text + "\n")
+    (args.out / ("tuning_grid.md" if args.grid else "tuning.md")).write_text(text + "\n")
     return 1 if failed else 0
 
 

@@ -155,3 +155,38 @@ def test_a_part_that_sets_algo_keys_over_several_schemes_runs(part, tmp_path, ru
     for job in ("0", "1"):
         cfg = yaml.safe_load((tmp_path / job / ".hydra" / "config.yaml").read_text())
         assert str(cfg["algo"][key.split(".", 1)[1]]) == value  # the setting reached every scheme's job
+
+
+def tune_deep_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("tune_deep", ROOT / "experiments" / "tune_deep.py")
+    td = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(td)
+    return td
+
+
+def test_the_tuning_sweep_keeps_the_default_on_a_tie_and_chooses_on_the_runs_it_is_given(tmp_path):
+    td = tune_deep_module()
+
+    def finish(cell, totals, runs):
+        for (s, l), total in zip(runs, totals):
+            d = td.job_dir(tmp_path, cell, s, l)
+            d.mkdir(parents=True)
+            (d / "results.json").write_text(json.dumps({"time_avg": {"total_mbps": total}, "train_seconds": 1.0}))
+
+    def chosen(runs):
+        rows = [line.split(" | ") for line in td.table(tmp_path, ["vdn"], runs).splitlines()[2:]]
+        return [r[1] for r in rows if r[-1].strip(" |") == "yes"]
+
+    # 3 runs each: vdn_id leads by 1.4 % (past the 1 % margin)
+    finish("vdn", [70.0, 71.1, 72.0], td.RUNS)
+    finish("vdn_id", [71.0, 72.1, 73.0], td.RUNS)
+    assert chosen(td.RUNS) == ["vdn_id"]
+    # the grid chooses only among cells with all 9 runs: none yet, so no choice
+    assert chosen(td.GRID) == []
+    rest = [r for r in td.GRID if r not in td.RUNS]
+    finish("vdn", [70.0, 71.0, 72.0, 70.5, 71.5, 72.5], rest)
+    finish("vdn_id", [70.2, 71.2, 72.2, 70.6, 71.6, 72.1], rest)  # now within 1 % of the default
+    assert chosen(td.GRID) == ["vdn"]
+    assert len(td.GRID) == 9 and set(td.RUNS) <= set(td.GRID)
