@@ -271,3 +271,37 @@ def test_resample_is_refused_for_moving_users_in_one_line():
 
     with pytest.raises(ConfigError, match="scenario.resample is episode"):
         ScenarioConfig(resample="episode", mobility="migration", user_speed_mps=10.0).validate()
+
+
+def test_the_evaluation_rollout_equals_torchrl_rollout_on_the_keys_it_keeps(grid_task):
+    """``lean_rollout`` drops the observations slot by slot; it must make the same draws
+    (the fading stream and a policy sampling from the global stream) and give the same
+    slot metrics and waypoints as ``env.rollout``."""
+    from tensordict.nn import TensorDictModuleBase
+
+    from rl_uav.experiment.evaluation import EVAL_KEYS, lean_rollout
+    from rl_uav.experiment.training import Task
+    from rl_uav.learners.base import random_legal
+    from rl_uav.physics import ChannelConfig
+
+    class GlobalStreamPolicy(TensorDictModuleBase):
+        in_keys, out_keys = [("agents", "action_mask")], [("agents", "action")]
+
+        def forward(self, td):
+            td.set(("agents", "action"), random_legal(td.get(("agents", "action_mask")), None))
+            return td
+
+    faded = Task(grid_task.scenario, ChannelConfig(), grid_task.graph)  # Rayleigh: the env draws every slot
+    runs = []
+    for lean in (False, True):
+        env = faded.env(3, seed=11, user_features=True)
+        torch.manual_seed(5)
+        steps = faded.scenario.cfg.horizon
+        td = lean_rollout(env, GlobalStreamPolicy(), steps) if lean else env.rollout(steps, GlobalStreamPolicy(), break_when_any_done=False)
+        runs.append(td)
+    full, lean = runs
+    assert set(lean.keys(True, True)) == set(EVAL_KEYS) and lean.batch_size == full.batch_size == (3, steps)
+    assert ("agents", "neighbour_gain_db") in full.keys(True, True)
+    for key in EVAL_KEYS:
+        assert torch.equal(lean.get(key), full.get(key)), key
+    assert full["next", "agents", "waypoint"][:, 1:].ne(full["next", "agents", "waypoint"][:, :1]).any()  # the UAVs moved

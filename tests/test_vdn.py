@@ -151,3 +151,30 @@ def test_vdn_reaches_the_joint_optimum_of_a_two_uav_toy(tmp_path):
         out = toy.env(16, 100, **learner.env_options()).rollout(8, learner.as_module(explore=False), break_when_any_done=False)
     final = out["next", "agents", "waypoint"][:, -1].sort(-1).values
     assert (final == best).all(-1).sum() >= 14, final.tolist()
+
+
+def test_a_finished_run_scored_again_leaves_its_replay_buffer_on_disk_and_acts_the_same(task):
+    """Resumed with nothing left to train, a replay learner loads its networks but not its
+    buffer (what makes a rescore at N = 20 fit in memory); with episodes left it loads both."""
+    from rl_uav.experiment.checkpoints import global_rng_state
+    from rl_uav.experiment.configs import EvalConfig
+    from rl_uav.experiment.evaluation import policy_evaluation
+
+    def vdn():
+        return VDN(VDNConfig(warmup_slots=2, batch_size=16, buffer_size=400), task.env_info(), 0)
+
+    trained = vdn()
+    env = task.env(4, 0, **trained.env_options())
+    progress = train(trained, env, TrainConfig(episodes=8, num_envs=4, progress=False))
+    state = {"learner": trained.state_dict(), "env_rng": env.rng.get_state(), "global_rng": global_rng_state(),
+             "episodes": progress.episodes, "train_seconds": 0.0}
+    assert len(trained.buffer) > 0
+    ev = EvalConfig(fading_draws=2, starts=2)
+    scored = vdn()
+    train(scored, task.env(4, 0, **scored.env_options()), TrainConfig(episodes=8, num_envs=4, progress=False), resume_state=state)
+    assert len(scored.buffer) == 0
+    assert policy_evaluation(task, scored, ev, 3) == policy_evaluation(task, trained, ev, 3)
+    continued = vdn()
+    train(continued, task.env(4, 0, **continued.env_options()), TrainConfig(episodes=8, num_envs=4, progress=False),
+          resume_state={**state, "episodes": 4})  # as if stopped half way: training goes on, from the stored buffer
+    assert len(continued.buffer) >= len(trained.buffer)

@@ -63,6 +63,32 @@ def fixed_start(task, learner, ev, rollouts: int | None = None) -> torch.Tensor:
     return starts[torch.arange(rollouts) % ev.starts]
 
 
+#: what evaluation reads of a rollout: the slot metrics and where the UAVs are
+EVAL_KEYS = [("agents", "waypoint"), ("next", "agents", "waypoint"), ("next", "total_mbps"), ("next", "priority_mbps"),
+             ("next", "outage_fraction"), ("next", "utility"), ("next", "per_user_mbps")]
+
+
+def lean_rollout(env, policy, steps: int, keys=EVAL_KEYS):
+    """``env.rollout(steps, policy, break_when_any_done=False)`` keeping only ``keys`` of each slot.
+
+    The same calls in the same order as TorchRL's rollout (reset, then per slot the policy
+    and ``step_and_maybe_reset``, a plain ``step`` on the last), so the same random draws
+    and the same values; but the observations are dropped slot by slot instead of stacked.
+    A learner that sees the users observes [R, N, D, K] gains per slot: at N = 20 and
+    K = 2000 a full rollout of 32 draws over 50 slots held about 5 GB, twice that while
+    it was stacked."""
+    td = env.reset()
+    kept = []
+    for t in range(steps):
+        td.update(policy(td))
+        if t == steps - 1:
+            stepped = env.step(td)
+        else:
+            stepped, td = env.step_and_maybe_reset(td)
+        kept.append(stepped.select(*keys))
+    return torch.stack(kept, len(env.batch_size))
+
+
 @torch.no_grad()
 def policy_evaluation(task, learner, ev, seed: int) -> dict:
     """Rollouts of the greedy policy (or, with ``eval.policy=behaviour``, of the behaviour
@@ -72,13 +98,13 @@ def policy_evaluation(task, learner, ev, seed: int) -> dict:
     options = {k: v for k, v in learner.env_options().items() if k not in ("reward", "reward_channel")}
     env = task.env(rollouts, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev, rollouts), **options)
     if ev.policy == "greedy":
-        td = env.rollout(env.horizon, policy=learner.as_module(explore=False), break_when_any_done=False)
+        td = lean_rollout(env, learner.as_module(explore=False), env.horizon)
     else:  # sampled moves (as the collector samples them in training), from a stream of their own
         from torchrl.envs.utils import ExplorationType, set_exploration_type
 
         with torch.random.fork_rng(devices=[]), set_exploration_type(ExplorationType.RANDOM):
             torch.manual_seed(seed + 2_000_003)  # seeded by the run; the process's stream is left as it was
-            td = env.rollout(env.horizon, policy=learner.as_module(explore=True), break_when_any_done=False)
+            td = lean_rollout(env, learner.as_module(explore=True), env.horizon)
     nxt = td.get("next")
     per_user = nxt.get("per_user_mbps")  # [D, T, K]
     per_slot = {k: nxt.get(k).squeeze(-1) for k in ("total_mbps", "priority_mbps", "outage_fraction", "utility")}

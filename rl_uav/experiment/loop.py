@@ -98,7 +98,12 @@ def train(
         auto_register_policy_transforms=False,
     )
     if resume_state is not None:
-        learner.load_state_dict(resume_state["learner"])
+        state = resume_state["learner"]
+        if int(resume_state["episodes"]) >= (tc.episodes if learner.trains else 0):
+            # nothing left to train (a finished run scored again): what only training reads, a
+            # replay buffer (6.7 GB at N = 20), is not copied in
+            state = {k: v for k, v in state.items() if k not in learner.training_only_state}
+        learner.load_state_dict(state)
         env.rng.set_state(resume_state["env_rng"])
         restore_global_rng(resume_state["global_rng"])
         progress = Progress(int(resume_state["episodes"]), float(resume_state["train_seconds"]))

@@ -73,6 +73,10 @@ class Learner(ABC):
         """This learner's policy as a TensorDict module (for ``env.rollout`` and collectors)."""
         return LearnerPolicy(self, explore)
 
+    #: keys of ``state_dict`` that only training reads: a resume with nothing left to train
+    #: leaves them out of ``load_state_dict``
+    training_only_state: tuple[str, ...] = ()
+
     def state_dict(self) -> dict[str, torch.Tensor]:
         return {"rng": self.rng.get_state()}
 

@@ -122,11 +122,14 @@ class ReplayLearner(ModuleLearner):
             "pending": torch.stack(self.pending).state_dict() if self.pending else {},
         }
 
+    training_only_state = ("buffer",)
+
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
         self.loss.load_state_dict(state["loss"])
         self.optimiser.load_state_dict(state["optimiser"])
-        self.buffer.load_state_dict(state["buffer"])
+        if "buffer" in state:  # (left out when the run is only scored again)
+            self.buffer.load_state_dict(state["buffer"])
         self.slots_seen = int(state["slots_seen"])
         self.epsilon = float(state["epsilon"])
         self.egreedy.eps.fill_(self.epsilon)
