@@ -47,7 +47,7 @@ CELLS = {
     "static_best": {"static_best": []},
 }
 RUNS = [(100, 0), (101, 1), (102, 2)]  # (held-out scenario seed, learning seed)
-GRID = [(s, l) for s in (100, 101, 102) for l in (0, 1, 2)]  # --grid: every scenario with every learning seed
+GRID = [(s, l) for s, _ in RUNS for _, l in RUNS]  # --grid: every scenario of RUNS with every learning seed of RUNS
 # a cell replaces its scheme's default only when its IQM is higher by more than this fraction:
 # three runs per cell resolve a few per cent at best, so a smaller lead is a tie, and a tie keeps
 # the default (every earlier choice cleared it: 2 epochs for igcvis by 7 %, lr 1e-3 for vdn by 1.1 %)

@@ -81,15 +81,22 @@ def test_scale_presets_compose_beyond_the_paper(preset, interference, size):
     typed(cfg.graph, "graph", num_uavs=sc.num_uavs)  # a valid graph config for 10 UAVs
 
 
+def experiment_script(name: str):
+    """``experiments/<name>.py`` loaded as a module (the scripts are not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def paper_comparison_parts(seeds: int, scenario_seeds: int, **counts):
     """``experiments/paper_comparison.py`` loaded as a module, and its parts for these seed counts
     (``seeds`` and ``scenario_seeds`` for every part unless ``counts`` names one)."""
     import argparse
-    import importlib.util
 
-    spec = importlib.util.spec_from_file_location("paper_comparison", ROOT / "experiments" / "paper_comparison.py")
-    pc = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(pc)
+    pc = experiment_script("paper_comparison")
     keys = ["seeds", "scenario_seeds", "robust_seeds", "robust_scenario_seeds", "robust_deep_seeds", "deep_seeds", "deep_scenario_seeds",
             "ablation_seeds", "mobility_seeds", "yardstick_seeds", "scale_seeds", "scale_deep_seeds", "scale_scenario_seeds"]
     values = {k: scenario_seeds if "scenario" in k else seeds for k in keys}
@@ -157,17 +164,8 @@ def test_a_part_that_sets_algo_keys_over_several_schemes_runs(part, tmp_path, ru
         assert str(cfg["algo"][key.split(".", 1)[1]]) == value  # the setting reached every scheme's job
 
 
-def tune_deep_module():
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("tune_deep", ROOT / "experiments" / "tune_deep.py")
-    td = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(td)
-    return td
-
-
 def test_the_tuning_sweep_keeps_the_default_on_a_tie_and_chooses_on_the_runs_it_is_given(tmp_path):
-    td = tune_deep_module()
+    td = experiment_script("tune_deep")
 
     def finish(cell, totals, runs):
         for (s, l), total in zip(runs, totals):
