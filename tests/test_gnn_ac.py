@@ -9,7 +9,7 @@ from rl_uav.experiment.configs import TrainConfig
 from rl_uav.experiment.loop import train
 from rl_uav.experiment.training import Task
 from rl_uav.learners import GNNAC, GNNACConfig
-from rl_uav.learners.gnn_ac import AGENT_IN
+from rl_uav.learners.gnn_ac import AGENT_IN, coverage_feature, others_best_gain_db
 
 
 @pytest.fixture(scope="module")
@@ -26,8 +26,9 @@ def rows(env, slots=3):
         return env.rollout(slots, break_when_any_done=False)
 
 
-def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task):
-    learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
+@pytest.mark.parametrize("coverage", [False, True])
+def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage):
+    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage), task.env_info(), seed=0)
     env = task.env(4, seed=0, **learner.env_options())
     td = rows(env)[:, -1]  # states with moved UAVs
     actor, critic = learner.actor_net.module, learner.critic.module
@@ -74,19 +75,26 @@ def plain_forward(gnn, position, slot, waypoint, gain_db, neighbours, nb_positio
     b, n, _ = position.shape
     usr = gnn.user_in(users)
     keys, values = gnn.key(usr), gnn.value(usr)  # [B, K, H]
+    # coverage: for UAV i and user k, the best gain of the UAVs other than i, by masking i out
+    not_me = (~torch.eye(n, dtype=torch.bool)).view(1, n, n, 1)
+    others_best = gain_db.unsqueeze(1).masked_fill(~not_me, float("-inf")).amax(2)  # [B, N (me), K]
 
-    def view(pos, gain):  # pos [B, R, 2], gain [B, R, K]: the view from each of R waypoints
+    def view(pos, gain, others):  # pos [B, R, 2], gain and others [B, R, K]: the view from each of R waypoints
         emb = gnn.waypoint_in(pos)
         dist = (users[:, None, :, :2] - pos.unsqueeze(-2)).norm(dim=-1)
-        edge = torch.stack([(gain + 100.0) / 10.0, dist], -1)  # [B, R, K, 2]
+        features = [(gain + 100.0) / 10.0, dist]
+        if gnn.coverage:
+            features.append(((gain - others) / 10.0).clamp(0.0, 3.0))
+        edge = torch.stack(features, -1)  # [B, R, K, 2 or 3]
         score = torch.einsum("brh,bkh->brk", gnn.query_w(emb), keys) * gnn.scale + gnn.edge_score(edge).squeeze(-1)
         w = torch.softmax(score, -1)
         seen = torch.einsum("brk,bkh->brh", w, values) + gnn.edge_value(torch.einsum("brk,brkc->brc", w, edge))
         return gnn.norm(emb + seen)
 
-    here = view(position, gain_db)
+    here = view(position, gain_db, others_best)
     d = nb_position.shape[2]
-    cand = view(nb_position.reshape(b, n * d, 2), nb_gain_db.reshape(b, n * d, -1)).view(b, n, d, -1)
+    others_of_move = others_best.unsqueeze(2).expand(b, n, d, -1).reshape(b, n * d, -1)
+    cand = view(nb_position.reshape(b, n * d, 2), nb_gain_db.reshape(b, n * d, -1), others_of_move).view(b, n, d, -1)
     uav = gnn.uav_in(torch.cat([position, slot.float() / gnn.horizon], -1)) + here
     pair = torch.cat([uav.unsqueeze(2).expand(b, n, n, -1), uav.unsqueeze(1).expand(b, n, n, -1), position.unsqueeze(1) - position.unsqueeze(2)], -1)
     others = ~torch.eye(n, dtype=torch.bool)
@@ -106,8 +114,9 @@ def several_snapshots(x):
     return [*x[:7], users]
 
 
-def test_the_fast_gnn_forward_equals_the_plain_one(task):
-    learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
+@pytest.mark.parametrize("coverage", [False, True])
+def test_the_fast_gnn_forward_equals_the_plain_one(task, coverage):
+    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage), task.env_info(), seed=0)
     env = task.env(6, seed=0, **learner.env_options())
     x = inputs(rows(env).reshape(-1))  # 18 rows, one snapshot of users
     gnn = learner.actor_net.module.gnn
@@ -125,6 +134,25 @@ def test_the_fast_gnn_forward_equals_the_plain_one(task):
         torch.testing.assert_close(out["fast"][1], out["plain"][1], rtol=1e-4, atol=1e-5)
         for a, b in zip(out["fast"][2], out["plain"][2], strict=True):
             torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-4)
+
+
+def test_the_coverage_feature_is_the_gain_above_the_best_other_uav():
+    # 3 UAVs, 3 users: user 0 has a tie between UAVs 0 and 1, user 2 a unique best (UAV 2)
+    gain_db = torch.tensor([[[-90.0, -100.0, -95.0],
+                             [-90.0, -80.0, -120.0],
+                             [-110.0, -85.0, -70.0]]])
+    others = others_best_gain_db(gain_db)
+    expected = torch.tensor([[[-90.0, -80.0, -70.0],    # UAV 0: the others' best per user
+                              [-90.0, -85.0, -70.0],    # UAV 1 (its own -80 is left out)
+                              [-90.0, -80.0, -95.0]]])  # UAV 2
+    assert torch.equal(others, expected)
+    # a tied user is nobody's to take over; the gain above the others is in 10 dB, capped at 3
+    excess = coverage_feature(gain_db, others)
+    assert torch.equal(excess, torch.tensor([[[0.0, 0.0, 0.0], [0.0, 0.5, 0.0], [0.0, 0.0, 2.5]]]))
+    assert torch.equal(coverage_feature(torch.tensor([-60.0]), torch.tensor([-200.0])), torch.tensor([3.0]))
+    # one UAV has no others: every user counts as fully its own
+    alone = others_best_gain_db(gain_db[:, :1])
+    assert torch.isneginf(alone).all() and torch.equal(coverage_feature(gain_db[:, :1], alone), torch.full((1, 1, 3), 3.0))
 
 
 def test_the_critic_bootstraps_nothing_past_the_horizon(task):

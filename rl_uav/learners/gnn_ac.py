@@ -13,6 +13,10 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   (its position, its gains and distances to every user). It does not depend on who
   is looking, so it is computed once per distinct (snapshot, waypoint) of the batch
   and gathered: the per-link work is a few hundred waypoints x K, not B x N x D x K.
+* **Coverage** (``algo.coverage``, off by default): every link also carries how far the
+  waypoint's gain to the user is above the best gain any other UAV has to that user now
+  (read from the others' observed gains: the communication of GVis&Comm). A view then
+  depends on who looks, so it is computed per UAV and waypoint, not shared.
 * **UAVs**: an embedding of the position and the slot (and, with ``algo.agent_id``, a
   one-hot of the UAV's index: the actor's only input that is not equivariant in the UAVs)
   plus the view from the waypoint the UAV is at, then a mean over the other UAVs of a
@@ -76,6 +80,12 @@ class GNNACConfig:
     # shared, so without it two UAVs on one waypoint see the same inputs, take the same
     # greedy move and never part again; with it the network is no longer equivariant in the UAVs
     agent_id: bool = False
+    # every link to a user also carries how far the waypoint's gain to that user is above the
+    # best gain any other UAV has to it now (the users a UAV would take over by flying there),
+    # read from the other UAVs' observed gains. Without it a waypoint's view of the users is the
+    # same whoever looks and wherever the others are, so UAVs cannot tell covered users from
+    # uncovered ones. Costs B x N x (1 + D) x K links per pass: views are no longer shared
+    coverage: bool = False
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -117,6 +127,27 @@ def gain_feature(gain_db: torch.Tensor) -> torch.Tensor:
     return (gain_db + 100.0) / 10.0  # ~[-1, 2] for -110..-80 dB
 
 
+COVERAGE_CAP_DB = 30.0  # an excess gain above this counts the same: the user is taken over either way
+
+
+def others_best_gain_db(gain_db: torch.Tensor) -> torch.Tensor:
+    """For each UAV and user, the best gain [dB] any *other* UAV has to that user: ``[B, N, K]``.
+
+    Two largest per user, so O(N K): the best UAV's "others" is the runner-up. With one
+    UAV there are no others: -inf (every user is its to take)."""
+    n = gain_db.shape[-2]
+    if n == 1:
+        return torch.full_like(gain_db, float("-inf"))
+    top = gain_db.topk(2, dim=-2)  # [B, 2, K]
+    is_best = torch.arange(n, device=gain_db.device).view(n, 1) == top.indices[..., :1, :]
+    return torch.where(is_best, top.values[..., 1:2, :], top.values[..., :1, :])
+
+
+def coverage_feature(gain_db: torch.Tensor, others_db: torch.Tensor) -> torch.Tensor:
+    """How far a link's gain is above the best other UAV's to the same user, in 10 dB, in [0, 3]."""
+    return ((gain_db - others_db) / 10.0).clamp(0.0, COVERAGE_CAP_DB / 10.0)
+
+
 def distinct_rows(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(the distinct rows of ``x`` [R, ...], the index of each row's one), sorted, so deterministic."""
     if bool((x == x[:1]).all()):  # static users: one snapshot (and no sort)
@@ -140,7 +171,7 @@ class UAVUserGNN(nn.Module):
     symmetric means) unless ``agent_ids`` is set, invariant to the order of the users.
     """
 
-    def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0):
+    def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0, coverage: bool = False):
         super().__init__()
         h = hidden
         self.hidden, self.horizon, self.num_waypoints, self.scale = h, horizon, num_waypoints, h**-0.5
@@ -149,20 +180,24 @@ class UAVUserGNN(nn.Module):
         self.user_in = mlp(3, h, h)  # position, tier
         self.waypoint_in = mlp(2, h, h)  # position
         self.key, self.value, self.query_w = nn.Linear(h, h), nn.Linear(h, h), nn.Linear(h, h)
-        self.edge_score, self.edge_value = nn.Linear(2, 1), nn.Linear(2, h)
+        self.coverage = coverage  # a third link feature: the gain above the best other UAV's (per UAV, so no shared views)
+        edges = 3 if coverage else 2  # (gain, distance[, coverage])
+        self.edge_score, self.edge_value = nn.Linear(edges, 1), nn.Linear(edges, h)
         self.uav_uav = mlp(2 * h + 2, h, h)  # [self, other, relative position]
         self.cand_out = nn.Linear(4 * h + 2, h)  # [uav, the waypoint's view, view minus the view from here, team, move]
         nn.init.orthogonal_(self.cand_out.weight, nn.init.calculate_gain("tanh"))
         nn.init.zeros_(self.cand_out.bias)
         self.norm = nn.LayerNorm(h)
 
-    def attend(self, query, keys, values, gain, dist, edge_score, edge_value):
-        """query [R, Q, H], keys/values [R, K, H], link features gain/dist [R, Q, K] -> [R, Q, H]."""
-        w_s = edge_score.weight[0]
-        score = torch.bmm(query, keys.transpose(1, 2)) * self.scale + gain * w_s[0] + dist * w_s[1] + edge_score.bias[0]
-        w = torch.softmax(score, -1)
-        edge_mean = torch.stack([(w * gain).sum(-1), (w * dist).sum(-1)], -1)  # the weighted (gain, distance)
-        return torch.bmm(w, values) + edge_value(edge_mean)
+    def attend(self, query, keys, values, edges):
+        """query [R, Q, H], keys/values [R, K, H], link features ``edges`` (each [R, Q, K]) -> [R, Q, H]."""
+        w_s = self.edge_score.weight[0]
+        score = torch.bmm(query, keys.transpose(1, 2)) * self.scale
+        for i, e in enumerate(edges):
+            score = score + e * w_s[i]
+        w = torch.softmax(score + self.edge_score.bias[0], -1)
+        edge_mean = torch.stack([(w * e).sum(-1) for e in edges], -1)  # the weighted link features
+        return torch.bmm(w, values) + self.edge_value(edge_mean)
 
     def users_tower(self, users):
         """Keys and values of each distinct snapshot of users ``[U, K, H]`` and the snapshot of every row ``[B]``."""
@@ -203,8 +238,30 @@ class UAVUserGNN(nn.Module):
         def padded(x):
             return x.new_zeros(u * width, x.shape[-1]).index_copy(0, slot, x).view(u, width, -1)
 
-        seen = self.attend(padded(self.query_w(emb)), keys, values, padded(gain_feature(gain)), padded(dist), self.edge_score, self.edge_value)
+        seen = self.attend(padded(self.query_w(emb)), keys, values, [padded(gain_feature(gain)), padded(dist)])
         return self.norm(emb + seen.reshape(u * width, -1)[slot]), inverse.view(b, n, j)
+
+    def coverage_views(self, keys, values, users, snap, waypoint, position, gain_db, neighbours=None, nb_position=None, nb_gain_db=None):
+        """:meth:`waypoint_views` with the coverage feature: one view per UAV and waypoint in play.
+
+        A view now depends on who looks (the others' best gains are the looker's others), so
+        nothing is shared: the rows' queries attend to their snapshot's users in one batched
+        product. Returns the views ``[B N (1 + D), H]`` and their index ``[B, N, 1 + D]``."""
+        b, n, k = gain_db.shape
+        others = others_best_gain_db(gain_db).unsqueeze(2)  # [B, N, 1, K]
+        pos, gain = position.unsqueeze(2), gain_db.unsqueeze(2)  # [B, N, 1, 2], [B, N, 1, K]
+        if neighbours is not None:
+            pos, gain = torch.cat([pos, nb_position], 2), torch.cat([gain, nb_gain_db], 2)
+        j = pos.shape[2]
+        emb = self.waypoint_in(pos)  # [B, N, J, H]
+        row_users = users[snap, :, :2]  # [B, K, 2]
+        dist = (pos.unsqueeze(-2) - row_users[:, None, None]).norm(dim=-1)  # [B, N, J, K]
+        # one snapshot (static users): every row's queries against the same keys, one product
+        r, keys, values = (1, keys, values) if keys.shape[0] == 1 else (b, keys[snap], values[snap])
+        edges = [x.reshape(r, -1, k) for x in (gain_feature(gain), dist, coverage_feature(gain, others))]
+        seen = self.attend(self.query_w(emb).reshape(r, -1, self.hidden), keys, values, edges)
+        views = self.norm(emb + seen.view(b, n, j, -1)).reshape(b * n * j, -1)
+        return views, torch.arange(b * n * j, device=views.device).view(b, n, j)
 
     def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
@@ -212,7 +269,8 @@ class UAVUserGNN(nn.Module):
         h = self.hidden
         keys, values, distinct, snap = self.users_tower(users)
         moves = (neighbours, nb_position, nb_gain_db) if candidates else ()
-        views, which = self.waypoint_views(keys, values, distinct, snap, waypoint, position, gain_db, *moves)
+        views_of = self.coverage_views if self.coverage else self.waypoint_views
+        views, which = views_of(keys, values, distinct, snap, waypoint, position, gain_db, *moves)
         here = views[which[..., 0]]  # [B, N, H]: what each UAV sees from where it is
         own = [position, slot.float() / self.horizon]
         if self.agent_ids:
@@ -313,10 +371,10 @@ class GNNAC(ModuleLearner):
         h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
         ids = info.num_agents if cfg.agent_id else 0  # the actor only: the critic's team value stays invariant
-        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids), h), in_keys=in_keys, out_keys=[("agents", "logits")])
+        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids, cfg.coverage), h), in_keys=in_keys, out_keys=[("agents", "logits")])
         # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
-        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
+        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
         self.actor = ProbabilisticActor(
             self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
