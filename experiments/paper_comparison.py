@@ -21,6 +21,8 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
 - ``deep``: the deep-RL schemes (minutes per run) over ``--deep-seeds`` x ``--deep-scenario-seeds``;
 - ``generalist``: ``igcvis`` trained on a fresh user layout every episode
   (``scenario.resample=episode``) and scored zero-shot on the deep part's scenarios;
+- ``deep_coverage``, ``generalist_coverage``: per-layout ``igcvis`` and the generalist with the
+  coverage link feature (``algo.coverage=true``), for the same comparison on that network;
 - ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
   55-wide neighbour table makes it the slowest scheme) over ``--ablation-seeds`` on scenario 0;
 - ``robust_<name>``: the paper's pairwise conclusions under the choices it leaves open
@@ -128,6 +130,11 @@ def parts(args) -> dict[str, list[str]]:
         # one policy for any layout: trained on a fresh layout every episode, scored zero-shot on the
         # deep part's scenarios (experiments/generalist.py compares it with per-layout training)
         "generalist": ["+experiment=igcvis_generalist", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
+        # the same two with the coverage link feature (which users the other UAVs serve), each
+        # against the other: per-layout igcvis on the deep part's scenarios, and the generalist
+        "deep_coverage": ["+experiment=igcvis", "algo.coverage=true", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
+        "generalist_coverage": ["+experiment=igcvis_generalist", "algo.coverage=true", f"seed={seeds(args.deep_seeds)}",
+                                f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
     }
     mobile = [f"scenario={','.join(MOBILE)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
     out["mobility_yardsticks"] = [f"+experiment={','.join(YARDSTICKS)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]
@@ -184,7 +191,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", type=Path, required=True, help="one folder per part goes here; the report too")
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
-        ["main", "yardsticks", "deep", "generalist", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, *ROBUST_YARDSTICKS, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
+        ["main", "yardsticks", "deep", "generalist", "deep_coverage", "generalist_coverage", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, *ROBUST_YARDSTICKS, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
          *(f"{size}_{kind}" for size in SCALE for kind in ["static", "tracker", *SCALE_LEARNERS])]))
     # the defaults follow the README's power table (experiments/power_table.py): with the measured
     # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5
