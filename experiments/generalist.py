@@ -1,11 +1,11 @@
 """One policy for any user layout against one policy per layout, on layouts the first never saw.
 
-    python experiments/generalist.py GENERALIST_DIR PER_LAYOUT_DIR [--scheme igcvis]
+    python experiments/generalist.py GENERALIST_DIR PER_LAYOUT_DIR [PER_LAYOUT_DIR ...] [--scheme igcvis]
 
 ``GENERALIST_DIR`` holds runs of ``+experiment=igcvis_generalist`` (a fresh layout every
 training episode) with ``eval.scenario_seeds=[...]``: each results.json scores the one
 trained policy on those scenario seeds' users ("zero_shot"). ``PER_LAYOUT_DIR`` holds runs
-of ``--scheme`` trained on each of those scenario seeds. Prints, per scenario seed and over
+of ``--scheme`` trained on each of those scenario seeds (one or several folders). Prints, per scenario seed and over
 all, the interquartile mean (whole-run trim) of the time-averaged total throughput of
 each, and the generalist's fraction of the per-layout figure.
 """
@@ -29,14 +29,14 @@ def iqm(x) -> float:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("generalist", type=Path)
-    p.add_argument("per_layout", type=Path)
+    p.add_argument("per_layout", type=Path, nargs="+")
     p.add_argument("--scheme", default="igcvis")
     args = p.parse_args(argv)
     general, own = defaultdict(list), defaultdict(list)
     for f in sorted(args.generalist.rglob("results.json")):
         for seed, scored in json.loads(f.read_text()).get("zero_shot", {}).items():
             general[int(seed)].append(scored["time_avg"]["total_mbps"])
-    for f in sorted(args.per_layout.rglob("results.json")):
+    for f in sorted(f for d in args.per_layout for f in d.rglob("results.json")):
         r = json.loads(f.read_text())
         if r.get("scheme") == args.scheme and r["scenario_seed"] in general:
             own[r["scenario_seed"]].append(r["time_avg"]["total_mbps"])
