@@ -89,9 +89,6 @@ def plain_forward(gnn, position, slot, waypoint, gain_db, neighbours, nb_positio
         score = torch.einsum("brh,bkh->brk", gnn.query_w(emb), keys) * gnn.scale + gnn.edge_score(edge).squeeze(-1)
         w = torch.softmax(score, -1)
         seen = torch.einsum("brk,bkh->brh", w, values) + gnn.edge_value(torch.einsum("brk,brkc->brc", w, edge))
-        if gnn.coverage:  # plain means over users of gain, coverage and priority x coverage
-            tier = users[:, None, :, 2]
-            seen = seen + gnn.user_totals(torch.stack([edge[..., 0].mean(-1), edge[..., 2].mean(-1), (edge[..., 2] * tier).mean(-1)], -1))
         return gnn.norm(emb + seen)
 
     here = view(position, gain_db, others_best)

@@ -15,10 +15,8 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   and gathered: the per-link work is a few hundred waypoints x K, not B x N x D x K.
 * **Coverage** (``algo.coverage``, off by default): every link also carries how far the
   waypoint's gain to the user is above the best gain any other UAV has to that user now
-  (read from the others' observed gains: the communication of GVis&Comm), and each view
-  adds the plain means over users of (gain, coverage, priority x coverage): attention's
-  weights sum to one, so without them a view cannot count the users a move takes over. A
-  view then depends on who looks, so it is computed per UAV and waypoint, not shared.
+  (read from the others' observed gains: the communication of GVis&Comm). A view then
+  depends on who looks, so it is computed per UAV and waypoint, not shared.
 * **UAVs**: an embedding of the position and the slot (and, with ``algo.agent_id``, a
   one-hot of the UAV's index: the actor's only input that is not equivariant in the UAVs)
   plus the view from the waypoint the UAV is at, then a mean over the other UAVs of a
@@ -185,8 +183,6 @@ class UAVUserGNN(nn.Module):
         self.coverage = coverage  # a third link feature: the gain above the best other UAV's (per UAV, so no shared views)
         edges = 3 if coverage else 2  # (gain, distance[, coverage])
         self.edge_score, self.edge_value = nn.Linear(edges, 1), nn.Linear(edges, h)
-        if coverage:  # the plain means over users of (gain, coverage, priority x coverage): how many a move takes
-            self.user_totals = nn.Linear(3, h)
         self.uav_uav = mlp(2 * h + 2, h, h)  # [self, other, relative position]
         self.cand_out = nn.Linear(4 * h + 2, h)  # [uav, the waypoint's view, view minus the view from here, team, move]
         nn.init.orthogonal_(self.cand_out.weight, nn.init.calculate_gain("tanh"))
@@ -261,14 +257,9 @@ class UAVUserGNN(nn.Module):
         row_users = users[snap, :, :2]  # [B, K, 2]
         dist = (pos.unsqueeze(-2) - row_users[:, None, None]).norm(dim=-1)  # [B, N, J, K]
         # one snapshot (static users): every row's queries against the same keys, one product
-        r, keys, values, users = (1, keys, values, users) if keys.shape[0] == 1 else (b, keys[snap], values[snap], users[snap])
+        r, keys, values = (1, keys, values) if keys.shape[0] == 1 else (b, keys[snap], values[snap])
         edges = [x.reshape(r, -1, k) for x in (gain_feature(gain), dist, coverage_feature(gain, others))]
         seen = self.attend(self.query_w(emb).reshape(r, -1, self.hidden), keys, values, edges)
-        # attention's weights sum to one, so a view cannot tell 5 users taken over from 50: the
-        # plain means over users (a sum over a fixed K) of gain, coverage and priority x coverage can
-        gain_f, _, cover = edges
-        tier = users[:, :, 2].unsqueeze(1)  # [r, 1, K]
-        seen = seen + self.user_totals(torch.stack([gain_f.mean(-1), cover.mean(-1), (cover * tier).mean(-1)], -1))
         views = self.norm(emb + seen.view(b, n, j, -1)).reshape(b * n * j, -1)
         return views, torch.arange(b * n * j, device=views.device).view(b, n, j)
 
