@@ -16,6 +16,9 @@ figures under ``figures/`` as PNG and in the TensorBoard run ``report_tb/``:
 
 A multirun that is still running, or was cut short, can be reported: what finished is
 used and what did not is listed. Several dirs (a comparison run in parts) are pooled.
+The first DIR also gets ``runs.jsonl.gz``, every finished job with its results and training
+curve: given in place of a DIR (``report NEW OLD/runs.jsonl.gz MORE``), it brings an earlier
+report's jobs back after their folders are gone.
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ import numpy as np
 
 from rl_uav.atomic import atomic_write
 from rl_uav.reporting import figures
-from rl_uav.reporting.runs import ResultsError, RunSet, collect_runs
+from rl_uav.reporting.runs import ARCHIVE, ResultsError, RunSet, collect_runs, write_archive
 from rl_uav.reporting.stats import iqm_interval
 from rl_uav.reporting.tables import HEADLINE, YARDSTICKS, grouped, markdown, paper_name, summary_rows, to_csv, without_algo_keys
 
@@ -52,6 +55,13 @@ def learning_curve(job_dir: Path, tag: str = CURVE_TAG) -> tuple[np.ndarray, np.
         return None
     steps = np.array(sorted(points))
     return steps, np.array([points[s] for s in steps])
+
+
+def archived_or_read_curve(job) -> tuple[np.ndarray, np.ndarray] | None:
+    if job.curve is not None:
+        steps, values = zip(*job.curve) if job.curve else ((), ())
+        return np.array(steps, dtype=int), np.array(values, dtype=float)
+    return learning_curve(job.path)
 
 
 def _band(runs_by_task: dict[int, list[np.ndarray]]):
@@ -132,7 +142,7 @@ def make_figures(runs: RunSet, rows: list[dict]) -> dict:
         scheme, s = runs.group_of(job, swept)
         if s != setting or job.results.get("episodes", 0) == 0:
             continue
-        curve = learning_curve(job.path)
+        curve = archived_or_read_curve(job)
         if curve is not None:
             learning.setdefault(scheme, {}).setdefault(int(job.results.get("scenario_seed", 0)), []).append(curve)
     curves = {}
@@ -159,11 +169,21 @@ def main(argv=None) -> int:
         print(f"error: no finished job (results.json) under {', '.join(argv)}; {len(runs.unfinished)} failed, missing, stale or invalid", file=sys.stderr)
         return 2
     out = Path(argv[0])
+    if out.is_file():
+        print(f"error: {out}: the first argument is the folder the report goes to, not a file", file=sys.stderr)
+        return 2
     rows = summary_rows(runs)
     text = markdown(runs, rows)
     table = to_csv(rows)
     atomic_write(out / "results.csv", lambda tmp: Path(tmp).write_text(table))
     atomic_write(out / "results.md", lambda tmp: Path(tmp).write_text(text + "\n"))
+
+    def curve_of(job):  # kept on the job, so the figures do not read its tb/ again
+        curve = learning_curve(job.path)
+        job.curve = None if curve is None else [[int(a), float(b)] for a, b in zip(*curve)]
+        return job.curve
+
+    atomic_write(out / ARCHIVE, lambda tmp: write_archive(runs, Path(tmp), curve_of))
     made = make_figures(runs, rows)
     from torch.utils.tensorboard import SummaryWriter
 

@@ -330,3 +330,45 @@ def test_the_gap_closed_is_shown_only_where_the_tracker_is_well_ahead_of_static_
         assert rows["ra_qagc"]["gap_closed"] == pytest.approx((90.5 - 100.5) / (120.5 - 100.5))
     else:
         assert math.isnan(rows["ra_qagc"]["gap_closed"])
+
+
+def test_a_reports_archive_brings_its_jobs_back_after_their_folders_are_gone(tmp_path, capsys):
+    """A committed report keeps its runs (runs.jsonl.gz): passed as a root, it is pooled with new
+    runs once the old folders are deleted; a folder is never read for an archive, so a report
+    rerun into its own folder, or given the archive and the live folders, counts each job once."""
+    import shutil
+
+    from rl_uav import report
+
+    def jobs(seeds):
+        return [([f"+experiment={s}", f"seed={seed}", f"scenario.seed={t}"], results_of(s, seed, t, base + seed + 2 * t))
+                for s, base in [("ra_qagc", 60.0), ("gc_kmeans", 50.0)] for seed in seeds for t in range(2)]
+
+    def runs_of(folder, scheme="ra_qagc"):
+        with open(folder / "results.csv") as f:
+            return {row["runs"] for row in csv.DictReader(f) if row["scheme"] == scheme}
+
+    make_multirun(tmp_path / "old", jobs([0, 1]), ["+experiment=ra_qagc,gc_kmeans", "seed=0,1", "scenario.seed=0,1"])
+    first = tmp_path / "first"
+    first.mkdir()
+    assert report.main([str(first), str(tmp_path / "old")]) == 0
+    archive = first / "runs.jsonl.gz"
+    written = archive.read_bytes()
+    assert report.main([str(first), str(tmp_path / "old")]) == 0  # into the folder that holds the archive
+    assert archive.read_bytes() == written and runs_of(first) == {"4"}  # the same bytes: no timestamp, no job twice
+    both = tmp_path / "both"
+    both.mkdir()
+    assert report.main([str(both), str(archive), str(tmp_path / "old")]) == 0 and runs_of(both) == {"4"}
+    shutil.rmtree(tmp_path / "old")
+    again = tmp_path / "again"
+    again.mkdir()
+    assert report.main([str(again), str(archive)]) == 0
+    assert (again / "results.csv").read_text() == (first / "results.csv").read_text()
+    assert (again / "figures" / "learning_curves.png").stat().st_size > 1000  # the curves came back with the jobs
+    make_multirun(tmp_path / "new", jobs([2]), ["+experiment=ra_qagc,gc_kmeans", "seed=2", "scenario.seed=0,1"])
+    pooled = tmp_path / "pooled"
+    pooled.mkdir()
+    assert report.main([str(pooled), str(archive), str(tmp_path / "new")]) == 0 and runs_of(pooled) == {"6"}
+    capsys.readouterr()
+    assert report.main([str(archive)]) == 2  # the first argument is where the report goes
+    assert "the first argument is the folder the report goes to" in capsys.readouterr().err

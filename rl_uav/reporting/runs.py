@@ -11,12 +11,19 @@ silently; every job that is not used is listed by the report with the reason:
 - *invalid*: its ``results.json`` holds a NaN or an infinity.
 
 A folder reached through two of the given directories (``report OUT OUT/part``) is one
-job, counted once. A results.json without ``scenario_seed`` is refused (``ResultsError``):
+job, counted once.
+
+Every report also writes its finished jobs to ``runs.jsonl.gz`` (each job's path,
+overrides, results.json and training curve), so that a committed report can be pooled
+with new runs after its run folders are gone: pass the archive *file* as a root
+(``report NEW OLD/runs.jsonl.gz NEWRUNS``). A folder is never read for an archive, so
+rerunning a report into the folder of an earlier one does not count its jobs twice. A results.json without ``scenario_seed`` is refused (``ResultsError``):
 it cannot be put in a stratum, and stratum 0 would be a guess.
 """
 
 from __future__ import annotations
 
+import gzip
 import itertools
 import json
 from dataclasses import dataclass, field
@@ -42,6 +49,7 @@ class Job:
     results: dict | None = None
     error: str = ""  # why a job that is not ok is not used
     status: str = "ok"  # ok | failed | missing | stale | invalid
+    curve: list | None = None  # [[episode, training throughput], ...] of an archived job (else read from its tb/)
 
     @property
     def assignments(self) -> dict[str, str]:
@@ -157,13 +165,44 @@ def _expected_jobs(root: Path) -> list[frozenset] | None:
     return [frozenset(c) for c in itertools.product(*axes)]
 
 
+ARCHIVE = "runs.jsonl.gz"
+
+
+def write_archive(runs: RunSet, path: Path, curve_of) -> None:
+    """The finished jobs as one JSON line each (``curve_of(job)``: its training curve or None).
+
+    No name or timestamp in the gzip header, so the same jobs give the same bytes."""
+    with open(path, "wb") as raw, gzip.GzipFile(filename="", fileobj=raw, mode="wb", mtime=0) as f:
+        for job in runs.finished:
+            curve = job.curve if job.curve is not None else curve_of(job)
+            record = {"path": str(job.path.resolve()), "overrides": job.overrides, "results": job.results, "curve": curve}
+            f.write((json.dumps(record) + "\n").encode())
+
+
+def read_archive(path: Path) -> list[Job]:
+    jobs = []
+    with gzip.open(path, "rt") as f:
+        for n, line in enumerate(f, 1):
+            try:
+                r = json.loads(line)
+                jobs.append(Job(Path(r["path"]), list(r["overrides"]), r["results"], curve=r.get("curve")))
+            except (ValueError, KeyError, TypeError) as e:
+                raise ResultsError(f"{path} line {n}: not a job record of a report's archive ({e})") from None
+    return jobs
+
+
 def collect_runs(*roots: str | Path) -> RunSet:
-    """Every job under each root, plus the sweep's jobs that never started (missing)."""
+    """Every job under each root, plus the sweep's jobs that never started (missing).
+
+    A root is a folder of runs, or a report's ``runs.jsonl.gz`` (its archived jobs)."""
     runs = RunSet()
     counted: set[Path] = set()  # resolved job folders: one folder is one job, however reached
+    archives = [Path(r) for r in roots if Path(r).is_file() and Path(r).name.endswith(".jsonl.gz")]
     for root in map(Path, roots):
+        if root in archives:
+            continue
         if not root.is_dir():
-            raise FileNotFoundError(f"{root}: not a directory")
+            raise FileNotFoundError(f"{root}: not a directory (nor a report's {ARCHIVE})")
         folders = {p.parent.parent for p in root.rglob(".hydra/overrides.yaml")}
         folders |= {p.parent for p in root.rglob("results.json")}
         if (root / "multirun.yaml").exists():
@@ -179,4 +218,9 @@ def collect_runs(*roots: str | Path) -> RunSet:
         for expected in _expected_jobs(root) or []:
             if expected not in seen:
                 runs.jobs.append(Job(root, sorted(expected), None, "never started", "missing"))
+    for archive in archives:  # after the folders: a job whose folder was given too is read from the folder
+        for job in read_archive(archive):
+            if job.path not in counted:
+                counted.add(job.path)
+                runs.jobs.append(job)
     return runs
