@@ -160,8 +160,10 @@ def main(argv=None) -> int:
     if not argv or any(a.startswith("-") for a in argv):
         print("usage: python -m rl_uav.report DIR [DIR ...]   (writes results.csv, results.md and figures/ into the first DIR)", file=sys.stderr)
         return 2
+    # a first DIR that does not exist yet is only where the report goes (when others are given)
+    roots = argv[1:] if len(argv) > 1 and not Path(argv[0]).exists() else argv
     try:
-        runs = collect_runs(*argv)
+        runs = collect_runs(*roots)
     except (FileNotFoundError, ResultsError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

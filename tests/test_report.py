@@ -366,8 +366,7 @@ def test_a_reports_archive_brings_its_jobs_back_after_their_folders_are_gone(tmp
     assert (again / "results.csv").read_text() == (first / "results.csv").read_text()
     assert (again / "figures" / "learning_curves.png").stat().st_size > 1000  # the curves came back with the jobs
     make_multirun(tmp_path / "new", jobs([2]), ["+experiment=ra_qagc,gc_kmeans", "seed=2", "scenario.seed=0,1"])
-    pooled = tmp_path / "pooled"
-    pooled.mkdir()
+    pooled = tmp_path / "pooled"  # not made first: a first DIR that does not exist is only the output
     assert report.main([str(pooled), str(archive), str(tmp_path / "new")]) == 0 and runs_of(pooled) == {"6"}
     capsys.readouterr()
     assert report.main([str(archive)]) == 2  # the first argument is where the report goes
