@@ -21,8 +21,9 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
 - ``deep``: the deep-RL schemes (minutes per run) over ``--deep-seeds`` x ``--deep-scenario-seeds``;
 - ``generalist``: ``igcvis`` trained on a fresh user layout every episode
   (``scenario.resample=episode``) and scored zero-shot on the deep part's scenarios;
-- ``deep_coverage``, ``generalist_coverage``: per-layout ``igcvis`` and the generalist with the
-  coverage link feature (``algo.coverage=true``), for the same comparison on that network;
+- ``deep_coverage``, ``generalist_coverage``: per-layout ``igcvis_coverage`` and the generalist
+  with the same coverage link feature, for that comparison on one network
+  (``experiments/generalist.py GEN PER --scheme igcvis_coverage``);
 - ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
   55-wide neighbour table makes it the slowest scheme) over ``--ablation-seeds`` on scenario 0;
 - ``robust_<name>``: the paper's pairwise conclusions under the choices it leaves open
@@ -132,9 +133,8 @@ def parts(args) -> dict[str, list[str]]:
         "generalist": ["+experiment=igcvis_generalist", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
         # the same two with the coverage link feature (which users the other UAVs serve), each
         # against the other: per-layout igcvis on the deep part's scenarios, and the generalist
-        "deep_coverage": ["+experiment=igcvis", "algo.coverage=true", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
-        "generalist_coverage": ["+experiment=igcvis_generalist", "algo.coverage=true", f"seed={seeds(args.deep_seeds)}",
-                                f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
+        "deep_coverage": ["+experiment=igcvis_coverage", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
+        "generalist_coverage": ["+experiment=igcvis_generalist_coverage", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
     }
     mobile = [f"scenario={','.join(MOBILE)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
     out["mobility_yardsticks"] = [f"+experiment={','.join(YARDSTICKS)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]

@@ -14,6 +14,8 @@ SCHEMES = {
     "vdn_id": ("extra: VDN with agent ids", "vdn", "grid"),
     "igcvis_generalist": ("extra: iGCVis, one policy for any layout", "gnn_ac", "grid"),
     "igcvis_id": ("extra: iGCVis with agent ids", "gnn_ac", "grid"),
+    "igcvis_coverage": ("extra: iGCVis with coverage links", "gnn_ac", "grid"),
+    "igcvis_generalist_coverage": ("extra: iGCVis with coverage links, one policy for any layout", "gnn_ac", "grid"),
     "optimal": ("extra: optimal static", "static", "optimal"),
     "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
     "iql_grid": ("extra: IQL on grid", "iql", "grid"),
