@@ -38,7 +38,8 @@ from rl_uav.reporting import stats
 # (the defaults are the cells this sweep chose: igcvis with 2 epochs, vdn with lr 1e-3)
 CELLS = {
     "igcvis": {"igcvis": [], "igcvis_epochs4": ["algo.epochs=4"], "igcvis_epochs4_ent0.003": ["algo.epochs=4", "algo.entropy_coef=0.003"],
-               "igcvis_id": ["algo.agent_id=true"]},  # the actor reads a one-hot of the UAV's index
+               "igcvis_id": ["algo.agent_id=true"],  # the actor reads a one-hot of the UAV's index
+               "igcvis_coverage": ["algo.coverage=true"]},  # links carry the gain above the best other UAV's
     "jutap": {"jutap": [], "jutap_h128": ["algo.hidden=128"], "jutap_n3": ["algo.n_step=3"],
               "jutap_rr3.2": ["algo.batch_size=256"]},  # half the replay ratio: 256 x 1 / (20 x 4) = 3.2 samples per transition
     "vdn": {"vdn": [], "vdn_lr5e-4": ["algo.lr=5e-4"], "vdn_n3": ["algo.n_step=3"], "vdn_id": ["algo.agent_id=true"]},
