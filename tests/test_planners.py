@@ -1,7 +1,8 @@
 """The yardsticks against brute force, on cases small enough to enumerate.
 
-Brute force here goes through the physics from positions (``uplink_rates``), not
-through the planners' gain table, so the two paths check each other.
+Brute force here goes through the physics from positions (``path_loss_db`` of every
+waypoint, then ``uplink_from_gains``), not through the planners' gain table, so the two
+paths check each other.
 """
 
 import itertools
@@ -15,7 +16,8 @@ from rl_uav.condensation.graph import build_graph
 from rl_uav.experiment.configs import EvalConfig
 from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.training import Task
-from rl_uav.physics import ChannelConfig, Scenario, ScenarioConfig, make_scenario, tier_weights, uplink_rates, weighted_utility_mbps
+from rl_uav.physics import (ChannelConfig, Scenario, ScenarioConfig, make_scenario, path_loss_db, tier_weights, uplink_from_gains,
+                            weighted_utility_mbps)
 from rl_uav.planners import Oracle, OracleConfig, StaticBest, StaticBestConfig, Tracker, TrackerConfig, without_hop_limit
 
 CH = ChannelConfig(fading="none")
@@ -37,10 +39,15 @@ def jumping_task(num_uavs: int = 2, horizon: int = 4) -> Task:
 
 
 def utility_at(task: Task, ids, slot: int) -> float:
-    """U of UAVs at waypoints ``ids`` in ``slot``, from positions through the physics."""
+    """U of UAVs at waypoints ``ids`` in ``slot``, from positions through the physics.
+
+    Each waypoint's gains are computed once and gathered, as the environment does: two UAVs
+    on one waypoint then have bitwise equal gains and tie exactly (served by the first). The
+    same gains computed in two places of one tensor can differ by an ulp on some CPUs (the
+    vectorised pow's lanes), which would break the tie at random."""
     sc = task.scenario
-    xy = task.graph.waypoints[torch.as_tensor(list(ids))]
-    up = uplink_rates(xy, sc.users[sc.snapshot_index(slot)], sc.cfg.altitude_m, CH)
+    loss = path_loss_db(task.graph.waypoints, sc.users[sc.snapshot_index(slot)], sc.cfg.altitude_m, CH)  # [M, K]
+    up = uplink_from_gains((10.0 ** (-loss / 10.0))[torch.as_tensor(list(ids))], CH)
     return float(weighted_utility_mbps(up.rate_bps, tier_weights(sc.priority, CH)))
 
 

@@ -244,7 +244,12 @@ def uplink_rates(
     cfg: ChannelConfig,
     fading: torch.Tensor | None = None,
 ) -> Uplink:
-    """Uplink of free UAV positions ``[..., N, 2]`` to users ``[K, 2]``."""
+    """Uplink of free UAV positions ``[..., N, 2]`` to users ``[K, 2]``.
+
+    Co-located UAVs tie (the first serves) only when their gains are bitwise equal. Here each
+    UAV's gains are computed where it sits in the tensor, and on some CPUs the vectorised
+    pow differs by an ulp between lanes, so such a tie may break either way. Gains computed
+    once per point and gathered (:class:`CandidateGainTable`, as the environment does) tie exactly."""
     loss = path_loss_db(uav_xy, users_xy, altitude_m, cfg)
     return uplink_from_gains(10.0 ** (-loss / 10.0), cfg, fading)
 
