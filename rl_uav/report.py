@@ -158,7 +158,7 @@ def make_figures(runs: RunSet, rows: list[dict]) -> dict:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if not argv or any(a.startswith("-") for a in argv):
-        print("usage: python -m rl_uav.report DIR [DIR ...]   (writes results.csv, results.md and figures/ into the first DIR)", file=sys.stderr)
+        print("usage: python -m rl_uav.report DIR [DIR ...]   (writes results.csv, results.md, runs.jsonl.gz and figures/ into the first DIR; a DIR may be an earlier report's runs.jsonl.gz)", file=sys.stderr)
         return 2
     # a first DIR that does not exist yet is only where the report goes (when others are given)
     roots = argv[1:] if len(argv) > 1 and not Path(argv[0]).exists() else argv
