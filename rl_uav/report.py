@@ -57,11 +57,10 @@ def learning_curve(job_dir: Path, tag: str = CURVE_TAG) -> tuple[np.ndarray, np.
     return steps, np.array([points[s] for s in steps])
 
 
-def archived_or_read_curve(job) -> tuple[np.ndarray, np.ndarray] | None:
-    if job.curve is not None:
-        steps, values = zip(*job.curve) if job.curve else ((), ())
-        return np.array(steps, dtype=int), np.array(values, dtype=float)
-    return learning_curve(job.path)
+def curve_points(job_dir: Path) -> list | None:
+    """:func:`learning_curve` as ``[[episode, value], ...]`` (what a job keeps, and the archive holds)."""
+    curve = learning_curve(job_dir)
+    return None if curve is None else [[int(a), float(b)] for a, b in zip(*curve)]
 
 
 def _band(runs_by_task: dict[int, list[np.ndarray]]):
@@ -142,8 +141,8 @@ def make_figures(runs: RunSet, rows: list[dict]) -> dict:
         scheme, s = runs.group_of(job, swept)
         if s != setting or job.results.get("episodes", 0) == 0:
             continue
-        curve = archived_or_read_curve(job)
-        if curve is not None:
+        if job.curve:
+            curve = (np.array([a for a, _ in job.curve]), np.array([b for _, b in job.curve]))
             learning.setdefault(scheme, {}).setdefault(int(job.results.get("scenario_seed", 0)), []).append(curve)
     curves = {}
     for scheme, by_task in learning.items():
@@ -179,13 +178,10 @@ def main(argv=None) -> int:
     table = to_csv(rows)
     atomic_write(out / "results.csv", lambda tmp: Path(tmp).write_text(table))
     atomic_write(out / "results.md", lambda tmp: Path(tmp).write_text(text + "\n"))
-
-    def curve_of(job):  # kept on the job, so the figures do not read its tb/ again
-        curve = learning_curve(job.path)
-        job.curve = None if curve is None else [[int(a), float(b)] for a, b in zip(*curve)]
-        return job.curve
-
-    atomic_write(out / ARCHIVE, lambda tmp: write_archive(runs, Path(tmp), curve_of))
+    for job in runs.finished:  # each job's tb/ read once: the archive and the figures use the curve
+        if job.curve is None:  # (an archived job brought its own)
+            job.curve = curve_points(job.path)
+    atomic_write(out / ARCHIVE, lambda tmp: write_archive(runs, Path(tmp)))
     made = make_figures(runs, rows)
     from torch.utils.tensorboard import SummaryWriter
 

@@ -11,14 +11,14 @@ silently; every job that is not used is listed by the report with the reason:
 - *invalid*: its ``results.json`` holds a NaN or an infinity.
 
 A folder reached through two of the given directories (``report OUT OUT/part``) is one
-job, counted once.
+job, counted once. A results.json without ``scenario_seed`` is refused (``ResultsError``):
+it cannot be put in a stratum, and stratum 0 would be a guess.
 
 Every report also writes its finished jobs to ``runs.jsonl.gz`` (each job's path,
 overrides, results.json and training curve), so that a committed report can be pooled
 with new runs after its run folders are gone: pass the archive *file* as a root
 (``report NEW OLD/runs.jsonl.gz NEWRUNS``). A folder is never read for an archive, so
-rerunning a report into the folder of an earlier one does not count its jobs twice. A results.json without ``scenario_seed`` is refused (``ResultsError``):
-it cannot be put in a stratum, and stratum 0 would be a guess.
+rerunning a report into the folder of an earlier one does not count its jobs twice.
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ class Job:
     results: dict | None = None
     error: str = ""  # why a job that is not ok is not used
     status: str = "ok"  # ok | failed | missing | stale | invalid
-    curve: list | None = None  # [[episode, training throughput], ...] of an archived job (else read from its tb/)
+    curve: list | None = None  # [[episode, training throughput], ...]: from its tb/ (the report reads it) or an archive
 
     @property
     def assignments(self) -> dict[str, str]:
@@ -168,14 +168,13 @@ def _expected_jobs(root: Path) -> list[frozenset] | None:
 ARCHIVE = "runs.jsonl.gz"
 
 
-def write_archive(runs: RunSet, path: Path, curve_of) -> None:
-    """The finished jobs as one JSON line each (``curve_of(job)``: its training curve or None).
+def write_archive(runs: RunSet, path: Path) -> None:
+    """The finished jobs as one JSON line each, with the training curve each holds (``Job.curve``).
 
     No name or timestamp in the gzip header, so the same jobs give the same bytes."""
     with open(path, "wb") as raw, gzip.GzipFile(filename="", fileobj=raw, mode="wb", mtime=0) as f:
         for job in runs.finished:
-            curve = job.curve if job.curve is not None else curve_of(job)
-            record = {"path": str(job.path.resolve()), "overrides": job.overrides, "results": job.results, "curve": curve}
+            record = {"path": str(job.path.resolve()), "overrides": job.overrides, "results": job.results, "curve": job.curve}
             f.write((json.dumps(record) + "\n").encode())
 
 
