@@ -191,3 +191,34 @@ def test_the_tuning_sweep_keeps_the_default_on_a_tie_and_chooses_on_the_runs_it_
     finish("vdn_id", [70.2, 71.2, 72.2, 70.6, 71.6, 72.1], rest)  # now within 1 % of the default
     assert chosen(td.GRID) == ["vdn"]
     assert len(td.GRID) == 9 and set(td.RUNS) <= set(td.GRID)
+
+
+def test_the_generalist_table_compares_the_chosen_metric_with_per_layout_runs_and_planners(tmp_path, capsys):
+    gen = experiment_script("generalist")
+
+    def scored(total, utility):
+        return {"time_avg": {"total_mbps": total, "utility": utility, "priority_mbps": (utility - total) / 3}}
+
+    def run(folder, results, overrides=()):
+        folder.mkdir(parents=True)
+        (folder / "results.json").write_text(json.dumps(results))
+        (folder / ".hydra").mkdir()
+        (folder / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(list(overrides)))
+
+    # one generalist scored zero-shot on layouts 0 and 1; per-layout runs on both and on layout 7 (not scored)
+    run(tmp_path / "gen" / "a", {"zero_shot": {"0": scored(60.0, 100.0), "1": scored(40.0, 80.0)}})
+    for i, (s, total, utility) in enumerate([(0, 80.0, 200.0), (1, 50.0, 100.0), (7, 10.0, 10.0)]):
+        run(tmp_path / "per" / str(i), {"scheme": "igcvis", "scenario_seed": s, **scored(total, utility)})
+    run(tmp_path / "per" / "other", {"scheme": "vdn", "scenario_seed": 0, **scored(1.0, 1.0)})  # another scheme: ignored
+    for s, utility in ((0, 125.0), (1, 100.0)):
+        run(tmp_path / "plan" / str(s), {"scheme": "tracker", "scenario_seed": s, **scored(1.0, utility)},
+            ["+experiment=tracker", "algo.horizon=1", "seed=0"])
+    assert gen.main([str(tmp_path / "gen"), str(tmp_path / "per"), "--metric", "time_avg.utility", "--yardsticks", str(tmp_path / "plan")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "time_avg.utility, IQM over runs"
+    assert "| tracker algo.horizon=1 | generalist / tracker algo.horizon=1 |" in lines[1]
+    assert lines[3] == "| 0 | 200.0 (1) | 100.0 (1) | 0.50 | 125.0 | 0.80 |"
+    assert lines[4] == "| 1 | 100.0 (1) | 80.0 (1) | 0.80 | 100.0 | 0.80 |"
+    assert lines[5] == "| all 2 with both | 150.0 (2) | 90.0 (2) | 0.60 | 112.5 | 0.80 |"
+    gen.main([str(tmp_path / "gen"), str(tmp_path / "per")])  # the default metric: the time-averaged total
+    assert capsys.readouterr().out.splitlines()[5] == "| all 2 with both | 65.0 (2) | 50.0 (2) | 0.77 |"
