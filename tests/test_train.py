@@ -159,6 +159,54 @@ def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, r
     assert a["trajectory"] == b["trajectory"]
 
 
+def test_the_tier_ablation_scores_the_run_as_it_was_and_hides_only_the_tier_from_the_policy(tmp_path, run, monkeypatch):
+    """``experiments/ablate_tier.py``: with the observation as it is, the trained policy scores
+    what the run's own zero-shot evaluation wrote; the hidden-tier wrapper changes only the
+    tier column of what the policy sees (zeroed, or permuted among the users), never the
+    environment's observation; a learner that does not observe the users is refused in one line."""
+    import importlib.util
+
+    import torch
+    from tensordict import TensorDict
+    from tensordict.nn import TensorDictModuleBase
+
+    spec = importlib.util.spec_from_file_location("ablate_tier", Path(__file__).resolve().parents[1] / "experiments" / "ablate_tier.py")
+    ablate_tier = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(ablate_tier)
+    monkeypatch.chdir(tmp_path)  # (the graph cache of the in-process evaluation goes here)
+    args = ["+experiment=igcvis", *ALGO["gnn_ac"][1:], *TINY[:-1], "train.episodes=8", "eval.scenario_seeds=[3]"]
+    trained = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'gnn'}", cwd=tmp_path)
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    scores = ablate_tier.ablate(tmp_path / "gnn", None)
+    zero_shot = results(tmp_path / "gnn")["zero_shot"]["3"]["time_avg"]
+    assert scores["as_is"] == [(zero_shot["total_mbps"], zero_shot["priority_mbps"], zero_shot["utility"])]
+    assert set(scores) == {"as_is", "zero", "shuffle"} and all(len(v) == 1 for v in scores.values())
+
+    class Seen(TensorDictModuleBase):  # records the tiers it is shown, moves every UAV to its first neighbour
+        in_keys, out_keys = ["users"], [("agents", "action")]
+
+        def forward(self, td):
+            self.tiers = td.get("users")[..., 2].clone()
+            td.set(("agents", "action"), torch.zeros(2, 3, dtype=torch.long))
+            return td
+
+    tiers = torch.tensor([[1.0, 0.0, 0.0, 1.0, 0.0]]).expand(2, 5)
+    users = torch.cat([torch.rand(2, 5, 2), tiers.unsqueeze(-1)], -1)
+    for mode in ("zero", "shuffle"):
+        td = TensorDict({"users": users.clone()}, batch_size=[2])
+        inner = Seen()
+        hide = ablate_tier.HiddenTiers(inner, mode, num_users=5, seed=0)
+        out = hide(td)
+        assert torch.equal(out.get("users"), users) and out.get(("agents", "action")).shape == (2, 3)  # the env's own: unchanged
+        if mode == "zero":
+            assert not inner.tiers.any()
+        else:  # the same priority users' tiers, permuted among the users (this permutation moves them)
+            assert torch.equal(inner.tiers, tiers[..., hide.order]) and not torch.equal(inner.tiers, tiers)
+    iql = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=4", f"hydra.run.dir={tmp_path / 'iql'}", cwd=tmp_path)
+    assert iql.returncode == 0, iql.stderr[-3000:]
+    with pytest.raises(SystemExit, match="does not observe the users"):
+        ablate_tier.ablate(tmp_path / "iql", None)
+
 def test_resume_with_another_config_is_refused(tmp_path, run):
     first = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=8", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
     assert first.returncode == 0
