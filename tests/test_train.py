@@ -210,16 +210,14 @@ def test_the_tier_ablation_scores_the_run_as_it_was_and_hides_only_the_tier_from
 def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_old_value():
     """Every gnn_ac option added later (agent ids, coverage links, the layout critic) is off in
     the runs written before it: their checkpoints resume, and are scored again, as that value."""
-    import json as _json
-
     from rl_uav.experiment.checkpoints import same_run
 
     old = {"algo": {"name": "gnn_ac", "hidden": 64}, "seed": 0}
     for field in ("agent_id", "coverage", "critic_layout"):
         now = {"algo": {"name": "gnn_ac", "hidden": 64, "agent_id": False, "coverage": False, "critic_layout": False}, "seed": 0}
-        assert same_run(_json.dumps(old), _json.dumps(now))
+        assert same_run(json.dumps(old), json.dumps(now))
         now["algo"][field] = True
-        assert not same_run(_json.dumps(old), _json.dumps(now))
+        assert not same_run(json.dumps(old), json.dumps(now))
 
 def test_resume_with_another_config_is_refused(tmp_path, run):
     first = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=8", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
