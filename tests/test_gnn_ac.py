@@ -26,9 +26,9 @@ def rows(env, slots=3):
         return env.rollout(slots, break_when_any_done=False)
 
 
-@pytest.mark.parametrize("coverage,critic_layout", [(False, False), (True, False), (False, True)])
-def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, critic_layout):
-    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage, critic_layout=critic_layout), task.env_info(), seed=0)
+@pytest.mark.parametrize("coverage", [False, True])
+def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage):
+    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage), task.env_info(), seed=0)
     env = task.env(4, seed=0, **learner.env_options())
     td = rows(env)[:, -1]  # states with moved UAVs
     actor, critic = learner.actor_net.module, learner.critic.module
@@ -135,21 +135,6 @@ def test_the_fast_gnn_forward_equals_the_plain_one(task, coverage):
         for a, b in zip(out["fast"][2], out["plain"][2], strict=True):
             torch.testing.assert_close(a, b, rtol=1e-3, atol=1e-4)
 
-
-def test_the_layout_critic_reads_the_users_of_each_row(task):
-    """``algo.critic_layout``: the team value reads, beside the UAVs, the mean and max over
-    users of their embeddings, each row its own users (rows of several snapshots here)."""
-    learner = GNNAC(GNNACConfig(hidden=16, critic_layout=True), task.env_info(), seed=0)
-    env = task.env(4, seed=0, **learner.env_options())
-    x = several_snapshots(inputs(rows(env).reshape(-1)))  # 12 rows; every third sees users of its own
-    critic = learner.critic.module
-    with torch.no_grad():
-        value = critic(*x[:4], x[7])
-        for i in range(x[0].shape[0]):
-            uav, _ = critic.gnn(*[v[i:i + 1] for v in x[:4]], None, None, None, x[7][i:i + 1], candidates=False)
-            usr = critic.gnn.user_in(x[7][i])
-            by_hand = critic.value(torch.cat([uav.mean(-2)[0], uav.amax(-2)[0], usr.mean(0), usr.amax(0)]))
-            torch.testing.assert_close(value[i], by_hand.expand(3, 1), rtol=1e-5, atol=1e-6)
 
 def test_the_coverage_feature_is_the_gain_above_the_best_other_uav():
     # 3 UAVs, 3 users: user 0 has a tie between UAVs 0 and 1, user 2 a unique best (UAV 2)
