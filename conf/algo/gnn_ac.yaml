@@ -24,5 +24,4 @@ grad_clip: 1.0                    # the actor's gradient norm
 critic_grad_clip: 10.0            # the critic's, on its own
 agent_id: false                   # the actor reads a one-hot of the UAV's index (MAPPO's agent id): co-located UAVs can part
 coverage: false                   # links also carry the gain above the best other UAV's to that user (which users a move takes over)
-critic_layout: false              # the critic also reads the mean and max over users of their embeddings (the whole layout)
 device: cpu

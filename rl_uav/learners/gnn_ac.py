@@ -27,9 +27,7 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   UAV's longest move has length 1]. An action index means nothing to it, so the same
   network runs on any graph; the scores are the logits of a ``MaskedCategorical``.
 * **Critic** (centralised): a permutation-invariant readout of the UAV embeddings
-  gives the team's value; with ``algo.critic_layout`` it also reads the mean and max over
-  users of their embeddings (the whole layout and its tiers, not only what the UAVs see
-  from where they are), for a critic that must tell one layout's worth from another's.
+  gives the team's value.
 
 Trained with TorchRL's ``ClipPPOLoss`` and ``GAE`` on whole episodes of B
 environments, with the conventions of TorchRL's multi-agent PPO (and of MAPPO): tanh
@@ -88,10 +86,6 @@ class GNNACConfig:
     # same whoever looks and wherever the others are, so UAVs cannot tell covered users from
     # uncovered ones. Costs B x N x (1 + D) x K links per pass: views are no longer shared
     coverage: bool = False
-    # the critic also reads a pooled summary of every user (mean and max over users of their
-    # embeddings): with a fresh layout every episode (scenario.resample=episode) the value of a
-    # slot depends on the whole layout, which the UAVs' own views show only from where they are
-    critic_layout: bool = False
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -329,20 +323,15 @@ class ActorHead(nn.Module):
 class CriticHead(nn.Module):
     """Centralised value of the team, the same for every agent ``[B, N, 1]``."""
 
-    def __init__(self, gnn: UAVUserGNN, hidden: int, layout: bool = False):
+    def __init__(self, gnn: UAVUserGNN, hidden: int):
         super().__init__()
-        self.gnn, self.layout = gnn, layout  # layout: also the mean and max over users of their embeddings
-        self.value = mlp((4 if layout else 2) * hidden, hidden, 1)
+        self.gnn, self.value = gnn, mlp(2 * hidden, hidden, 1)
         self.register_buffer("bias_set", torch.tensor(False))  # the output bias starts at the first batch's mean return
 
     def forward(self, position, slot, waypoint, gain_db, users):
         lead, (position, slot, waypoint, gain_db, users) = flat_inputs(position, slot, waypoint, gain_db, users, tails=(2, 2, 1, 2, 2))
         uav, _ = self.gnn(position, slot, waypoint, gain_db, None, None, None, users, candidates=False)
         pooled = torch.cat([uav.mean(-2), uav.amax(-2)], -1)
-        if self.layout:  # once per distinct snapshot of users, gathered for every row
-            distinct, snap = distinct_rows(users)
-            usr = self.gnn.user_in(distinct)  # [U, K, H]
-            pooled = torch.cat([pooled, torch.cat([usr.mean(-2), usr.amax(-2)], -1)[snap]], -1)
         value = self.value(pooled).unsqueeze(-2).expand(*uav.shape[:-1], 1)
         return value.reshape(*lead, *value.shape[1:])
 
@@ -385,7 +374,7 @@ class GNNAC(ModuleLearner):
         self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids, cfg.coverage), h), in_keys=in_keys, out_keys=[("agents", "logits")])
         # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
-        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage), h, cfg.critic_layout), in_keys=critic_keys, out_keys=[("agents", "state_value")])
+        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
         self.actor = ProbabilisticActor(
             self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
