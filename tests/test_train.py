@@ -208,13 +208,13 @@ def test_the_tier_ablation_scores_the_run_as_it_was_and_hides_only_the_tier_from
         ablate_tier.ablate(tmp_path / "iql", None)
 
 def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_old_value():
-    """Every gnn_ac option added later (agent ids, coverage links, the layout critic) is off in
-    the runs written before it: their checkpoints resume, and are scored again, as that value."""
+    """Every gnn_ac option added later (agent ids, coverage links) is off in the runs written
+    before it: their checkpoints resume, and are scored again, as that value."""
     from rl_uav.experiment.checkpoints import same_run
 
     old = {"algo": {"name": "gnn_ac", "hidden": 64}, "seed": 0}
-    for field in ("agent_id", "coverage", "critic_layout"):
-        now = {"algo": {"name": "gnn_ac", "hidden": 64, "agent_id": False, "coverage": False, "critic_layout": False}, "seed": 0}
+    for field in ("agent_id", "coverage"):
+        now = {"algo": {"name": "gnn_ac", "hidden": 64, "agent_id": False, "coverage": False}, "seed": 0}
         assert same_run(json.dumps(old), json.dumps(now))
         now["algo"][field] = True
         assert not same_run(json.dumps(old), json.dumps(now))

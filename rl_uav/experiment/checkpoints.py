@@ -56,7 +56,7 @@ def fingerprint(cfg: DictConfig) -> str:
 #: config fields added after checkpoints were written, with the value that reproduces the runs
 #: written without them: a checkpoint that lacks one is of a configuration that has this value
 ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32, ("algo", "agent_id"): False,
-                ("algo", "coverage"): False, ("algo", "critic_layout"): False}
+                ("algo", "coverage"): False}
 
 
 def same_run(saved: str | None, current: str) -> bool:
