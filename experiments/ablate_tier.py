@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from dataclasses import replace
 from pathlib import Path
 
 import torch
-import yaml
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
@@ -52,24 +52,12 @@ class HiddenTiers(TensorDictModuleBase):
 
 def load_run(run: Path):
     """(task, learner, eval config, seed) of a finished run, its learner loaded from the checkpoint."""
-    from hydra import compose, initialize_config_module
-
+    sys.path.insert(0, str(Path(__file__).resolve().parent))  # the sibling script, also when loaded by path
+    from diagnose_gnn_ac import rebuild_run
     from rl_uav.experiment.checkpoints import load_checkpoint
     from rl_uav.experiment.cli import typed
-    from rl_uav.experiment.configs import register
-    from rl_uav.experiment.stage1 import graph_for
-    from rl_uav.experiment.training import Task
-    from rl_uav.learners import LEARNERS
-    from rl_uav.physics import make_scenario
 
-    register()  # the config schemas (idempotent)
-    overrides = [o for o in yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) if not o.startswith(("train.", "hydra."))]
-    with initialize_config_module("rl_uav.conf", version_base="1.3"):
-        cfg = compose("train", overrides=overrides)
-    scenario, channel = make_scenario(typed(cfg.scenario, "scenario")), typed(cfg.channel, "channel")
-    graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *a: None)
-    task = Task(scenario, channel, graph)
-    learner = LEARNERS[cfg.algo.name](typed(cfg.algo, "algo"), task.env_info(), int(cfg.seed))
+    cfg, task, learner = rebuild_run(run)
     learner.load_state_dict(load_checkpoint(str(run))["learner"])
     return task, learner, typed(cfg.eval, "eval"), int(cfg.seed)
 

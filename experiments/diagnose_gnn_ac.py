@@ -30,16 +30,23 @@ from rl_uav.learners import LEARNERS
 from rl_uav.physics import make_scenario
 
 
-def rebuild(job: Path):
+def rebuild_run(job: Path):
+    """(config, task, fresh learner) of a job folder, composed from its ``.hydra/overrides.yaml``: any learner."""
+    register()  # the config schemas (idempotent)
     with initialize_config_module("rl_uav.conf", version_base="1.3"):
         cfg = compose("train", overrides=yaml.safe_load((job / ".hydra" / "overrides.yaml").read_text()))
-    if cfg.algo.name != "gnn_ac":
-        raise SystemExit(f"error: {job}: algo is {cfg.algo.name}, this looks at gnn_ac runs only")
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")
     graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *a: None)
     task = Task(scenario, channel, graph)
-    return task, LEARNERS["gnn_ac"](typed(cfg.algo, "algo"), task.env_info(), int(cfg.seed))
+    return cfg, task, LEARNERS[cfg.algo.name](typed(cfg.algo, "algo"), task.env_info(), int(cfg.seed))
+
+
+def rebuild(job: Path):
+    cfg, task, learner = rebuild_run(job)
+    if cfg.algo.name != "gnn_ac":
+        raise SystemExit(f"error: {job}: algo is {cfg.algo.name}, this looks at gnn_ac runs only")
+    return task, learner
 
 
 @torch.no_grad()

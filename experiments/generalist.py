@@ -45,8 +45,8 @@ def value(scored: dict, metric: str) -> float:
 def planner_name(run_dir: Path, scheme: str) -> str:
     """The scheme and its ``algo.*`` overrides (from ``.hydra/overrides.yaml``), e.g. ``tracker algo.horizon=1``."""
     overrides = run_dir / ".hydra" / "overrides.yaml"
-    algo = [o for o in (yaml.safe_load(overrides.read_text()) or [])] if overrides.exists() else []
-    return " ".join([scheme, *sorted(o for o in algo if o.startswith("algo."))])
+    given = (yaml.safe_load(overrides.read_text()) or []) if overrides.exists() else []
+    return " ".join([scheme, *sorted(o for o in given if o.startswith("algo."))])
 
 
 def main(argv=None) -> int:
