@@ -28,7 +28,6 @@ from rl_uav.experiment.training import Task, finished_results, resume_state_for,
 from rl_uav.learners import LEARNERS
 from rl_uav.physics import make_scenario
 from rl_uav.planners import PLANNERS, without_hop_limit
-from rl_uav.reporting import figures
 
 register()
 #: what ``+algo=<name>`` may choose: the learners, and the planners (yardsticks that know the model)
@@ -88,6 +87,8 @@ def check_learner(algo_cfg) -> None:
 def save_figures(task, results: dict, out: Path, exp_name: str) -> None:
     """PNGs under figures/ and the same figures in the run's TensorBoard events."""
     from torch.utils.tensorboard import SummaryWriter
+
+    from rl_uav.reporting import figures  # matplotlib: loaded only by runs that draw
 
     made = figures.training_figures(task.scenario, task.graph, results)
     with SummaryWriter(str(out / exp_name)) as writer:

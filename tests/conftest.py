@@ -6,8 +6,6 @@ import os
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -16,11 +14,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def run_module(module: str, *args: str, cwd=None, timeout=300):
-    """Run ``python -m module args`` and return the CompletedProcess (text)."""
+    """Run ``python -m module args`` and return the CompletedProcess (text): a new process,
+    forked from one that has already imported torch and torchrl (``tests/cli_runner.py``)."""
+    from tests import cli_runner
+
     env = dict(os.environ, HYDRA_FULL_ERROR="0", PYTHONWARNINGS="ignore")
-    return subprocess.run(
-        [sys.executable, "-m", module, *args], cwd=cwd or ROOT, env=env, capture_output=True, text=True, timeout=timeout
-    )
+    return cli_runner.run_module(module, *args, cwd=cwd or ROOT, env=env, timeout=timeout)
 
 
 @pytest.fixture

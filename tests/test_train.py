@@ -11,10 +11,12 @@ from pathlib import Path
 import pytest
 import torch
 
+# figures off: drawing them costs a few seconds a run, and one test checks them (it turns them on)
 TINY = [
     "scenario.num_users=30", "scenario.horizon=10", "graph.n0=300", "graph.n_cand=30", "graph.m=20",
-    "graph.i_max=200", "graph.chains=4", "eval.fading_draws=4", "train.num_envs=4", "algo.eps_decay_episodes=40",
+    "graph.i_max=200", "graph.chains=4", "eval.fading_draws=4", "logger.figures=false", "train.num_envs=4", "algo.eps_decay_episodes=40",
 ]
+WITH_FIGURES = [a if a != "logger.figures=false" else "logger.figures=true" for a in TINY]
 
 
 # small networks: the resume tests check exactness, not learning
@@ -26,7 +28,7 @@ ALGO = {
     "vdn": ["+algo=vdn", "algo.eps_decay_episodes=40", "algo.hidden=16", "algo.batch_size=32", "algo.buffer_size=2000", "algo.warmup_slots=2",
             "algo.n_step=3"],
 }
-EPISODES = {"iql": 600, "vdn": 400, "iql_moving": 400}
+EPISODES = {"iql": 300, "vdn": 200, "iql_moving": 300}
 # moving users (crowds migrating between venues), IQL with the slot's phase in its state and the
 # step sizes and mean-channel reward of the moving-users variants: the SIGKILL test runs it too
 MOVING = ["+algo=iql", "algo.eps_decay_episodes=40", "scenario.mobility=migration", "scenario.venue_distance_m=300",
@@ -48,7 +50,7 @@ def reference_and_background(run, tmp_path, args, name, **popen):
 
 
 def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path, run):
-    r = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=40", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
+    r = run("rl_uav.train", "+algo=iql", *WITH_FIGURES, "train.episodes=40", f"hydra.run.dir={tmp_path / 'run'}", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
     out = tmp_path / "run"
     res = results(out)
@@ -259,7 +261,7 @@ def test_a_finished_run_is_scored_again_with_its_behaviour_policy_without_traini
 
 
 def test_multirun_sweep_writes_results_per_job(tmp_path, run):
-    r = run("rl_uav.train", "-m", "+algo=iql,static", "graph=ra_qagc,kmeans", "seed=0,1", *TINY[:-1], "train.episodes=8", "logger.figures=false",
+    r = run("rl_uav.train", "-m", "+algo=iql,static", "graph=ra_qagc,kmeans", "seed=0,1", *TINY[:-1], "train.episodes=8",
             f"hydra.sweep.dir={tmp_path / 'sweep'}", cwd=tmp_path, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
     found = sorted((tmp_path / "sweep").glob("*/results.json"))
@@ -277,16 +279,16 @@ def test_multirun_sweep_writes_results_per_job(tmp_path, run):
 
 @pytest.mark.parametrize("sig, status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_signal_stops_at_an_episode_boundary_and_resume_equals_uninterrupted(sig, status, tmp_path, run):
-    args = ["+algo=iql", *TINY, "train.episodes=800", "train.checkpoint_every=200", "train.progress=false"]
+    args = ["+algo=iql", *TINY, "train.episodes=400", "train.checkpoint_every=100", "train.progress=false"]
     proc = reference_and_background(run, tmp_path, args, "int", stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     ckpt = tmp_path / "int" / "checkpoints" / "last.pt"
-    first = wait_for_checkpoint(ckpt)  # the periodic checkpoint at episode 200
+    first = wait_for_checkpoint(ckpt)  # the periodic checkpoint at episode 100
     proc.send_signal(sig)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == status, out[-2000:]
     assert "continue with train.resume=" in out and "Traceback" not in out
     state = torch.load(ckpt, weights_only=True)
-    assert first <= state["episodes"] < 800 and state["episodes"] % 4 == 0  # written on the signal, at a boundary
+    assert first <= state["episodes"] < 400 and state["episodes"] % 4 == 0  # written on the signal, at a boundary
     res = run("rl_uav.train", *args, f"train.resume={tmp_path / 'int'}", f"hydra.run.dir={tmp_path / 'resumed'}", cwd=tmp_path)
     assert res.returncode == 0, res.stderr[-3000:]
     a, b = results(tmp_path / "ref"), results(tmp_path / "resumed")
@@ -321,7 +323,7 @@ def test_ctrl_c_during_stage_1_is_one_line(tmp_path):
 def test_resume_refuses_an_edited_users_csv_and_the_graph_cache_follows_its_content(tmp_path, run):
     csv = tmp_path / "users.csv"
     csv.write_text((Path(__file__).resolve().parents[1] / "examples" / "users.csv").read_text())
-    args = ["+algo=iql", "scenario=csv", f"scenario.users_csv={csv}", *TINY[1:], "train.episodes=8", "logger.figures=false"]
+    args = ["+algo=iql", "scenario=csv", f"scenario.users_csv={csv}", *TINY[1:], "train.episodes=8"]
     a = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)
     assert a.returncode == 0, a.stderr[-2000:]
     again = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'a2'}", cwd=tmp_path)
@@ -374,7 +376,7 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
     ev = subprocess.run([str(py), "-m", "rl_uav.evaluate", "channel.fading=none"], cwd=empty, env=env, capture_output=True, text=True, timeout=300)
     assert ev.returncode == 0, ev.stderr[-2000:]
     assert set(json.loads(ev.stdout)) == {"total_mbps", "priority_mbps", "per_user_mbps", "outage_fraction", "jain", "utility"}
-    tr = subprocess.run([str(py), "-m", "rl_uav.train", "+algo=iql", *TINY, "train.episodes=8", "logger.figures=false", "train.progress=false"],
+    tr = subprocess.run([str(py), "-m", "rl_uav.train", "+algo=iql", *TINY, "train.episodes=8", "train.progress=false"],
                         cwd=empty, env=env, capture_output=True, text=True, timeout=300)
     assert tr.returncode == 0, tr.stderr[-2000:]
     assert len(list(empty.glob("outputs/*/*/results.json"))) == 1
@@ -396,7 +398,7 @@ def test_deep_learner_nonsense_is_one_line(args, message, run, tmp_path):
 def test_gnn_ac_diagnosis_reads_a_finished_job(tmp_path):
     # experiments/diagnose_gnn_ac.py rebuilds the job from its overrides and reloads its checkpoint
     tiny = [t for t in TINY if not t.startswith("algo.eps")]
-    args = [*ALGO["gnn_ac"], *tiny, "train.episodes=40", "logger.figures=false"]
+    args = [*ALGO["gnn_ac"], *tiny, "train.episodes=40"]
     train = subprocess.run([sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'job'}"], cwd=tmp_path,
                            capture_output=True, text=True, timeout=300)
     assert train.returncode == 0, train.stderr[-3000:]

@@ -13,7 +13,6 @@ from functools import cached_property
 
 import numpy as np
 import torch
-from sklearn.cluster import KMeans
 
 from rl_uav.condensation.annealing import anneal
 from rl_uav.condensation.energy import DeploymentEnergy
@@ -172,6 +171,10 @@ def _nearest_distinct(points: np.ndarray, targets: np.ndarray) -> torch.Tensor:
 
 
 def _kmeans(x: np.ndarray, k: int, seed: int, weight: np.ndarray | None = None) -> np.ndarray:
+    # imported here: scikit-learn (and the SciPy it loads) is ~2 s of start-up that a run
+    # whose graph comes from the cache, or that uses no K-means, never needs
+    from sklearn.cluster import KMeans
+
     return KMeans(n_clusters=k, n_init=4, random_state=seed).fit(x, sample_weight=weight).cluster_centers_
 
 

@@ -15,8 +15,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
-from scipy import sparse
-from scipy.sparse import csgraph
 
 from rl_uav.atomic import atomic_write
 from rl_uav.errors import ConfigError
@@ -128,6 +126,10 @@ def connect(points: torch.Tensor, pool: torch.Tensor, hop_m: float) -> tuple[tor
     node stands in "points (first and added), then the pool", the order in which ties
     are broken (the lowest wins), as a dense search over that list would break them.
     """
+    # imported here: SciPy is ~2 s of start-up that a run whose graph comes from the cache never needs
+    from scipy import sparse
+    from scipy.sparse import csgraph
+
     m0, p = points.shape[0], pool.shape[0]
     nodes = torch.cat([points, pool])
     i, j = hop_edges(nodes, nodes, hop_m)
