@@ -13,13 +13,17 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def cli_env() -> dict[str, str]:
+    """The environment of a CLI run in the tests: Hydra's one-line errors, no warnings."""
+    return dict(os.environ, HYDRA_FULL_ERROR="0", PYTHONWARNINGS="ignore")
+
+
 def run_module(module: str, *args: str, cwd=None, timeout=300):
     """Run ``python -m module args`` and return the CompletedProcess (text): a new process,
     forked from one that has already imported torch and torchrl (``tests/cli_runner.py``)."""
     from tests import cli_runner
 
-    env = dict(os.environ, HYDRA_FULL_ERROR="0", PYTHONWARNINGS="ignore")
-    return cli_runner.run_module(module, *args, cwd=cwd or ROOT, env=env, timeout=timeout)
+    return cli_runner.run_module(module, *args, cwd=cwd or ROOT, env=cli_env(), timeout=timeout)
 
 
 @pytest.fixture

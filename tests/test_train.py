@@ -11,6 +11,8 @@ from pathlib import Path
 import pytest
 import torch
 
+from tests.conftest import cli_env
+
 # figures off: drawing them costs a few seconds a run, and one test checks them (it turns them on)
 TINY = [
     "scenario.num_users=30", "scenario.horizon=10", "graph.n0=300", "graph.n_cand=30", "graph.m=20",
@@ -97,22 +99,22 @@ def test_missing_algo_is_one_line(run, tmp_path):
 def test_the_forked_cli_runner_gives_what_a_real_subprocess_gives(run, tmp_path):
     # the CLI tests run commands forked from a process with torch imported (tests/cli_runner.py):
     # a refusal and a finished run must look the same as from `python -m` in a fresh interpreter
-    env = dict(os.environ, HYDRA_FULL_ERROR="0", PYTHONWARNINGS="ignore")
-    for args in (["+algo=iql", "algo.alpha=2"], ["+algo=iql", *TINY, "train.episodes=8", "train.progress=false"]):
-        name = "ok" if len(args) > 2 else "refused"
+    cases = {"refused": (["+algo=iql", "algo.alpha=2"], 2), "ok": (["+algo=iql", *TINY, "train.episodes=8", "train.progress=false"], 0)}
+    for name, (args, status) in cases.items():
         forked = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / name / 'forked'}", cwd=tmp_path)
         real = subprocess.run([sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / name / 'real'}"], cwd=tmp_path,
-                              env=env, capture_output=True, text=True, timeout=300)
-        assert forked.returncode == real.returncode == (0 if name == "ok" else 2), real.stderr[-2000:]
+                              env=cli_env(), capture_output=True, text=True, timeout=300)
+        assert forked.returncode == real.returncode == status, real.stderr[-2000:]
         if name == "refused":
             assert forked.stderr == real.stderr and forked.stdout == real.stdout
-        else:
-            a, b = results(tmp_path / name / "forked"), results(tmp_path / name / "real")
-            assert a["time_avg"] == b["time_avg"] and a["trajectory"] == b["trajectory"]
-            # the last stdout line is the run's summary, the same but for its folder and timing
-            summary = [json.loads(r.stdout.strip().splitlines()[-1]) for r in (forked, real)]
-            assert [{k: v for k, v in d.items() if k not in ("dir", "train_seconds")} for d in summary] == [
-                {k: v for k, v in summary[1].items() if k not in ("dir", "train_seconds")}] * 2
+            continue
+        a, b = results(tmp_path / name / "forked"), results(tmp_path / name / "real")
+        assert a["time_avg"] == b["time_avg"] and a["trajectory"] == b["trajectory"]
+
+        def summary(r):  # the last stdout line: the run's summary, but for its folder and timing
+            return {k: v for k, v in json.loads(r.stdout.strip().splitlines()[-1]).items() if k not in ("dir", "train_seconds")}
+
+        assert summary(forked) == summary(real)
 
 
 def test_algo_name_must_match_its_group(run, tmp_path):
