@@ -94,8 +94,8 @@ def policy_evaluation(task, learner, ev, seed: int) -> dict:
     """Rollouts of the greedy policy (or, with ``eval.policy=behaviour``, of the behaviour
     policy) from the fixed starts, one per fading draw: time-averaged and final-slot metrics."""
     rollouts = eval_rollouts(task, ev)
-    # the observations the learner needs; the global reward (metrics come from the info keys)
-    options = {k: v for k, v in learner.env_options().items() if k not in ("reward", "reward_channel")}
+    # the observations the learner needs; the global reward (metrics come from the info keys); no teacher
+    options = {k: v for k, v in learner.env_options().items() if k not in ("reward", "reward_channel", "teacher")}
     env = task.env(rollouts, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev, rollouts), **options)
     if ev.policy == "greedy":
         td = lean_rollout(env, learner.as_module(explore=False), env.horizon)

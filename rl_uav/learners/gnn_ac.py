@@ -52,6 +52,8 @@ from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 from rl_uav.learners.features import agent_ids
 
+TEACHERS = ("none", "static_best")  # rl_uav.planners.teacher: the environment computes the labels
+
 AGENT_IN = [
     ("agents", k)
     for k in ("position", "slot", "waypoint", "user_gain_db", "neighbours", "neighbour_position", "neighbour_gain_db")
@@ -86,6 +88,14 @@ class GNNACConfig:
     # same whoever looks and wherever the others are, so UAVs cannot tell covered users from
     # uncovered ones. Costs B x N x (1 + D) x K links per pass: views are no longer shared
     coverage: bool = False
+    # kickstarting from a planner (training only): the environment labels every state of the
+    # learner's own episodes with the teacher's move (DAgger's labels), and the loss adds the
+    # cross-entropy of the policy to it, weighted teacher_coef at first and falling linearly to 0
+    # at teacher_episodes, after which PPO alone trains. static_best: the flight to the best static
+    # deployment of the episode's users (rl_uav.planners.teacher), which knows the channel
+    teacher: str = "none"
+    teacher_coef: float = 1.0
+    teacher_episodes: int = 2500
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -105,6 +115,9 @@ class GNNACConfig:
         check_range(f"{prefix}.reward_scale", self.reward_scale, 0, None, lo_open=True)
         check_range(f"{prefix}.grad_clip", self.grad_clip, 0, None, lo_open=True)
         check_range(f"{prefix}.critic_grad_clip", self.critic_grad_clip, 0, None, lo_open=True)
+        check_choice(f"{prefix}.teacher", self.teacher, list(TEACHERS))
+        check_range(f"{prefix}.teacher_coef", self.teacher_coef, 0, 100)
+        check_range(f"{prefix}.teacher_episodes", self.teacher_episodes, 1, 10**9)
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
         if self.device == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
@@ -312,12 +325,17 @@ class ActorHead(nn.Module):
         super().__init__()
         self.gnn = gnn
         self.score = nn.Sequential(nn.LayerNorm(hidden), mlp(hidden, hidden, 1, out_gain=0.01))
+        self.keep_logits = False  # keep the last output (with its graph) for a second loss on the same pass
+        self.last_logits = None
 
     def forward(self, *inputs):
         lead, xs = flat_inputs(*inputs)
         _, cand = self.gnn(*xs)
         logits = self.score(cand).squeeze(-1)  # [B, N, D]
-        return logits.view(*lead, *logits.shape[1:])
+        logits = logits.view(*lead, *logits.shape[1:])
+        if self.keep_logits:
+            self.last_logits = logits
+        return logits
 
 
 class CriticHead(nn.Module):
@@ -395,9 +413,10 @@ class GNNAC(ModuleLearner):
         self.critic_params = list(self.critic.parameters())
         self.optimiser = torch.optim.Adam(self.actor_params + self.critic_params, lr=cfg.lr, eps=cfg.adam_eps)
         self.lr = cfg.lr
+        self.teacher_weight = cfg.teacher_coef if cfg.teacher != "none" else 0.0
 
     def env_options(self) -> dict:
-        return {"user_features": True}
+        return {"user_features": True, "teacher": self.cfg.teacher}
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         return on_device(self.actor if explore else self.greedy, self.device)
@@ -408,7 +427,10 @@ class GNNAC(ModuleLearner):
         self.lr = c.lr * (1.0 - frac * (1.0 - c.lr_end))
         for group in self.optimiser.param_groups:
             group["lr"] = self.lr
-        return {"lr": self.lr}
+        if c.teacher == "none":
+            return {"lr": self.lr}
+        self.teacher_weight = c.teacher_coef * max(0.0, 1.0 - episodes_done / c.teacher_episodes)
+        return {"lr": self.lr, "teacher_weight": self.teacher_weight}
 
     def targets(self, batch: TensorDictBase) -> TensorDictBase:
         """GAE advantages and value targets of B whole episodes ``[B, T]``, in place.
@@ -441,9 +463,15 @@ class GNNAC(ModuleLearner):
         c = self.cfg
         batch = self.targets(batch.to(self.device))
         # what the loss reads, and nothing of "next" (the minibatches are gathers of these)
+        imitate = self.teacher_weight > 0
+        # the PPO loss keeps its distribution to itself: the actor keeps the logits of the loss's
+        # own pass, so the teacher's term costs no second pass through the network
+        self.actor_net.module.keep_logits = imitate
         flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), ("agents", "action"), ("agents", "action_log_prob"),
-                            ("agents", "advantage"), ("agents", "value_target")).reshape(-1)
+                            ("agents", "advantage"), ("agents", "value_target"), *([("agents", "teacher_action")] if imitate else [])).reshape(-1)
         stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0, "critic_grad_norm": 0.0}
+        if imitate:
+            stats.update(loss_teacher=0.0, teacher_agreement=0.0)
         steps = 0
         for _ in range(c.epochs):
             order = torch.randperm(flat.shape[0], generator=self.rng)
@@ -451,6 +479,11 @@ class GNNAC(ModuleLearner):
                 mb = flat[order[start:start + c.minibatch_size]]
                 out = self.loss(mb)
                 loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                if imitate:  # kickstarting: the cross-entropy to the teacher's moves in these states
+                    cross_entropy, agreement = self.teacher_loss(mb, self.actor_net.module.last_logits)
+                    loss = loss + self.teacher_weight * cross_entropy
+                    stats["loss_teacher"] += float(cross_entropy.detach())
+                    stats["teacher_agreement"] += agreement
                 self.optimiser.zero_grad()
                 loss.backward()
                 gn = torch.nn.utils.clip_grad_norm_(self.actor_params, c.grad_clip)
@@ -461,7 +494,17 @@ class GNNAC(ModuleLearner):
                 stats["grad_norm"] += float(gn)
                 stats["critic_grad_norm"] += float(cgn)
                 steps += 1
+        self.actor_net.module.keep_logits, self.actor_net.module.last_logits = False, None
         return {k: v / steps for k, v in stats.items()}
+
+    def teacher_loss(self, mb: TensorDictBase, logits: torch.Tensor) -> tuple[torch.Tensor, float]:
+        """(mean cross-entropy of the policy's ``logits`` to ``("agents", "teacher_action")``, the
+        fraction of UAVs whose greedy move is the teacher's) over a minibatch."""
+        logits = logits.masked_fill(~mb.get(("agents", "action_mask")), float("-inf"))
+        teacher = mb.get(("agents", "teacher_action")).unsqueeze(-1)
+        cross_entropy = -logits.log_softmax(-1).gather(-1, teacher).mean()
+        agreement = float((logits.argmax(-1, keepdim=True) == teacher).float().mean())
+        return cross_entropy, agreement
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "loss": self.loss.state_dict(), "optimiser": self.optimiser.state_dict()}
