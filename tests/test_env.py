@@ -305,3 +305,46 @@ def test_the_evaluation_rollout_equals_torchrl_rollout_on_the_keys_it_keeps(grid
     for key in EVAL_KEYS:
         assert torch.equal(lean.get(key), full.get(key)), key
     assert full["next", "agents", "waypoint"][:, 1:].ne(full["next", "agents", "waypoint"][:, :1]).any()  # the UAVs moved
+
+
+def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environments_layout():
+    from rl_uav.condensation.exhaustive import greedy_swap_best
+    from rl_uav.physics import Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
+    from rl_uav.planners.teacher import StaticBestTeacher
+
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=20, resample="episode"))
+    ch = ChannelConfig(fading="none")
+    g, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=200.0, cache_dir=None))  # 45 waypoints, a diameter under 20 hops
+    teacher = StaticBestTeacher(g, ch, sc.cfg.num_uavs)
+    env = GraphEnv(g, sc, ch, batch_size=3, seed=4, user_features=True, resample=True, teacher=teacher)
+    check_env_specs(env)
+    td = env.reset()
+    users = td["users"][..., :2] * sc.cfg.area_m  # [B, K, 2]
+    weights = tier_weights(sc.priority, ch)
+    for b in range(3):  # each layout's deployment is static_best's greedy search on its own users
+        one = Task(Scenario(sc.cfg, users[b:b + 1], sc.priority), ch, g)
+
+        def energy(ids):
+            return -weighted_utility_mbps(uplink_from_gains(one.env(1, 0).table.gains(ids), ch).rate_bps, weights)
+
+        assert torch.equal(env._teacher_targets[b], greedy_swap_best(energy, g.num_waypoints, sc.cfg.num_uavs))
+    assert not torch.equal(env._teacher_targets[0], env._teacher_targets[1])
+    # following the labels flies every UAV to the deployment and holds it; the labels are legal moves
+    for _ in range(sc.cfg.horizon):
+        action = td["agents", "teacher_action"]
+        assert bool(td["agents", "action_mask"].gather(-1, action.unsqueeze(-1)).all())
+        td = env.step(td.set(("agents", "action"), action))["next"]
+    assert torch.equal(td["agents", "waypoint"].sort(-1).values, env._teacher_targets)
+    assert bool((td["agents", "teacher_action"] == 0).all())  # hover, listed first, once there
+    assert "teacher_action" not in GraphEnv(g, sc, ch, user_features=True, resample=True).reset()["agents"].keys()
+
+
+def test_a_teacher_is_refused_for_moving_users_in_one_line():
+    from rl_uav.errors import ConfigError
+    from rl_uav.planners.teacher import StaticBestTeacher
+
+    sc = make_scenario(ScenarioConfig(num_users=20, horizon=4, mobility="hotspot_cycle"))
+    ch = ChannelConfig(fading="none")
+    g, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=200.0, cache_dir=None))
+    with pytest.raises(ConfigError, match=r"^algo.teacher is static_best, which holds one deployment per episode: it needs static users"):
+        GraphEnv(g, sc, ch, teacher=StaticBestTeacher(g, ch, sc.cfg.num_uavs))

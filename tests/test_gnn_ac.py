@@ -208,3 +208,41 @@ def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
     greedy, walked = greedy_and_random_utility(task, learner, seed)
     # margin: at least 25 % above the random policy's time-averaged utility from the same starts
     assert greedy > 1.25 * walked, (greedy, walked)
+
+
+def test_the_teacher_term_reads_the_ppo_loss_own_pass_and_pulls_the_policy_to_the_teacher(task):
+    cfg = GNNACConfig(hidden=16, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6, minibatch_size=40)
+    learner = GNNAC(cfg, task.env_info(), seed=0)
+    env = task.env(4, seed=0, **learner.env_options())
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
+    learner.targets(batch)
+    mb = batch.reshape(-1)[:20]
+    # the logits the actor kept from the PPO loss's pass give the loss and gradient of a pass of its own
+    actor, params = learner.actor_net.module, [p for p in learner.actor_net.parameters()]
+    actor.keep_logits = True
+    learner.loss(mb)
+    kept, _ = learner.teacher_loss(mb, actor.last_logits)
+    actor.keep_logits = False
+    own, _ = learner.teacher_loss(mb, learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())["agents", "logits"])
+    torch.testing.assert_close(kept, own)
+    for a, b in zip(torch.autograd.grad(kept, params, allow_unused=True), torch.autograd.grad(own, params, allow_unused=True)):
+        assert (a is None) == (b is None) and (a is None or torch.allclose(a, b, atol=1e-6))
+
+    def agreement(learner):  # how often the greedy policy takes the teacher's move in its own states
+        with torch.no_grad():
+            td = task.env(8, seed=5, **learner.env_options()).rollout(10, learner.as_module(explore=False), break_when_any_done=False)
+        return float((td["agents", "action"] == td["agents", "teacher_action"]).float().mean())
+
+    tc = TrainConfig(episodes=96, num_envs=8, progress=False)
+    fast = dict(hidden=16, minibatch_size=40, lr=1e-2)  # a large step: the labels' pull shows in 48 gradient steps
+    taught = GNNAC(GNNACConfig(**fast, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6), task.env_info(), seed=0)
+    train(taught, task.env(8, 0, **taught.env_options()), tc)
+    alone = GNNAC(GNNACConfig(**fast), task.env_info(), seed=0)
+    train(alone, task.env(8, 0, **alone.env_options()), tc)
+    alone.cfg.teacher = "static_best"  # only to have the evaluation env label its states
+    assert agreement(taught) > 0.35 and agreement(taught) > agreement(alone) + 0.25, (agreement(taught), agreement(alone))  # 0.47 and 0.06 here
+    # the weight falls linearly to 0 at teacher_episodes, then PPO alone trains
+    sched = GNNAC(GNNACConfig(teacher="static_best", teacher_coef=2.0, teacher_episodes=100), task.env_info(), seed=0)
+    assert [sched.set_progress(e)["teacher_weight"] for e in (0, 50, 100, 200)] == [2.0, 1.0, 0.0, 0.0]
+    assert "teacher_weight" not in alone.set_progress(0) or alone.cfg.teacher == "static_best"

@@ -134,11 +134,13 @@ def test_bad_algo_value_is_one_line(run, tmp_path):
 
 # a fresh user layout every episode (drawn from the env's seeded stream, which the checkpoint holds)
 RESAMPLE = [*ALGO["vdn"], "scenario.resample=episode"]
+# kickstarted from static_best on fresh layouts: the teacher's weight reaches 0 after the stop
+TEACHER = [*ALGO["gnn_ac"], "scenario.resample=episode", "algo.teacher=static_best", "algo.teacher_episodes=32"]
 
 
-@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample"])
+@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher"])
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
-    a_ = {**ALGO, "vdn_resample": RESAMPLE}[algo]
+    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER}[algo]
     full = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
     half = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)

@@ -27,4 +27,5 @@ coverage: false                   # links also carry the gain above the best oth
 teacher: none                     # static_best: kickstart from the planner's moves in the learner's own states (training only)
 teacher_coef: 1.0                 # the teacher's cross-entropy weight at first, falling linearly to 0 ...
 teacher_episodes: 2500            # ... at this episode; PPO alone after it
+teacher_epochs: 0                 # DAgger: more passes of the cross-entropy alone per batch (actor only) while the teacher weighs
 device: cpu

@@ -56,7 +56,7 @@ from rl_uav.physics import (
     uplink_metrics,
     weighted_utility_mbps,
 )
-from rl_uav.errors import check_choice
+from rl_uav.errors import ConfigError, check_choice
 
 INFO_KEYS = ("total_mbps", "priority_mbps", "outage_fraction", "utility")
 REWARDS = ("global", "difference")
@@ -103,7 +103,7 @@ class GraphEnv(EnvBase):
         # the teacher's deployment per environment, drawn with its layout (static users: one for all)
         self.teacher = teacher
         if teacher is not None and scenario.num_snapshots > 1:
-            raise ValueError(f"algo.teacher: {teacher.name} holds one deployment per episode, and this scenario's users move")
+            raise ConfigError("algo.teacher", f"is {teacher.name}, which holds one deployment per episode: it needs static users (scenario.mobility=static)")
         self.weights = tier_weights(scenario.priority, channel)
         self.norm_xy = graph.waypoints / scenario.cfg.area_m
         self._agent_ids = torch.arange(self.num_agents)

@@ -96,6 +96,9 @@ class GNNACConfig:
     teacher: str = "none"
     teacher_coef: float = 1.0
     teacher_episodes: int = 2500
+    # DAgger passes: after PPO's epochs, this many more passes of the cross-entropy alone over
+    # the batch's labelled states (actor only), while the teacher's weight is above 0
+    teacher_epochs: int = 0
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -118,6 +121,7 @@ class GNNACConfig:
         check_choice(f"{prefix}.teacher", self.teacher, list(TEACHERS))
         check_range(f"{prefix}.teacher_coef", self.teacher_coef, 0, 100)
         check_range(f"{prefix}.teacher_episodes", self.teacher_episodes, 1, 10**9)
+        check_range(f"{prefix}.teacher_epochs", self.teacher_epochs, 0, 1000)
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
         if self.device == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
@@ -495,6 +499,15 @@ class GNNAC(ModuleLearner):
                 stats["critic_grad_norm"] += float(cgn)
                 steps += 1
         self.actor_net.module.keep_logits, self.actor_net.module.last_logits = False, None
+        for _ in range(c.teacher_epochs if imitate else 0):  # DAgger: the teacher's labels alone, more passes
+            order = torch.randperm(flat.shape[0], generator=self.rng)
+            for start in range(0, flat.shape[0], c.minibatch_size):
+                mb = flat[order[start:start + c.minibatch_size]]
+                cross_entropy, _ = self.teacher_loss(mb, self.actor_net(mb.select(*self.actor_net.in_keys))["agents", "logits"])
+                self.optimiser.zero_grad()
+                (self.teacher_weight * cross_entropy).backward()
+                torch.nn.utils.clip_grad_norm_(self.actor_params, c.grad_clip)
+                self.optimiser.step()
         return {k: v / steps for k, v in stats.items()}
 
     def teacher_loss(self, mb: TensorDictBase, logits: torch.Tensor) -> tuple[torch.Tensor, float]:
