@@ -329,14 +329,18 @@ def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environme
 
         assert torch.equal(env._teacher_targets[b], greedy_swap_best(energy, g.num_waypoints, sc.cfg.num_uavs))
     assert not torch.equal(env._teacher_targets[0], env._teacher_targets[1])
-    # following the labels flies every UAV to the deployment and holds it; the labels are legal moves
+    # following the labels (the last of each UAV's ties, where static_best takes the first) flies every
+    # UAV to the deployment and holds it; the labels are legal moves
     for _ in range(sc.cfg.horizon):
-        action = td["agents", "teacher_action"]
-        assert bool(td["agents", "action_mask"].gather(-1, action.unsqueeze(-1)).all())
-        td = env.step(td.set(("agents", "action"), action))["next"]
+        moves = td["agents", "teacher_moves"]
+        assert bool(moves.any(-1).all()) and not bool((moves & ~td["agents", "action_mask"]).any())
+        last = moves.shape[-1] - 1 - moves.flip(-1).float().argmax(-1)
+        td = env.step(td.set(("agents", "action"), last))["next"]
     assert torch.equal(td["agents", "waypoint"].sort(-1).values, env._teacher_targets)
-    assert bool((td["agents", "teacher_action"] == 0).all())  # hover, listed first, once there
-    assert "teacher_action" not in GraphEnv(g, sc, ch, user_features=True, resample=True).reset()["agents"].keys()
+    hover = torch.zeros_like(td["agents", "teacher_moves"])
+    hover[..., 0] = True
+    assert torch.equal(td["agents", "teacher_moves"], hover)  # once there: hover (listed first) alone
+    assert "teacher_moves" not in GraphEnv(g, sc, ch, user_features=True, resample=True).reset()["agents"].keys()
 
 
 def test_a_teacher_is_refused_for_moving_users_in_one_line():

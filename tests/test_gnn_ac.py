@@ -232,7 +232,7 @@ def test_the_teacher_term_reads_the_ppo_loss_own_pass_and_pulls_the_policy_to_th
     def agreement(learner):  # how often the greedy policy takes the teacher's move in its own states
         with torch.no_grad():
             td = task.env(8, seed=5, **learner.env_options()).rollout(10, learner.as_module(explore=False), break_when_any_done=False)
-        return float((td["agents", "action"] == td["agents", "teacher_action"]).float().mean())
+        return float(td["agents", "teacher_moves"].gather(-1, td["agents", "action"].unsqueeze(-1)).float().mean())
 
     tc = TrainConfig(episodes=96, num_envs=8, progress=False)
     fast = dict(hidden=16, minibatch_size=40, lr=1e-2)  # a large step: the labels' pull shows in 48 gradient steps

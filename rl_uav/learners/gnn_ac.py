@@ -472,7 +472,7 @@ class GNNAC(ModuleLearner):
         # own pass, so the teacher's term costs no second pass through the network
         self.actor_net.module.keep_logits = imitate
         flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), ("agents", "action"), ("agents", "action_log_prob"),
-                            ("agents", "advantage"), ("agents", "value_target"), *([("agents", "teacher_action")] if imitate else [])).reshape(-1)
+                            ("agents", "advantage"), ("agents", "value_target"), *([("agents", "teacher_moves")] if imitate else [])).reshape(-1)
         stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0, "critic_grad_norm": 0.0}
         if imitate:
             stats.update(loss_teacher=0.0, teacher_agreement=0.0)
@@ -511,12 +511,15 @@ class GNNAC(ModuleLearner):
         return {k: v / steps for k, v in stats.items()}
 
     def teacher_loss(self, mb: TensorDictBase, logits: torch.Tensor) -> tuple[torch.Tensor, float]:
-        """(mean cross-entropy of the policy's ``logits`` to ``("agents", "teacher_action")``, the
-        fraction of UAVs whose greedy move is the teacher's) over a minibatch."""
+        """(the policy's mean cross-entropy to the teacher, the fraction of UAVs whose greedy move is
+        one of the teacher's) over a minibatch, from the policy's ``logits``. The teacher's label is a
+        set of equally good moves (``("agents", "teacher_moves")``), so the loss is -log of the
+        probability the policy gives the set."""
         logits = logits.masked_fill(~mb.get(("agents", "action_mask")), float("-inf"))
-        teacher = mb.get(("agents", "teacher_action")).unsqueeze(-1)
-        cross_entropy = -logits.log_softmax(-1).gather(-1, teacher).mean()
-        agreement = float((logits.argmax(-1, keepdim=True) == teacher).float().mean())
+        teacher = mb.get(("agents", "teacher_moves"))
+        log_p = logits.log_softmax(-1)
+        cross_entropy = -log_p.masked_fill(~teacher, float("-inf")).logsumexp(-1).mean()
+        agreement = float(teacher.gather(-1, logits.argmax(-1, keepdim=True)).float().mean())
         return cross_entropy, agreement
 
     def state_dict(self) -> dict:

@@ -13,8 +13,11 @@ that episode's users on the mean channel (re-assigning UAVs to targets every slo
 and best single swaps (``static_best``'s search above its exhaustive limit) for all
 environments of a batch at once, when their layouts are drawn.
 
-Only the environment calls it: the learner reads ``("agents", "teacher_action")`` and
-never the channel. Evaluation environments have no teacher.
+The label is the set of the teacher's moves, not one of them: on the grid, several moves
+often bring a UAV one hop closer to its target, and ``static_best`` takes the first
+listed, which a student cannot guess. Only the environment calls it: the learner reads
+``("agents", "teacher_moves")`` and never the channel. Evaluation environments have no
+teacher.
 """
 
 from __future__ import annotations
@@ -83,10 +86,11 @@ class StaticBestTeacher:
 
         return batched_greedy_swap(score, snapshots.shape[0], self.graph.num_waypoints, self.num_uavs)
 
-    def actions(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
-        """The action index ``[B, N]`` of each UAV at ``waypoint`` ``[B, N]`` one hop closer to its
-        target in ``targets`` ``[B, N]`` (hover, listed first, once there): ``static_best``'s move."""
+    def moves(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """Which moves ``[B, N, D]`` (bool) of each UAV at ``waypoint`` ``[B, N]`` leave the fewest hops
+        to its target in ``targets`` ``[B, N]`` (re-assigned every slot, as ``static_best`` does): one
+        hop closer, or hover once there. ``static_best`` takes the first of them."""
         target = assign_targets(waypoint, targets, self.hops)  # [B, N]
         nb = self.graph.neighbours[waypoint]  # [B, N, D]
         left = self.hops[nb, target.unsqueeze(-1)].masked_fill(~self.graph.mask[waypoint], self.graph.num_waypoints + 1)
-        return left.argmin(-1)
+        return left == left.amin(-1, keepdim=True)
