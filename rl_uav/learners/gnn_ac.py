@@ -466,11 +466,11 @@ class GNNAC(ModuleLearner):
         """PPO on B whole episodes ``[B, T]``."""
         c = self.cfg
         batch = self.targets(batch.to(self.device))
-        # what the loss reads, and nothing of "next" (the minibatches are gathers of these)
         imitate = self.teacher_weight > 0
         # the PPO loss keeps its distribution to itself: the actor keeps the logits of the loss's
         # own pass, so the teacher's term costs no second pass through the network
         self.actor_net.module.keep_logits = imitate
+        # what the loss reads, and nothing of "next" (the minibatches are gathers of these)
         flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), ("agents", "action"), ("agents", "action_log_prob"),
                             ("agents", "advantage"), ("agents", "value_target"), *([("agents", "teacher_moves")] if imitate else [])).reshape(-1)
         stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0, "critic_grad_norm": 0.0}
