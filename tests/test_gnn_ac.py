@@ -85,9 +85,7 @@ def plain_forward(gnn, position, slot, waypoint, gain_db, neighbours, nb_positio
         features = [(gain + 100.0) / 10.0, dist]
         if gnn.coverage:
             features.append(((gain - others) / 10.0).clamp(0.0, 3.0))
-        if gnn.directions:
-            features += [users[:, None, :, 0] - pos[..., :1], users[:, None, :, 1] - pos[..., 1:]]
-        edge = torch.stack(features, -1)  # [B, R, K, 2 to 5]
+        edge = torch.stack(features, -1)  # [B, R, K, 2 or 3]
         score = torch.einsum("brh,bkh->brk", gnn.query_w(emb), keys) * gnn.scale + gnn.edge_score(edge).squeeze(-1)
         w = torch.softmax(score, -1)
         seen = torch.einsum("brk,bkh->brh", w, values) + gnn.edge_value(torch.einsum("brk,brkc->brc", w, edge))
@@ -116,13 +114,12 @@ def several_snapshots(x):
     return [*x[:7], users]
 
 
-@pytest.mark.parametrize("coverage,directions", [(False, False), (True, False), (False, True), (True, True)])
-def test_the_fast_gnn_forward_equals_the_plain_one(task, coverage, directions):
-    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage, directions=directions), task.env_info(), seed=0)
+@pytest.mark.parametrize("coverage", [False, True])
+def test_the_fast_gnn_forward_equals_the_plain_one(task, coverage):
+    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage), task.env_info(), seed=0)
     env = task.env(6, seed=0, **learner.env_options())
     x = inputs(rows(env).reshape(-1))  # 18 rows, one snapshot of users
-    gnn = learner.actor_net.module.gnn.double()  # float64: the two orders of summation agree to round-off
-    x = [t.double() if t.is_floating_point() else t for t in x]
+    gnn = learner.actor_net.module.gnn
     with torch.no_grad():  # random weights, so every term counts (a zero bias would hide a dropped one)
         for p in gnn.parameters():
             p.normal_(0, 0.5)

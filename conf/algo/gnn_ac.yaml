@@ -24,7 +24,6 @@ grad_clip: 1.0                    # the actor's gradient norm
 critic_grad_clip: 10.0            # the critic's, on its own
 agent_id: false                   # the actor reads a one-hot of the UAV's index (MAPPO's agent id): co-located UAVs can part
 coverage: false                   # links also carry the gain above the best other UAV's to that user (which users a move takes over)
-directions: false                 # links also carry the user's offset (dx, dy) from the waypoint
 teacher: none                     # static_best: kickstart from the planner's moves in the learner's own states (training only)
 teacher_coef: 1.0                 # the teacher's cross-entropy weight at first, falling linearly to 0 ...
 teacher_episodes: 2500            # ... at this episode; PPO alone after it

@@ -88,9 +88,6 @@ class GNNACConfig:
     # same whoever looks and wherever the others are, so UAVs cannot tell covered users from
     # uncovered ones. Costs B x N x (1 + D) x K links per pass: views are no longer shared
     coverage: bool = False
-    # every link to a user also carries the user's offset from the waypoint (dx, dy, / area):
-    # which way the users a view weighs lie, not only how far
-    directions: bool = False
     # kickstarting from a planner (training only): the environment labels every state of the
     # learner's own episodes with the teacher's move (DAgger's labels), and the loss adds the
     # cross-entropy of the policy to it, weighted teacher_coef at first and falling linearly to 0
@@ -191,7 +188,7 @@ class UAVUserGNN(nn.Module):
     symmetric means) unless ``agent_ids`` is set, invariant to the order of the users.
     """
 
-    def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0, coverage: bool = False, directions: bool = False):
+    def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0, coverage: bool = False):
         super().__init__()
         h = hidden
         self.hidden, self.horizon, self.num_waypoints, self.scale = h, horizon, num_waypoints, h**-0.5
@@ -201,8 +198,7 @@ class UAVUserGNN(nn.Module):
         self.waypoint_in = mlp(2, h, h)  # position
         self.key, self.value, self.query_w = nn.Linear(h, h), nn.Linear(h, h), nn.Linear(h, h)
         self.coverage = coverage  # a third link feature: the gain above the best other UAV's (per UAV, so no shared views)
-        self.directions = directions  # two more link features: the user's offset (dx, dy) from the waypoint
-        edges = (3 if coverage else 2) + (2 if directions else 0)  # (gain, distance[, coverage][, dx, dy])
+        edges = 3 if coverage else 2  # (gain, distance[, coverage])
         self.edge_score, self.edge_value = nn.Linear(edges, 1), nn.Linear(edges, h)
         self.uav_uav = mlp(2 * h + 2, h, h)  # [self, other, relative position]
         self.cand_out = nn.Linear(4 * h + 2, h)  # [uav, the waypoint's view, view minus the view from here, team, move]
@@ -259,11 +255,7 @@ class UAVUserGNN(nn.Module):
         def padded(x):
             return x.new_zeros(u * width, x.shape[-1]).index_copy(0, slot, x).view(u, width, -1)
 
-        links = [gain_feature(gain), dist]
-        if self.directions:
-            offset = users[snap_p, :, :2] - pos.unsqueeze(1)  # [P, K, 2]
-            links += [offset[..., 0], offset[..., 1]]
-        seen = self.attend(padded(self.query_w(emb)), keys, values, [padded(x) for x in links])
+        seen = self.attend(padded(self.query_w(emb)), keys, values, [padded(gain_feature(gain)), padded(dist)])
         return self.norm(emb + seen.reshape(u * width, -1)[slot]), inverse.view(b, n, j)
 
     def coverage_views(self, keys, values, users, snap, waypoint, position, gain_db, neighbours=None, nb_position=None, nb_gain_db=None):
@@ -283,11 +275,7 @@ class UAVUserGNN(nn.Module):
         dist = (pos.unsqueeze(-2) - row_users[:, None, None]).norm(dim=-1)  # [B, N, J, K]
         # one snapshot (static users): every row's queries against the same keys, one product
         r, keys, values = (1, keys, values) if keys.shape[0] == 1 else (b, keys[snap], values[snap])
-        links = [gain_feature(gain), dist, coverage_feature(gain, others)]
-        if self.directions:
-            offset = row_users[:, None, None] - pos.unsqueeze(-2)  # [B, N, J, K, 2]
-            links += [offset[..., 0], offset[..., 1]]
-        edges = [x.reshape(r, -1, k) for x in links]
+        edges = [x.reshape(r, -1, k) for x in (gain_feature(gain), dist, coverage_feature(gain, others))]
         seen = self.attend(self.query_w(emb).reshape(r, -1, self.hidden), keys, values, edges)
         views = self.norm(emb + seen.view(b, n, j, -1)).reshape(b * n * j, -1)
         return views, torch.arange(b * n * j, device=views.device).view(b, n, j)
@@ -405,12 +393,10 @@ class GNNAC(ModuleLearner):
         h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
         ids = info.num_agents if cfg.agent_id else 0  # the actor only: the critic's team value stays invariant
-        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, cfg.directions), h), in_keys=in_keys,
-                                          out_keys=[("agents", "logits")])
+        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids, cfg.coverage), h), in_keys=in_keys, out_keys=[("agents", "logits")])
         # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
-        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage, directions=cfg.directions), h),
-                                       in_keys=critic_keys, out_keys=[("agents", "state_value")])
+        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
         self.actor = ProbabilisticActor(
             self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
