@@ -478,9 +478,7 @@ class GNNAC(ModuleLearner):
             stats.update(loss_teacher=0.0, teacher_agreement=0.0)
         steps = 0
         for _ in range(c.epochs):
-            order = torch.randperm(flat.shape[0], generator=self.rng)
-            for start in range(0, flat.shape[0], c.minibatch_size):
-                mb = flat[order[start:start + c.minibatch_size]]
+            for mb in self.minibatches(flat):
                 out = self.loss(mb)
                 loss = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                 if imitate:  # kickstarting: the cross-entropy to the teacher's moves in these states
@@ -500,15 +498,19 @@ class GNNAC(ModuleLearner):
                 steps += 1
         self.actor_net.module.keep_logits, self.actor_net.module.last_logits = False, None
         for _ in range(c.teacher_epochs if imitate else 0):  # DAgger: the teacher's labels alone, more passes
-            order = torch.randperm(flat.shape[0], generator=self.rng)
-            for start in range(0, flat.shape[0], c.minibatch_size):
-                mb = flat[order[start:start + c.minibatch_size]]
+            for mb in self.minibatches(flat):
                 cross_entropy, _ = self.teacher_loss(mb, self.actor_net(mb.select(*self.actor_net.in_keys))["agents", "logits"])
                 self.optimiser.zero_grad()
                 (self.teacher_weight * cross_entropy).backward()
                 torch.nn.utils.clip_grad_norm_(self.actor_params, c.grad_clip)
                 self.optimiser.step()
         return {k: v / steps for k, v in stats.items()}
+
+    def minibatches(self, flat: TensorDictBase):
+        """One pass over ``flat`` in a fresh random order, ``algo.minibatch_size`` rows at a time."""
+        order = torch.randperm(flat.shape[0], generator=self.rng)
+        for start in range(0, flat.shape[0], self.cfg.minibatch_size):
+            yield flat[order[start:start + self.cfg.minibatch_size]]
 
     def teacher_loss(self, mb: TensorDictBase, logits: torch.Tensor) -> tuple[torch.Tensor, float]:
         """(the policy's mean cross-entropy to the teacher, the fraction of UAVs whose greedy move is

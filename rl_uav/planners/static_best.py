@@ -20,7 +20,7 @@ import torch
 
 from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
-from rl_uav.planners.utility import assign_targets, best_subsets, hop_distances
+from rl_uav.planners.utility import assign_targets, best_subsets, hop_distances, hops_left
 
 
 @dataclass
@@ -70,11 +70,9 @@ class StaticBest(Planner):
         return self.deployment if self.cfg.start == "deployment" else None
 
     def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
-        target = assign_targets(waypoint, self.deployment, self.hops)  # [B, N]
-        nb = self.graph.neighbours[waypoint]  # [B, N, D]
-        left = self.hops[nb, target.unsqueeze(-1)].masked_fill(~self.graph.mask[waypoint], self.graph.num_waypoints + 1)
+        left = hops_left(self.graph, self.hops, waypoint, assign_targets(waypoint, self.deployment, self.hops))  # [B, N, D]
         # the neighbour one hop closer (hover, listed first, once there)
-        return nb.gather(-1, left.argmin(-1, keepdim=True)).squeeze(-1)
+        return self.graph.neighbours[waypoint].gather(-1, left.argmin(-1, keepdim=True)).squeeze(-1)
 
     def summary(self) -> dict:
         ids, value, search = best_static_deployment(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)

@@ -28,7 +28,7 @@ import torch
 
 from rl_uav.condensation import WaypointGraph
 from rl_uav.physics import CandidateGainTable, ChannelConfig, uplink_from_gains, weighted_utility_mbps
-from rl_uav.planners.utility import assign_targets, hop_distances
+from rl_uav.planners.utility import assign_targets, hop_distances, hops_left
 
 
 
@@ -90,7 +90,5 @@ class StaticBestTeacher:
         """Which moves ``[B, N, D]`` (bool) of each UAV at ``waypoint`` ``[B, N]`` leave the fewest hops
         to its target in ``targets`` ``[B, N]`` (re-assigned every slot, as ``static_best`` does): one
         hop closer, or hover once there. ``static_best`` takes the first of them."""
-        target = assign_targets(waypoint, targets, self.hops)  # [B, N]
-        nb = self.graph.neighbours[waypoint]  # [B, N, D]
-        left = self.hops[nb, target.unsqueeze(-1)].masked_fill(~self.graph.mask[waypoint], self.graph.num_waypoints + 1)
+        left = hops_left(self.graph, self.hops, waypoint, assign_targets(waypoint, targets, self.hops))  # [B, N, D]
         return left == left.amin(-1, keepdim=True)

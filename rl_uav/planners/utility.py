@@ -117,6 +117,13 @@ def hop_distances(graph: WaypointGraph) -> torch.Tensor:
         reached |= new
 
 
+def hops_left(graph: WaypointGraph, dist: torch.Tensor, waypoint: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Hops from each move of the UAVs at ``waypoint`` ``[B, N]`` to their ``target`` ``[B, N]``,
+    ``[B, N, D]``; an illegal move counts M + 1 (more than any path)."""
+    nb = graph.neighbours[waypoint]  # [B, N, D]
+    return dist[nb, target.unsqueeze(-1)].masked_fill(~graph.mask[waypoint], graph.num_waypoints + 1)
+
+
 def assign_targets(start: torch.Tensor, targets: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
     """Which target waypoint each UAV flies to: the assignment of ``targets`` (``[N]`` for every
     row, or one row of targets per start ``[R, N]``) to the UAVs at ``start`` ``[R, N]`` with the
