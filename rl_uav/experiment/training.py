@@ -48,7 +48,8 @@ class Task:
 
     def env_info(self) -> EnvInfo:
         g, sc = self.graph, self.scenario
-        return EnvInfo(sc.cfg.num_uavs, g.num_waypoints, g.max_degree, sc.cfg.horizon, g.deployment, sc.num_users)
+        return EnvInfo(sc.cfg.num_uavs, g.num_waypoints, g.max_degree, sc.cfg.horizon, g.deployment, sc.num_users,
+                       g.waypoints / sc.cfg.area_m)
 
 
 def resume_state_for(cfg: DictConfig, out: Path | None = None, log=print) -> dict | None:

@@ -29,6 +29,7 @@ class EnvInfo:
     horizon: int
     deployment: torch.Tensor | None  # the condenser's static deployment, if any
     num_users: int = 0
+    waypoint_position: torch.Tensor | None = None  # [M, 2] every waypoint of the graph / the area's side: the map
 
 
 class Learner(ABC):

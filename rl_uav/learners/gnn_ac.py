@@ -88,6 +88,13 @@ class GNNACConfig:
     # same whoever looks and wherever the others are, so UAVs cannot tell covered users from
     # uncovered ones. Costs B x N x (1 + D) x K links per pass: views are no longer shared
     coverage: bool = False
+    # a global view of the layout: a map of every waypoint of the graph (how many users, and priority
+    # users, lie within 0.1, 0.2 and 0.3 of the area's side of it, and what it sees of them by attention on distance).
+    # Every UAV attends over the map, twice (the second time also reading where the others attend),
+    # to pick where to head; the embedding of what it picked joins the UAV's, and every move is also
+    # scored by how much closer it brings the UAV to the waypoints it attends to. Without it a UAV
+    # sees only the waypoints it is at or can reach in one slot
+    global_view: bool = False
     # kickstarting from a planner (training only): the environment labels every state of the
     # learner's own episodes with the teacher's move (DAgger's labels), and the loss adds the
     # cross-entropy of the policy to it, weighted teacher_coef at first and falling linearly to 0
@@ -144,6 +151,7 @@ def gain_feature(gain_db: torch.Tensor) -> torch.Tensor:
     return (gain_db + 100.0) / 10.0  # ~[-1, 2] for -110..-80 dB
 
 
+MAP_RADII = (0.1, 0.2, 0.3)  # algo.global_view: the map counts the users within each of these (x the area's side) of a waypoint
 COVERAGE_CAP_DB = 30.0  # an excess gain above this counts the same: the user is taken over either way
 
 
@@ -188,7 +196,8 @@ class UAVUserGNN(nn.Module):
     symmetric means) unless ``agent_ids`` is set, invariant to the order of the users.
     """
 
-    def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0, coverage: bool = False):
+    def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0, coverage: bool = False,
+                 map_position: torch.Tensor | None = None):
         super().__init__()
         h = hidden
         self.hidden, self.horizon, self.num_waypoints, self.scale = h, horizon, num_waypoints, h**-0.5
@@ -205,6 +214,16 @@ class UAVUserGNN(nn.Module):
         nn.init.orthogonal_(self.cand_out.weight, nn.init.calculate_gain("tanh"))
         nn.init.zeros_(self.cand_out.bias)
         self.norm = nn.LayerNorm(h)
+        self.global_view = map_position is not None  # [M, 2]: every waypoint of the graph (algo.global_view)
+        if self.global_view:
+            self.register_buffer("map_position", map_position.clone().float())
+            self.map_in = mlp(2 + 2 * len(MAP_RADII), h, h)  # position, the fraction of users (and priority users) near it
+            self.map_score, self.map_value = nn.Linear(1, 1), nn.Linear(1, h)  # the distance as link feature
+            self.map_norm = nn.LayerNorm(h)
+            self.goal_q, self.goal_k, self.goal_v = nn.Linear(h, h), nn.Linear(h, h), nn.Linear(h, h)
+            self.goal_edge = nn.Linear(3, 1)  # [distance from me, from the nearest other UAV, the others' attention]
+            self.goal_out = nn.Linear(h, h)
+            self.goal_move = nn.Linear(1, h, bias=False)  # a move's progress towards where the UAV attends
 
     def attend(self, query, keys, values, edges):
         """query [R, Q, H], keys/values [R, K, H], link features ``edges`` (each [R, Q, K]) -> [R, Q, H]."""
@@ -280,6 +299,47 @@ class UAVUserGNN(nn.Module):
         views = self.norm(emb + seen.view(b, n, j, -1)).reshape(b * n * j, -1)
         return views, torch.arange(b * n * j, device=views.device).view(b, n, j)
 
+    def map_views(self, keys, values, users):
+        """What every waypoint of the graph sees of each distinct snapshot of users ``[U, M, H]``.
+
+        Attention pools a mean, which cannot count, so the map's input also holds counts: the
+        fraction of users, and of priority users, within each radius of ``MAP_RADII``."""
+        xy = self.map_position  # [M, 2]
+        dist = (xy.view(1, -1, 1, 2) - users[:, None, :, :2]).norm(dim=-1)  # [U, M, K]
+        prio = users[:, None, :, 2]
+        near = [dist <= r for r in MAP_RADII]
+        counts = [x.float().mean(-1) for x in near] + [(x * prio).mean(-1) for x in near]
+        emb = self.map_in(torch.cat([xy.expand(users.shape[0], -1, -1), torch.stack(counts, -1)], -1))  # [U, M, H]
+        score = torch.bmm(self.query_w(emb), keys.transpose(1, 2)) * self.scale + dist * self.map_score.weight[0, 0] + self.map_score.bias[0]
+        w = torch.softmax(score, -1)
+        seen = torch.bmm(w, values) + self.map_value((w * dist).sum(-1, keepdim=True))
+        return self.map_norm(emb + seen)
+
+    def goal(self, uav, position, snap, views, nb_position=None):
+        """Where each UAV heads: (the embedding of the map it attends to ``[B, N, H]``, each move's
+        progress towards it ``[B, N, D]`` or None). Two rounds: the second also reads how much the
+        other UAVs attend to each waypoint, so the UAVs can share the map out between them."""
+        b, n, _ = uav.shape
+        xy = self.map_position
+        from_me = (position.unsqueeze(2) - xy).norm(dim=-1)  # [B, N, M]
+        others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
+        pair = from_me.unsqueeze(1).expand(b, n, n, -1)  # [B, i, j, M]: UAV j's distance
+        from_others = pair.masked_fill(~others.view(1, n, n, 1), float("inf")).amin(2) if n > 1 else torch.full_like(from_me, 2.0)
+        k = self.goal_k(views)[snap]  # [B, M, H]
+        score = torch.bmm(self.goal_q(uav), k.transpose(1, 2)) * self.scale  # [B, N, M]
+        w_e = self.goal_edge.weight[0]
+        score = score + from_me * w_e[0] + from_others * w_e[1] + self.goal_edge.bias[0]
+        attention = torch.softmax(score, -1)
+        taken = attention.sum(1, keepdim=True) - attention  # the others' attention on each waypoint
+        attention = torch.softmax(score + taken * w_e[2], -1)
+        goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
+        if nb_position is None:
+            return goal, None
+        from_move = (nb_position.unsqueeze(-2) - xy).norm(dim=-1)  # [B, N, D, M]
+        step = (nb_position - position.unsqueeze(2)).norm(dim=-1).amax(-1, keepdim=True).clamp_min(1e-6)  # [B, N, 1]
+        progress = ((from_me.unsqueeze(2) - from_move) * attention.unsqueeze(2)).sum(-1) / step  # in longest moves
+        return goal, progress
+
     def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
         b, n, _ = position.shape
@@ -302,6 +362,10 @@ class UAVUserGNN(nn.Module):
                + nn.functional.linear(rel, w[:, 2 * h:]))
         others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
         uav = uav + (rest(pre) * others.view(1, n, n, 1)).sum(2) / max(n - 1, 1)
+        progress = None
+        if self.global_view:
+            goal, progress = self.goal(uav, position, snap, self.map_views(keys, values, distinct), nb_position if candidates else None)
+            uav = uav + goal
         if not candidates:
             return uav, None
         team = (uav.sum(1, keepdim=True) - uav) / max(n - 1, 1)
@@ -314,6 +378,8 @@ class UAVUserGNN(nn.Module):
         w_uav, w_cand, w_rel, w_team, w_move = w[:, :h], w[:, h:2 * h], w[:, 2 * h:3 * h], w[:, 3 * h:4 * h], w[:, 4 * h:]
         per_uav = nn.functional.linear(uav, w_uav) + nn.functional.linear(team, w_team, first.bias) - nn.functional.linear(here, w_rel)
         per_move = nn.functional.linear(views, w_cand + w_rel)[which[..., 1:]] + nn.functional.linear(move, w_move)
+        if progress is not None:
+            per_move = per_move + self.goal_move(progress.unsqueeze(-1))
         return uav, torch.tanh(per_uav.unsqueeze(2) + per_move)
 
 
@@ -393,10 +459,15 @@ class GNNAC(ModuleLearner):
         h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
         ids = info.num_agents if cfg.agent_id else 0  # the actor only: the critic's team value stays invariant
-        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids, cfg.coverage), h), in_keys=in_keys, out_keys=[("agents", "logits")])
+        if cfg.global_view and info.waypoint_position is None:
+            raise ConfigError("algo.global_view", "is true, but this environment gives no waypoint positions for the map")
+        map_position = info.waypoint_position if cfg.global_view else None
+        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position), h), in_keys=in_keys,
+                                          out_keys=[("agents", "logits")])
         # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
-        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage), h), in_keys=critic_keys, out_keys=[("agents", "state_value")])
+        self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage, map_position=map_position), h),
+                                       in_keys=critic_keys, out_keys=[("agents", "state_value")])
         self.actor = ProbabilisticActor(
             self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
