@@ -8,8 +8,9 @@ from rl_uav.condensation import GraphConfig, condense
 from rl_uav.experiment.configs import TrainConfig
 from rl_uav.experiment.loop import train
 from rl_uav.experiment.training import Task
+from rl_uav.errors import ConfigError
 from rl_uav.learners import GNNAC, GNNACConfig
-from rl_uav.learners.gnn_ac import AGENT_IN, coverage_feature, others_best_gain_db
+from rl_uav.learners.gnn_ac import AGENT_IN, coverage_feature, others_best_gain_db, progress_towards, users_near
 
 
 @pytest.fixture(scope="module")
@@ -26,9 +27,9 @@ def rows(env, slots=3):
         return env.rollout(slots, break_when_any_done=False)
 
 
-@pytest.mark.parametrize("coverage", [False, True])
-def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage):
-    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage), task.env_info(), seed=0)
+@pytest.mark.parametrize("coverage,global_view", [(False, False), (True, False), (True, True)])
+def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, global_view):
+    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage, global_view=global_view), task.env_info(), seed=0)
     env = task.env(4, seed=0, **learner.env_options())
     td = rows(env)[:, -1]  # states with moved UAVs
     actor, critic = learner.actor_net.module, learner.critic.module
@@ -189,14 +190,46 @@ def test_exploring_actor_never_takes_an_illegal_move(task):
     assert torch.isfinite(logp).all() and (logp <= 0).all()
 
 
-def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task):
-    learner = GNNAC(GNNACConfig(hidden=16), task.env_info(), seed=0)
+@pytest.mark.parametrize("global_view", [False, True])
+def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task, global_view):
     g, _ = condense(task.scenario, task.channel, GraphConfig(name="ra_qagc", n0=300, n_cand=40, m=20, i_max=100, chains=4, cache_dir=None))
     assert g.max_degree != task.graph.max_degree
     other = Task(task.scenario, task.channel, g)
+    # with the global view the map is the graph's own waypoints, so the network is built for the graph
+    learner = GNNAC(GNNACConfig(hidden=16, global_view=global_view), (other if global_view else task).env_info(), seed=0)
     with torch.no_grad():
         td = other.env(2, seed=0, **learner.env_options()).rollout(5, policy=learner.as_module(explore=True), break_when_any_done=False)
     assert td["agents", "logits"].shape[-1] == g.max_degree
+    assert torch.isfinite(td["agents", "logits"]).all()
+
+
+def test_the_map_counts_users_and_priority_users_near_each_waypoint():
+    # 2 waypoints, 4 users at distances 0.05, 0.15, 0.25, 0.5 (x the area's side) of waypoint 0,
+    # users 1 and 3 priority; waypoint 1 has user 3 at 0.05 and the rest beyond 0.3
+    dist = torch.tensor([[[0.05, 0.15, 0.25, 0.5], [0.45, 0.35, 0.6, 0.05]]])
+    prio = torch.tensor([[0.0, 1.0, 0.0, 1.0]])
+    near = users_near(dist, prio)  # radii 0.1, 0.2, 0.3: users, then priority users
+    torch.testing.assert_close(near[0, 0], torch.tensor([0.25, 0.5, 0.75, 0.0, 0.25, 0.25]))
+    torch.testing.assert_close(near[0, 1], torch.tensor([0.25, 0.25, 0.25, 0.25, 0.25, 0.25]))
+
+
+def test_a_move_progresses_by_how_much_closer_it_brings_the_uav_to_where_it_attends():
+    # one UAV at the origin; moves: hover, 0.1 east, 0.1 north, 0.1 west; map: (1, 0) and (0, 1)
+    position = torch.zeros(1, 1, 2)
+    nb = torch.tensor([[[[0.0, 0.0], [0.1, 0.0], [0.0, 0.1], [-0.1, 0.0]]]])
+    xy = torch.tensor([[1.0, 0.0], [0.0, 1.0]])
+    side = (1.0 - (1.0 + 0.01) ** 0.5) / 0.1  # a move at right angles to the target: a little farther
+    east = progress_towards(torch.tensor([[[1.0, 0.0]]]), position, nb, xy)
+    torch.testing.assert_close(east[0, 0], torch.tensor([0.0, 1.0, side, -1.0]))
+    halves = progress_towards(torch.tensor([[[0.5, 0.5]]]), position, nb, xy)
+    torch.testing.assert_close(halves[0, 0], torch.tensor([0.0, 0.5 * (1.0 + side), 0.5 * (1.0 + side), 0.5 * (side - 1.0)]))
+
+
+def test_the_global_view_needs_the_waypoint_positions(task):
+    from dataclasses import replace
+
+    with pytest.raises(ConfigError, match="algo.global_view"):
+        GNNAC(GNNACConfig(hidden=16, global_view=True), replace(task.env_info(), waypoint_position=None), seed=0)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

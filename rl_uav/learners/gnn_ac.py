@@ -17,6 +17,14 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   waypoint's gain to the user is above the best gain any other UAV has to that user now
   (read from the others' observed gains: the communication of GVis&Comm). A view then
   depends on who looks, so it is computed per UAV and waypoint, not shared.
+* **Global view** (``algo.global_view``, off by default): a map of every waypoint of the
+  graph, what it sees of the users by attention on distance, with the fraction of users and
+  of priority users within 0.1, 0.2 and 0.3 of the area's side (attention pools a mean and
+  cannot count). Each UAV attends over the map twice, the second time also reading how much
+  the other UAVs attend to each waypoint; the embedding of what it attends to joins the UAV's,
+  and every move also gets its progress towards those waypoints. Without it a UAV sees only
+  the waypoints it is at or can reach in one slot, so it cannot tell where on an unseen layout
+  it should head (the generalist: README).
 * **UAVs**: an embedding of the position and the slot (and, with ``algo.agent_id``, a
   one-hot of the UAV's index: the actor's only input that is not equivariant in the UAVs)
   plus the view from the waypoint the UAV is at, then a mean over the other UAVs of a
@@ -173,6 +181,24 @@ def coverage_feature(gain_db: torch.Tensor, others_db: torch.Tensor) -> torch.Te
     return ((gain_db - others_db) / 10.0).clamp(0.0, COVERAGE_CAP_DB / 10.0)
 
 
+def users_near(dist: torch.Tensor, priority: torch.Tensor) -> torch.Tensor:
+    """The fraction of users, then of users that are priority users, within each radius of
+    ``MAP_RADII`` of each waypoint: ``[U, M, 2 x radii]`` from distances ``dist`` [U, M, K] and the
+    tier ``priority`` [U, K] (1 = priority)."""
+    near = [(dist <= r).float() for r in MAP_RADII]
+    return torch.stack([x.mean(-1) for x in near] + [(x * priority.unsqueeze(1)).mean(-1) for x in near], -1)
+
+
+def progress_towards(attention, position, nb_position, map_position) -> torch.Tensor:
+    """How much closer each move brings a UAV to the waypoints it attends to ``[B, N, D]``: the
+    attention-weighted drop in distance, in units of the UAV's longest move (1: a longest move
+    straight at them; hover: 0). ``attention`` [B, N, M] over ``map_position`` [M, 2]."""
+    from_me = (position.unsqueeze(2) - map_position).norm(dim=-1)  # [B, N, M]
+    from_move = (nb_position.unsqueeze(-2) - map_position).norm(dim=-1)  # [B, N, D, M]
+    step = (nb_position - position.unsqueeze(2)).norm(dim=-1).amax(-1, keepdim=True).clamp_min(1e-6)  # [B, N, 1]
+    return ((from_me.unsqueeze(2) - from_move) * attention.unsqueeze(2)).sum(-1) / step
+
+
 def distinct_rows(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """(the distinct rows of ``x`` [R, ...], the index of each row's one), sorted, so deterministic."""
     if bool((x == x[:1]).all()):  # static users: one snapshot (and no sort)
@@ -306,10 +332,7 @@ class UAVUserGNN(nn.Module):
         fraction of users, and of priority users, within each radius of ``MAP_RADII``."""
         xy = self.map_position  # [M, 2]
         dist = (xy.view(1, -1, 1, 2) - users[:, None, :, :2]).norm(dim=-1)  # [U, M, K]
-        prio = users[:, None, :, 2]
-        near = [dist <= r for r in MAP_RADII]
-        counts = [x.float().mean(-1) for x in near] + [(x * prio).mean(-1) for x in near]
-        emb = self.map_in(torch.cat([xy.expand(users.shape[0], -1, -1), torch.stack(counts, -1)], -1))  # [U, M, H]
+        emb = self.map_in(torch.cat([xy.expand(users.shape[0], -1, -1), users_near(dist, users[..., 2])], -1))  # [U, M, H]
         score = torch.bmm(self.query_w(emb), keys.transpose(1, 2)) * self.scale + dist * self.map_score.weight[0, 0] + self.map_score.bias[0]
         w = torch.softmax(score, -1)
         seen = torch.bmm(w, values) + self.map_value((w * dist).sum(-1, keepdim=True))
@@ -335,10 +358,7 @@ class UAVUserGNN(nn.Module):
         goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
         if nb_position is None:
             return goal, None
-        from_move = (nb_position.unsqueeze(-2) - xy).norm(dim=-1)  # [B, N, D, M]
-        step = (nb_position - position.unsqueeze(2)).norm(dim=-1).amax(-1, keepdim=True).clamp_min(1e-6)  # [B, N, 1]
-        progress = ((from_me.unsqueeze(2) - from_move) * attention.unsqueeze(2)).sum(-1) / step  # in longest moves
-        return goal, progress
+        return goal, progress_towards(attention, position, nb_position, xy)
 
     def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
