@@ -240,11 +240,13 @@ def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_ol
     from rl_uav.experiment.checkpoints import same_run
 
     old = {"algo": {"name": "gnn_ac", "hidden": 64}, "seed": 0}
-    for field in ("agent_id", "coverage"):
-        now = {"algo": {"name": "gnn_ac", "hidden": 64, "agent_id": False, "coverage": False}, "seed": 0}
-        assert same_run(json.dumps(old), json.dumps(now))
-        now["algo"][field] = True
-        assert not same_run(json.dumps(old), json.dumps(now))
+    later = {"agent_id": (False, True), "coverage": (False, True), "global_view": (False, True), "teacher": ("none", "static_best"),
+             "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4)}
+    for field, (then, other) in later.items():
+        now = {"algo": {"name": "gnn_ac", "hidden": 64, **{f: v[0] for f, v in later.items()}}, "seed": 0}
+        assert same_run(json.dumps(old), json.dumps(now)), field
+        now["algo"][field] = other
+        assert not same_run(json.dumps(old), json.dumps(now)), field
 
 def test_resume_with_another_config_is_refused(tmp_path, run):
     first = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=8", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)

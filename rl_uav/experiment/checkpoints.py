@@ -56,7 +56,8 @@ def fingerprint(cfg: DictConfig) -> str:
 #: config fields added after checkpoints were written, with the value that reproduces the runs
 #: written without them: a checkpoint that lacks one is of a configuration that has this value
 ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32, ("algo", "agent_id"): False,
-                ("algo", "coverage"): False}
+                ("algo", "coverage"): False, ("algo", "teacher"): "none", ("algo", "teacher_coef"): 1.0,
+                ("algo", "teacher_episodes"): 2500, ("algo", "teacher_epochs"): 0, ("algo", "global_view"): False}
 
 
 def same_run(saved: str | None, current: str) -> bool:
