@@ -455,3 +455,30 @@ def test_a_checkpoint_from_before_a_field_existed_matches_only_that_fields_old_v
     assert not same_run(old, json.dumps({**current, "seed": 1}))
     assert not same_run(json.dumps({"algo": {"name": "dqn", "lr": 0.002}, "seed": 0}), json.dumps(current))
     assert not same_run("not json", json.dumps(current)) and not same_run(None, json.dumps(current))
+
+
+def test_the_cloning_probe_lowers_the_teachers_cross_entropy_on_its_training_states(tmp_path, monkeypatch, capsys):
+    """``experiments/imitate_teacher.py`` reads only a job's configuration: it clones the teacher's
+    moves into a fresh actor (the cross-entropy on its training states falls), scores the clone
+    on the job's evaluation layouts, and refuses a job without a teacher in one line."""
+    import importlib.util
+
+    import yaml
+
+    spec = importlib.util.spec_from_file_location("imitate_teacher", Path(__file__).resolve().parents[1] / "experiments" / "imitate_teacher.py")
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    monkeypatch.chdir(tmp_path)  # (the graph cache goes here)
+    overrides = ["+experiment=igcvis_generalist_teacher", "algo.hidden=8", "algo.minibatch_size=40", "algo.lr=0.01", "algo.global_view=true",
+                 *[a for a in TINY if not a.startswith("algo.eps")], "graph=grid_coarse", "eval.scenario_seeds=[3]"]
+    for name, extra in (("taught", []), ("plain", ["algo.teacher=none"])):
+        (tmp_path / name / ".hydra").mkdir(parents=True)
+        (tmp_path / name / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides + extra))
+    probe.clone(tmp_path / "taught", layouts=4, steps=100)
+    out = capsys.readouterr().out
+    rows = [line.split("|")[1:6] for line in out.splitlines() if line.startswith("| ") and line.split("|")[1].strip().isdigit()]
+    assert [int(r[0]) for r in rows] == [0, 100]
+    assert float(rows[-1][1]) < 0.9 * float(rows[0][1])  # the training states' cross-entropy falls
+    assert "cloned policy, greedy, time-avg total on layouts [3]" in out
+    with pytest.raises(SystemExit, match="nothing to clone"):
+        probe.clone(tmp_path / "plain", layouts=4, steps=1)
