@@ -347,14 +347,15 @@ class UAVUserGNN(nn.Module):
         from_me = (position.unsqueeze(2) - xy).norm(dim=-1)  # [B, N, M]
         others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
         pair = from_me.unsqueeze(1).expand(b, n, n, -1)  # [B, i, j, M]: UAV j's distance
+        # one UAV: no others, so every waypoint is farther from them than the unit square's diagonal
         from_others = pair.masked_fill(~others.view(1, n, n, 1), float("inf")).amin(2) if n > 1 else torch.full_like(from_me, 2.0)
         k = self.goal_k(views)[snap]  # [B, M, H]
         score = torch.bmm(self.goal_q(uav), k.transpose(1, 2)) * self.scale  # [B, N, M]
         w_e = self.goal_edge.weight[0]
         score = score + from_me * w_e[0] + from_others * w_e[1] + self.goal_edge.bias[0]
         attention = torch.softmax(score, -1)
-        taken = attention.sum(1, keepdim=True) - attention  # the others' attention on each waypoint
-        attention = torch.softmax(score + taken * w_e[2], -1)
+        others_attention = attention.sum(1, keepdim=True) - attention  # on each waypoint, by the other UAVs
+        attention = torch.softmax(score + others_attention * w_e[2], -1)
         goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
         if nb_position is None:
             return goal, None
