@@ -307,7 +307,8 @@ def test_the_evaluation_rollout_equals_torchrl_rollout_on_the_keys_it_keeps(grid
     assert full["next", "agents", "waypoint"][:, 1:].ne(full["next", "agents", "waypoint"][:, :1]).any()  # the UAVs moved
 
 
-def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environments_layout():
+@pytest.mark.parametrize("assignment", ["slot", "episode"])
+def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environments_layout(assignment):
     from rl_uav.condensation.exhaustive import greedy_swap_best
     from rl_uav.physics import Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
     from rl_uav.planners.teacher import StaticBestTeacher
@@ -315,7 +316,7 @@ def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environme
     sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=20, resample="episode"))
     ch = ChannelConfig(fading="none")
     g, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=200.0, cache_dir=None))  # 45 waypoints, a diameter under 20 hops
-    teacher = StaticBestTeacher(g, ch, sc.cfg.num_uavs)
+    teacher = StaticBestTeacher(g, ch, sc.cfg.num_uavs, assignment)
     env = GraphEnv(g, sc, ch, batch_size=3, seed=4, user_features=True, resample=True, teacher=teacher)
     check_env_specs(env)
     td = env.reset()
@@ -327,8 +328,10 @@ def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environme
         def energy(ids):
             return -weighted_utility_mbps(uplink_from_gains(one.env(1, 0).table.gains(ids), ch).rate_bps, weights)
 
-        assert torch.equal(env._teacher_targets[b], greedy_swap_best(energy, g.num_waypoints, sc.cfg.num_uavs))
-    assert not torch.equal(env._teacher_targets[0], env._teacher_targets[1])
+        assert torch.equal(env._teacher_deployment[b], greedy_swap_best(energy, g.num_waypoints, sc.cfg.num_uavs))
+    assert not torch.equal(env._teacher_deployment[0], env._teacher_deployment[1])
+    # episode: each UAV's own target, the deployment assigned once from the start (fewest total hops)
+    assert torch.equal(env._teacher_targets.sort(-1).values, env._teacher_deployment)
     # following the labels (the last of each UAV's ties, where static_best takes the first) flies every
     # UAV to the deployment and holds it; the labels are legal moves
     for _ in range(sc.cfg.horizon):
@@ -336,7 +339,9 @@ def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environme
         assert bool(moves.any(-1).all()) and not bool((moves & ~td["agents", "action_mask"]).any())
         last = moves.shape[-1] - 1 - moves.flip(-1).float().argmax(-1)
         td = env.step(td.set(("agents", "action"), last))["next"]
-    assert torch.equal(td["agents", "waypoint"].sort(-1).values, env._teacher_targets)
+    assert torch.equal(td["agents", "waypoint"].sort(-1).values, env._teacher_deployment)
+    if assignment == "episode":  # every UAV at the target it was given at the start
+        assert torch.equal(td["agents", "waypoint"], env._teacher_targets)
     hover = torch.zeros_like(td["agents", "teacher_moves"])
     hover[..., 0] = True
     assert torch.equal(td["agents", "teacher_moves"], hover)  # once there: hover (listed first) alone

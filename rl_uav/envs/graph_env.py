@@ -148,7 +148,8 @@ class GraphEnv(EnvBase):
         self._waypoint = torch.zeros(b, n, dtype=torch.long)
         self._slot = torch.zeros(b, dtype=torch.long)
         if teacher is not None:
-            self._teacher_targets = teacher.deployments(self.table, torch.zeros(1, dtype=torch.long), self.weights).expand(b, n).clone()
+            self._teacher_deployment = teacher.deployments(self.table, torch.zeros(1, dtype=torch.long), self.weights).expand(b, n).clone()
+            self._teacher_targets = self._teacher_deployment.clone()
 
     # -- TorchRL hooks -------------------------------------------------------------
     def _set_seed(self, seed: int | None):
@@ -166,7 +167,9 @@ class GraphEnv(EnvBase):
             self._users[which] = draw_layouts(self.scenario, seeds)
             self.table = CandidateGainTable(self.graph.waypoints, self._users, self.scenario.cfg.altitude_m, self.channel)
             if self.teacher is not None:  # snapshot b of the table is environment b's layout
-                self._teacher_targets[which] = self.teacher.deployments(self.table, which.nonzero().squeeze(-1), self.weights)
+                self._teacher_deployment[which] = self.teacher.deployments(self.table, which.nonzero().squeeze(-1), self.weights)
+        if self.teacher is not None:
+            self._teacher_targets[which] = self.teacher.targets(self._waypoint[which], self._teacher_deployment[which])
         zeros = torch.zeros(b, 1)
         info = {key: zeros for key in INFO_KEYS}
         info["per_user_mbps"] = torch.zeros(b, self.scenario.num_users)

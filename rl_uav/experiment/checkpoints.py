@@ -57,7 +57,8 @@ def fingerprint(cfg: DictConfig) -> str:
 #: written without them: a checkpoint that lacks one is of a configuration that has this value
 ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32, ("algo", "agent_id"): False,
                 ("algo", "coverage"): False, ("algo", "teacher"): "none", ("algo", "teacher_coef"): 1.0,
-                ("algo", "teacher_episodes"): 2500, ("algo", "teacher_epochs"): 0, ("algo", "global_view"): False}
+                ("algo", "teacher_episodes"): 2500, ("algo", "teacher_epochs"): 0, ("algo", "global_view"): False,
+                ("algo", "teacher_assignment"): "slot"}
 
 
 def same_run(saved: str | None, current: str) -> bool:

@@ -40,10 +40,11 @@ class Task:
     def env(self, batch: int, seed: int, fixed_start: torch.Tensor | None = None, **options) -> GraphEnv:
         """``options``: a learner's ``env_options()`` (reward, user_features, teacher: a name)."""
         teacher = options.pop("teacher", "none")
+        assignment = options.pop("teacher_assignment", "slot")
         if teacher != "none":  # the planner that labels the learner's states (training only)
             from rl_uav.planners.teacher import StaticBestTeacher
 
-            options["teacher"] = StaticBestTeacher(self.graph, self.channel, self.scenario.cfg.num_uavs)
+            options["teacher"] = StaticBestTeacher(self.graph, self.channel, self.scenario.cfg.num_uavs, assignment)
         return GraphEnv(self.graph, self.scenario, self.channel, batch, seed, fixed_start, **options)
 
     def env_info(self) -> EnvInfo:

@@ -114,6 +114,9 @@ class GNNACConfig:
     # DAgger passes: after PPO's epochs, this many more passes of the cross-entropy alone over
     # the batch's labelled states (actor only), while the teacher's weight is above 0
     teacher_epochs: int = 0
+    # slot: the teacher re-assigns UAVs to its targets every slot (static_best's flight); episode:
+    # once, from the episode's start, so each UAV's label leads to a target of its own all episode
+    teacher_assignment: str = "slot"
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -137,6 +140,7 @@ class GNNACConfig:
         check_range(f"{prefix}.teacher_coef", self.teacher_coef, 0, 100)
         check_range(f"{prefix}.teacher_episodes", self.teacher_episodes, 1, 10**9)
         check_range(f"{prefix}.teacher_epochs", self.teacher_epochs, 0, 1000)
+        check_choice(f"{prefix}.teacher_assignment", self.teacher_assignment, ["slot", "episode"])
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
         if self.device == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
@@ -512,7 +516,7 @@ class GNNAC(ModuleLearner):
         self.teacher_weight = cfg.teacher_coef if cfg.teacher != "none" else 0.0
 
     def env_options(self) -> dict:
-        return {"user_features": True, "teacher": self.cfg.teacher}
+        return {"user_features": True, "teacher": self.cfg.teacher, "teacher_assignment": self.cfg.teacher_assignment}
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         return on_device(self.actor if explore else self.greedy, self.device)

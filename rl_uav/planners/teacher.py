@@ -69,8 +69,10 @@ class StaticBestTeacher:
 
     name = "static_best"
 
-    def __init__(self, graph: WaypointGraph, channel: ChannelConfig, num_uavs: int):
-        self.graph, self.channel, self.num_uavs = graph, channel, num_uavs
+    def __init__(self, graph: WaypointGraph, channel: ChannelConfig, num_uavs: int, assignment: str = "slot"):
+        # assignment "slot": UAVs re-assigned to targets every slot, as static_best flies; "episode":
+        # once, from the episode's start, so a UAV's target stays its own whatever the others do
+        self.graph, self.channel, self.num_uavs, self.assignment = graph, channel, num_uavs, assignment
 
     @cached_property
     def hops(self) -> torch.Tensor:
@@ -86,9 +88,16 @@ class StaticBestTeacher:
 
         return batched_greedy_swap(score, snapshots.shape[0], self.graph.num_waypoints, self.num_uavs)
 
+    def targets(self, start: torch.Tensor, deployment: torch.Tensor) -> torch.Tensor:
+        """What :meth:`moves` reads for episodes starting at ``start`` ``[E, N]``: the deployment
+        itself (re-assigned every slot), or, with ``assignment="episode"``, each UAV's own target."""
+        return deployment if self.assignment == "slot" else assign_targets(start, deployment, self.hops)
+
     def moves(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """Which moves ``[B, N, D]`` (bool) of each UAV at ``waypoint`` ``[B, N]`` leave the fewest hops
-        to its target in ``targets`` ``[B, N]`` (re-assigned every slot, as ``static_best`` does): one
-        hop closer, or hover once there. ``static_best`` takes the first of them."""
-        left = hops_left(self.graph, self.hops, waypoint, assign_targets(waypoint, targets, self.hops))  # [B, N, D]
+        to its target in ``targets`` ``[B, N]`` (from :meth:`targets`; re-assigned here every slot, as
+        ``static_best`` does, unless the assignment is per episode): one hop closer, or hover once
+        there. ``static_best`` takes the first of them."""
+        own = assign_targets(waypoint, targets, self.hops) if self.assignment == "slot" else targets
+        left = hops_left(self.graph, self.hops, waypoint, own)  # [B, N, D]
         return left == left.amin(-1, keepdim=True)
