@@ -340,6 +340,7 @@ def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environme
         last = moves.shape[-1] - 1 - moves.flip(-1).float().argmax(-1)
         td = env.step(td.set(("agents", "action"), last))["next"]
     assert torch.equal(td["agents", "waypoint"].sort(-1).values, env._teacher_deployment)
+    assert torch.equal(td["agents", "teacher_target"], td["agents", "waypoint"])  # each UAV is at the target it is told
     if assignment == "episode":  # every UAV at the target it was given at the start
         assert torch.equal(td["agents", "waypoint"], env._teacher_targets)
     hover = torch.zeros_like(td["agents", "teacher_moves"])

@@ -279,3 +279,32 @@ def test_the_teacher_term_reads_the_ppo_loss_own_pass_and_pulls_the_policy_to_th
     sched = GNNAC(GNNACConfig(teacher="static_best", teacher_coef=2.0, teacher_episodes=100), task.env_info(), seed=0)
     assert [sched.set_progress(e)["teacher_weight"] for e in (0, 50, 100, 200)] == [2.0, 1.0, 0.0, 0.0]
     assert "teacher_weight" not in alone.set_progress(0) or alone.cfg.teacher == "static_best"
+
+
+def test_the_goal_term_is_the_cross_entropy_of_the_map_attention_to_the_teachers_target(task):
+    cfg = GNNACConfig(hidden=16, global_view=True, teacher="static_best", teacher_assignment="episode", teacher_goal_coef=1.0, minibatch_size=40)
+    learner = GNNAC(cfg, task.env_info(), seed=0)
+    env = task.env(4, seed=0, **learner.env_options())
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
+    mb = batch.reshape(-1)[:20]
+    gnn = learner.actor_net.module.gnn
+    gnn.keep_attention = True
+    learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())
+    attention = gnn.last_attention  # [20, N, M]
+    torch.testing.assert_close(attention.sum(-1), torch.ones(20, 3))
+    target = mb["agents", "teacher_target"]
+    by_hand = -torch.stack([attention[r, i, target[r, i]].log() for r in range(20) for i in range(3)]).mean()
+    torch.testing.assert_close(learner.goal_loss(mb, attention), by_hand)
+    # trained with it, the attention moves to the teacher's targets
+    before = float(learner.goal_loss(mb, attention))
+    learner.cfg.teacher_goal_coef, learner.lr = 20.0, 1e-2
+    for group in learner.optimiser.param_groups:
+        group["lr"] = 1e-2
+    for _ in range(8):
+        learner.update(batch.clone())
+    gnn.keep_attention = True
+    learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())
+    assert float(learner.goal_loss(mb, gnn.last_attention)) < 0.8 * before
+    with pytest.raises(ConfigError, match="algo.teacher_goal_coef"):
+        GNNACConfig(teacher_goal_coef=1.0, teacher="static_best").validate()

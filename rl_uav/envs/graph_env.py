@@ -29,6 +29,7 @@ With ``user_features=True`` (for learners that see the users; off for tabular IQ
     "users"                     float [B, K, 3] user x / area, y / area, tier (1 = priority)
 With a ``teacher`` (training only: ``algo.teacher``; see ``rl_uav.planners.teacher``):
     ("agents", "teacher_moves") bool [B, N, D]  the moves the teacher would make in this state (its ties)
+    ("agents", "teacher_target") long [B, N]    the waypoint the teacher flies each UAV to from here
 
 Masks. The action spec's mask is kept current, so ``rand_action`` is legal on this
 env itself; wrappers (``TransformedEnv``, ``SerialEnv``, ``ParallelEnv``) and a
@@ -126,7 +127,8 @@ class GraphEnv(EnvBase):
                      "neighbour_gain_db": Unbounded(shape=(*agents, d, k))}
                     if user_features else {}
                 ),
-                **({"teacher_moves": Categorical(2, shape=(*agents, d), dtype=torch.bool)} if teacher is not None else {}),
+                **({"teacher_moves": Categorical(2, shape=(*agents, d), dtype=torch.bool), "teacher_target": Categorical(m, shape=agents, dtype=torch.long)}
+                   if teacher is not None else {}),
                 shape=agents,
             ),
             **({"users": Unbounded(shape=(b, k, 3))} if user_features else {}),
@@ -270,6 +272,7 @@ class GraphEnv(EnvBase):
             info = {**info, "users": torch.cat([users, tier], -1)}
         if self.teacher is not None:
             agents["teacher_moves"] = self.teacher.moves(wp, self._teacher_targets)
+            agents["teacher_target"] = self.teacher.assigned(wp, self._teacher_targets)
         return TensorDict({"agents": agents, **info}, batch_size=(b,))
 
 

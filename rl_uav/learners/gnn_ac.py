@@ -117,6 +117,10 @@ class GNNACConfig:
     # slot: the teacher re-assigns UAVs to its targets every slot (static_best's flight); episode:
     # once, from the episode's start, so each UAV's label leads to a target of its own all episode
     teacher_assignment: str = "slot"
+    # with the global view: the loss also adds the cross-entropy of each UAV's attention over the
+    # map to the waypoint the teacher flies it to, times this (and the teacher's falling weight):
+    # it teaches where to head directly, the moves follow by their progress towards it
+    teacher_goal_coef: float = 0.0
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -141,6 +145,9 @@ class GNNACConfig:
         check_range(f"{prefix}.teacher_episodes", self.teacher_episodes, 1, 10**9)
         check_range(f"{prefix}.teacher_epochs", self.teacher_epochs, 0, 1000)
         check_choice(f"{prefix}.teacher_assignment", self.teacher_assignment, ["slot", "episode"])
+        check_range(f"{prefix}.teacher_goal_coef", self.teacher_goal_coef, 0, 100)
+        if self.teacher_goal_coef > 0 and (self.teacher == "none" or not self.global_view):
+            raise ConfigError(f"{prefix}.teacher_goal_coef", "is above 0, which needs a teacher (algo.teacher) and the map (algo.global_view=true)")
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
         if self.device == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
@@ -245,6 +252,7 @@ class UAVUserGNN(nn.Module):
         nn.init.zeros_(self.cand_out.bias)
         self.norm = nn.LayerNorm(h)
         self.global_view = map_position is not None  # [M, 2]: every waypoint of the graph (algo.global_view)
+        self.keep_attention, self.last_attention = False, None
         if self.global_view:
             self.register_buffer("map_position", map_position.clone().float())
             self.map_in = mlp(2 + 2 * len(MAP_RADII), h, h)  # position, the fraction of users (and priority users) near it
@@ -360,6 +368,7 @@ class UAVUserGNN(nn.Module):
         attention = torch.softmax(score, -1)
         others_attention = attention.sum(1, keepdim=True) - attention  # on each waypoint, by the other UAVs
         attention = torch.softmax(score + others_attention * w_e[2], -1)
+        self.last_attention = attention if self.keep_attention else None  # for the teacher's goal term
         goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
         if nb_position is None:
             return goal, None
@@ -565,13 +574,18 @@ class GNNAC(ModuleLearner):
         imitate = self.teacher_weight > 0
         # the PPO loss keeps its distribution to itself: the actor keeps the logits of the loss's
         # own pass, so the teacher's term costs no second pass through the network
+        goal = imitate and c.teacher_goal_coef > 0
         self.actor_net.module.keep_logits = imitate
+        self.actor_net.module.gnn.keep_attention = goal
         # what the loss reads, and nothing of "next" (the minibatches are gathers of these)
         flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), ("agents", "action"), ("agents", "action_log_prob"),
-                            ("agents", "advantage"), ("agents", "value_target"), *([("agents", "teacher_moves")] if imitate else [])).reshape(-1)
+                            ("agents", "advantage"), ("agents", "value_target"), *([("agents", "teacher_moves")] if imitate else []),
+                            *([("agents", "teacher_target")] if goal else [])).reshape(-1)
         stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0, "critic_grad_norm": 0.0}
         if imitate:
             stats.update(loss_teacher=0.0, teacher_agreement=0.0)
+        if goal:
+            stats.update(loss_teacher_goal=0.0)
         steps = 0
         for _ in range(c.epochs):
             for mb in self.minibatches(flat):
@@ -582,6 +596,10 @@ class GNNAC(ModuleLearner):
                     loss = loss + self.teacher_weight * cross_entropy
                     stats["loss_teacher"] += float(cross_entropy.detach())
                     stats["teacher_agreement"] += agreement
+                if goal:  # where to head: the map attention of the same pass, to the teacher's target
+                    goal_ce = self.goal_loss(mb, self.actor_net.module.gnn.last_attention)
+                    loss = loss + self.teacher_weight * c.teacher_goal_coef * goal_ce
+                    stats["loss_teacher_goal"] += float(goal_ce.detach())
                 self.optimiser.zero_grad()
                 loss.backward()
                 gn = torch.nn.utils.clip_grad_norm_(self.actor_params, c.grad_clip)
@@ -593,6 +611,7 @@ class GNNAC(ModuleLearner):
                 stats["critic_grad_norm"] += float(cgn)
                 steps += 1
         self.actor_net.module.keep_logits, self.actor_net.module.last_logits = False, None
+        self.actor_net.module.gnn.keep_attention, self.actor_net.module.gnn.last_attention = False, None
         for _ in range(c.teacher_epochs if imitate else 0):  # DAgger: the teacher's labels alone, more passes
             for mb in self.minibatches(flat):
                 cross_entropy, _ = self.teacher_loss(mb, self.actor_net(mb.select(*self.actor_net.in_keys))["agents", "logits"])
@@ -619,6 +638,13 @@ class GNNAC(ModuleLearner):
         cross_entropy = -log_p.masked_fill(~teacher, float("-inf")).logsumexp(-1).mean()
         agreement = float(teacher.gather(-1, logits.argmax(-1, keepdim=True)).float().mean())
         return cross_entropy, agreement
+
+    @staticmethod
+    def goal_loss(mb: TensorDictBase, attention: torch.Tensor) -> torch.Tensor:
+        """The mean cross-entropy of each UAV's attention over the map ``[R, N, M]`` to the waypoint
+        the teacher flies it to (``("agents", "teacher_target")`` [R, N])."""
+        target = mb.get(("agents", "teacher_target")).unsqueeze(-1)
+        return -attention.gather(-1, target).clamp_min(1e-12).log().mean()
 
     def state_dict(self) -> dict:
         return {**super().state_dict(), "loss": self.loss.state_dict(), "optimiser": self.optimiser.state_dict()}

@@ -93,11 +93,14 @@ class StaticBestTeacher:
         itself (re-assigned every slot), or, with ``assignment="episode"``, each UAV's own target."""
         return deployment if self.assignment == "slot" else assign_targets(start, deployment, self.hops)
 
+    def assigned(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+        """The target waypoint each UAV at ``waypoint`` ``[B, N]`` flies to now ``[B, N]``."""
+        return assign_targets(waypoint, targets, self.hops) if self.assignment == "slot" else targets
+
     def moves(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """Which moves ``[B, N, D]`` (bool) of each UAV at ``waypoint`` ``[B, N]`` leave the fewest hops
         to its target in ``targets`` ``[B, N]`` (from :meth:`targets`; re-assigned here every slot, as
         ``static_best`` does, unless the assignment is per episode): one hop closer, or hover once
         there. ``static_best`` takes the first of them."""
-        own = assign_targets(waypoint, targets, self.hops) if self.assignment == "slot" else targets
-        left = hops_left(self.graph, self.hops, waypoint, own)  # [B, N, D]
+        left = hops_left(self.graph, self.hops, waypoint, self.assigned(waypoint, targets))  # [B, N, D]
         return left == left.amin(-1, keepdim=True)
