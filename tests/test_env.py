@@ -358,3 +358,32 @@ def test_a_teacher_is_refused_for_moving_users_in_one_line():
     g, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=200.0, cache_dir=None))
     with pytest.raises(ConfigError, match=r"^algo.teacher is static_best, which holds one deployment per episode: it needs static users"):
         GraphEnv(g, sc, ch, teacher=StaticBestTeacher(g, ch, sc.cfg.num_uavs))
+
+
+def test_a_collectors_batch_keeps_the_teachers_labels_of_the_layout_it_observed():
+    """A Collector may hold a step's observation until after the next reset, which draws new
+    layouts and targets in place: the labels must be copies, not views of the environment's state."""
+    from torchrl.collectors import Collector
+
+    from rl_uav.learners import RandomLegalPolicy
+    from rl_uav.physics import CandidateGainTable, tier_weights
+    from rl_uav.planners.teacher import StaticBestTeacher
+
+    sc = make_scenario(ScenarioConfig(num_users=30, seed=2, horizon=6, resample="episode"))
+    ch = ChannelConfig(fading="none")
+    g, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=200.0, cache_dir=None))
+    for assignment in ("slot", "episode"):
+        teacher = StaticBestTeacher(g, ch, sc.cfg.num_uavs, assignment)
+        env = GraphEnv(g, sc, ch, batch_size=3, seed=4, user_features=True, resample=True, teacher=teacher)
+        batches = iter(Collector(env, RandomLegalPolicy(0), frames_per_batch=3 * sc.cfg.horizon, total_frames=-1, auto_register_policy_transforms=False))
+        for _ in range(2):
+            batch = next(batches)  # [3, T]: one episode per environment, the next layouts already drawn
+            users = batch["users"][:, 0, :, :2] * sc.cfg.area_m
+            table = CandidateGainTable(g.waypoints, users, sc.cfg.altitude_m, ch)
+            deployment = teacher.deployments(table, torch.arange(3), tier_weights(sc.priority, ch))
+            target = batch["agents", "teacher_target"]  # [3, T, N]
+            assert torch.equal(target.sort(-1).values, deployment.unsqueeze(1).expand_as(target))
+            moves = torch.stack([teacher.moves(batch["agents", "waypoint"][:, t], teacher.targets(batch["agents", "waypoint"][:, 0], deployment))
+                                 for t in range(sc.cfg.horizon)], 1) if assignment == "episode" else None
+            if moves is not None:
+                assert torch.equal(moves, batch["agents", "teacher_moves"])

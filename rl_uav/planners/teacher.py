@@ -95,7 +95,9 @@ class StaticBestTeacher:
 
     def assigned(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """The target waypoint each UAV at ``waypoint`` ``[B, N]`` flies to now ``[B, N]``."""
-        return assign_targets(waypoint, targets, self.hops) if self.assignment == "slot" else targets
+        # a copy: the environment changes its targets in place at a reset, and a collector may
+        # hold this step's observation until after it
+        return assign_targets(waypoint, targets, self.hops) if self.assignment == "slot" else targets.clone()
 
     def moves(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
         """Which moves ``[B, N, D]`` (bool) of each UAV at ``waypoint`` ``[B, N]`` leave the fewest hops
