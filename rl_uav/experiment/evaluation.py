@@ -95,7 +95,7 @@ def policy_evaluation(task, learner, ev, seed: int) -> dict:
     policy) from the fixed starts, one per fading draw: time-averaged and final-slot metrics."""
     rollouts = eval_rollouts(task, ev)
     # the observations the learner needs; the global reward (metrics come from the info keys); no teacher
-    options = {k: v for k, v in learner.env_options().items() if k not in ("reward", "reward_channel", "teacher", "teacher_assignment")}
+    options = {k: v for k, v in learner.env_options().items() if k not in ("reward", "reward_channel", "teacher")}
     env = task.env(rollouts, seed=seed + 1_000_003, fixed_start=fixed_start(task, learner, ev, rollouts), **options)
     if ev.policy == "greedy":
         td = lean_rollout(env, learner.as_module(explore=False), env.horizon)

@@ -38,13 +38,13 @@ class Task:
     graph: WaypointGraph
 
     def env(self, batch: int, seed: int, fixed_start: torch.Tensor | None = None, **options) -> GraphEnv:
-        """``options``: a learner's ``env_options()`` (reward, user_features, teacher: a name)."""
-        teacher = options.pop("teacher", "none")
-        assignment = options.pop("teacher_assignment", "slot")
-        if teacher != "none":  # the planner that labels the learner's states (training only)
+        """``options``: a learner's ``env_options()`` (reward, user_features, teacher: None or
+        ``{"name": ..., "assignment": ...}``)."""
+        teacher = options.pop("teacher", None)
+        if teacher is not None:  # the planner that labels the learner's states (training only)
             from rl_uav.planners.teacher import StaticBestTeacher
 
-            options["teacher"] = StaticBestTeacher(self.graph, self.channel, self.scenario.cfg.num_uavs, assignment)
+            options["teacher"] = StaticBestTeacher(self.graph, self.channel, self.scenario.cfg.num_uavs, teacher["assignment"])
         return GraphEnv(self.graph, self.scenario, self.channel, batch, seed, fixed_start, **options)
 
     def env_info(self) -> EnvInfo:

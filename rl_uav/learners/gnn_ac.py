@@ -525,7 +525,8 @@ class GNNAC(ModuleLearner):
         self.teacher_weight = cfg.teacher_coef if cfg.teacher != "none" else 0.0
 
     def env_options(self) -> dict:
-        return {"user_features": True, "teacher": self.cfg.teacher, "teacher_assignment": self.cfg.teacher_assignment}
+        teacher = None if self.cfg.teacher == "none" else {"name": self.cfg.teacher, "assignment": self.cfg.teacher_assignment}
+        return {"user_features": True, "teacher": teacher}
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         return on_device(self.actor if explore else self.greedy, self.device)
