@@ -28,4 +28,5 @@ teacher: none                     # static_best: kickstart from the planner's mo
 teacher_coef: 1.0                 # the teacher's cross-entropy weight at first, falling linearly to 0 ...
 teacher_episodes: 2500            # ... at this episode; PPO alone after it
 teacher_epochs: 0                 # DAgger: more passes of the cross-entropy alone per batch (actor only) while the teacher weighs
+action: move                      # target: pick any waypoint of the map to head for (needs global_view=true); the move is a fewest-hop path there
 device: cpu

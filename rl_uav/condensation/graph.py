@@ -236,6 +236,25 @@ def neighbour_table(points: torch.Tensor, hop_m: float) -> tuple[torch.Tensor, t
     return neighbours, mask
 
 
+def fewest_hops(neighbours: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Fewest hops between every pair of waypoints ``[M, M]`` of the neighbour table ``neighbours`` [M, D]
+    (real moves where ``mask``), breadth-first from all sources at once."""
+    m = neighbours.shape[0]
+    adj = torch.zeros(m, m, dtype=torch.bool)
+    adj[torch.arange(m).unsqueeze(1).expand_as(neighbours)[mask], neighbours[mask]] = True
+    dist = torch.full((m, m), m, dtype=torch.long)  # m = unreachable (the graphs are connected)
+    reached = torch.eye(m, dtype=torch.bool)
+    dist[reached] = 0
+    hops = 0
+    while True:  # one round per hop: the graph's diameter, a handful
+        hops += 1
+        new = (reached.float() @ adj.float() > 0) & ~reached
+        if not bool(new.any()):
+            return dist
+        dist[new] = hops
+        reached |= new
+
+
 def build_graph(
     points: torch.Tensor,
     hop_m: float,

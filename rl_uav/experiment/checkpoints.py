@@ -58,7 +58,8 @@ def fingerprint(cfg: DictConfig) -> str:
 ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32, ("algo", "agent_id"): False,
                 ("algo", "coverage"): False, ("algo", "teacher"): "none", ("algo", "teacher_coef"): 1.0,
                 ("algo", "teacher_episodes"): 2500, ("algo", "teacher_epochs"): 0, ("algo", "global_view"): False,
-                ("algo", "teacher_assignment"): "slot", ("algo", "teacher_goal_coef"): 0.0}
+                ("algo", "teacher_assignment"): "slot", ("algo", "teacher_goal_coef"): 0.0,
+                ("algo", "action"): "move"}
 
 
 def same_run(saved: str | None, current: str) -> bool:

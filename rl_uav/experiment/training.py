@@ -50,7 +50,7 @@ class Task:
     def env_info(self) -> EnvInfo:
         g, sc = self.graph, self.scenario
         return EnvInfo(sc.cfg.num_uavs, g.num_waypoints, g.max_degree, sc.cfg.horizon, g.deployment, sc.num_users,
-                       g.waypoints / sc.cfg.area_m)
+                       g.waypoints / sc.cfg.area_m, g.neighbours, g.mask)
 
 
 def resume_state_for(cfg: DictConfig, out: Path | None = None, log=print) -> dict | None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from functools import cached_property
 
 import torch
 from tensordict import TensorDictBase
@@ -30,6 +31,17 @@ class EnvInfo:
     deployment: torch.Tensor | None  # the condenser's static deployment, if any
     num_users: int = 0
     waypoint_position: torch.Tensor | None = None  # [M, 2] every waypoint of the graph / the area's side: the map
+    neighbours: torch.Tensor | None = None  # [M, D] the graph's neighbour table (padded with the node itself) ...
+    neighbour_mask: torch.Tensor | None = None  # ... [M, D] True where a move is real
+
+    @cached_property
+    def hops(self) -> torch.Tensor:
+        """Fewest hops between every pair of waypoints ``[M, M]`` (computed when first read)."""
+        if self.neighbours is None:
+            raise ValueError("EnvInfo has no neighbour table, so no hop distances")
+        from rl_uav.condensation.graph import fewest_hops
+
+        return fewest_hops(self.neighbours, self.neighbour_mask)
 
 
 class Learner(ABC):

@@ -121,6 +121,11 @@ class GNNACConfig:
     # map to the waypoint the teacher flies it to, times this (and the teacher's falling weight):
     # it teaches where to head directly, the moves follow by their progress towards it
     teacher_goal_coef: float = 0.0
+    # move: the actor picks each UAV's next waypoint among its legal moves; target: it picks any
+    # waypoint of the map to head for (needs the map: algo.global_view=true), and the move is the
+    # first hop of a fewest-hop path there (FlyTowards). PPO then learns where to be, not how to fly,
+    # and a teacher's label is its target
+    action: str = "move"
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> GNNACConfig:
@@ -148,6 +153,11 @@ class GNNACConfig:
         check_range(f"{prefix}.teacher_goal_coef", self.teacher_goal_coef, 0, 100)
         if self.teacher_goal_coef > 0 and (self.teacher == "none" or not self.global_view):
             raise ConfigError(f"{prefix}.teacher_goal_coef", "is above 0, which needs a teacher (algo.teacher) and the map (algo.global_view=true)")
+        check_choice(f"{prefix}.action", self.action, ["move", "target"])
+        if self.action == "target" and not self.global_view:
+            raise ConfigError(f"{prefix}.action", "is target, which picks a waypoint of the map: it needs algo.global_view=true")
+        if self.action == "target" and self.teacher_goal_coef > 0:
+            raise ConfigError(f"{prefix}.teacher_goal_coef", "is above 0, but with algo.action=target the teacher's target is the action's label already: use 0")
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
         if self.device == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
@@ -354,13 +364,8 @@ class UAVUserGNN(nn.Module):
         """Where each UAV heads: (the embedding of the map it attends to ``[B, N, H]``, each move's
         progress towards it ``[B, N, D]`` or None). Two rounds: the second also reads how much the
         other UAVs attend to each waypoint, so the UAVs can share the map out between them."""
-        b, n, _ = uav.shape
         xy = self.map_position
-        from_me = (position.unsqueeze(2) - xy).norm(dim=-1)  # [B, N, M]
-        others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
-        pair = from_me.unsqueeze(1).expand(b, n, n, -1)  # [B, i, j, M]: UAV j's distance
-        # one UAV: no others, so every waypoint is farther from them than the unit square's diagonal
-        from_others = pair.masked_fill(~others.view(1, n, n, 1), float("inf")).amin(2) if n > 1 else torch.full_like(from_me, 2.0)
+        from_me, from_others = self.map_distances(position)
         k = self.goal_k(views)[snap]  # [B, M, H]
         score = torch.bmm(self.goal_q(uav), k.transpose(1, 2)) * self.scale  # [B, N, M]
         w_e = self.goal_edge.weight[0]
@@ -374,15 +379,10 @@ class UAVUserGNN(nn.Module):
             return goal, None
         return goal, progress_towards(attention, position, nb_position, xy)
 
-    def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
-        """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
-        b, n, _ = position.shape
-        h = self.hidden
-        keys, values, distinct, snap = self.users_tower(users)
-        moves = (neighbours, nb_position, nb_gain_db) if candidates else ()
-        views_of = self.coverage_views if self.coverage else self.waypoint_views
-        views, which = views_of(keys, values, distinct, snap, waypoint, position, gain_db, *moves)
-        here = views[which[..., 0]]  # [B, N, H]: what each UAV sees from where it is
+    def embed_uavs(self, position, slot, here):
+        """Each UAV's embedding ``[B, N, H]``: its position, slot (and id) plus ``here``, the view from
+        where it is, then a mean over the other UAVs of a message on the relative position."""
+        n, h = position.shape[-2], self.hidden
         own = [position, slot.float() / self.horizon]
         if self.agent_ids:
             own.append(agent_ids(position, self.agent_ids))
@@ -395,7 +395,40 @@ class UAVUserGNN(nn.Module):
         pre = (nn.functional.linear(uav, w[:, :h], first.bias).unsqueeze(2) + nn.functional.linear(uav, w[:, h:2 * h]).unsqueeze(1)
                + nn.functional.linear(rel, w[:, 2 * h:]))
         others = ~torch.eye(n, dtype=torch.bool, device=uav.device)
-        uav = uav + (rest(pre) * others.view(1, n, n, 1)).sum(2) / max(n - 1, 1)
+        return uav + (rest(pre) * others.view(1, n, n, 1)).sum(2) / max(n - 1, 1)
+
+    def map_distances(self, position):
+        """(each UAV's distance to every waypoint of the map, the nearest other UAV's) ``[B, N, M]`` each."""
+        b, n, _ = position.shape
+        from_me = (position.unsqueeze(2) - self.map_position).norm(dim=-1)  # [B, N, M]
+        if n == 1:  # no others: every waypoint is farther from them than the unit square's diagonal
+            return from_me, torch.full_like(from_me, 2.0)
+        others = ~torch.eye(n, dtype=torch.bool, device=position.device)
+        pair = from_me.unsqueeze(1).expand(b, n, n, -1)  # [B, i, j, M]: UAV j's distance
+        return from_me, pair.masked_fill(~others.view(1, n, n, 1), float("inf")).amin(2)
+
+    def target_inputs(self, position, slot, waypoint, gain_db, users):
+        """What the target actor (``algo.action=target``) scores the map from: (the UAVs with what
+        they attend to on the map ``[B, N, H]``, the map of each snapshot ``[U, M, H]``, each row's
+        snapshot ``[B]``). No candidate moves: the flight to a target is the environment's path."""
+        keys, values, distinct, snap = self.users_tower(users)
+        views_of = self.coverage_views if self.coverage else self.waypoint_views
+        views, which = views_of(keys, values, distinct, snap, waypoint, position, gain_db)
+        uav = self.embed_uavs(position, slot, views[which[..., 0]])
+        world = self.map_views(keys, values, distinct)
+        goal, _ = self.goal(uav, position, snap, world)
+        return uav + goal, world, snap
+
+    def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
+        """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
+        b, n, _ = position.shape
+        h = self.hidden
+        keys, values, distinct, snap = self.users_tower(users)
+        moves = (neighbours, nb_position, nb_gain_db) if candidates else ()
+        views_of = self.coverage_views if self.coverage else self.waypoint_views
+        views, which = views_of(keys, values, distinct, snap, waypoint, position, gain_db, *moves)
+        here = views[which[..., 0]]  # [B, N, H]: what each UAV sees from where it is
+        uav = self.embed_uavs(position, slot, here)
         progress = None
         if self.global_view:
             goal, progress = self.goal(uav, position, snap, self.map_views(keys, values, distinct), nb_position if candidates else None)
@@ -440,6 +473,78 @@ class ActorHead(nn.Module):
         if self.keep_logits:
             self.last_logits = logits
         return logits
+
+
+class TargetActorHead(nn.Module):
+    """``algo.action=target``: each UAV's logits over every waypoint of the map ``[B, N, M]``, the
+    waypoint to head for (the environment's move is then the first hop of a fewest-hop path to it,
+    :class:`FlyTowards`). A target is scored from [the UAV, the map's embedding of it, its distance
+    from the UAV, from the nearest other UAV, its hops from the UAV] and, in a second round, how much
+    probability the other UAVs' first-round logits put on it, so the UAVs can share the map out."""
+
+    EDGES = 4  # distance from me, from the nearest other UAV, hops from me, the others' probability
+
+    def __init__(self, gnn: UAVUserGNN, hidden: int, hops: torch.Tensor):
+        super().__init__()
+        self.gnn = gnn
+        self.register_buffer("hops", hops.float() / hops.max().clamp_min(1))  # [M, M], in the graph's diameters
+        self.uav_w, self.map_w = nn.Linear(hidden, hidden), nn.Linear(hidden, hidden, bias=False)
+        for layer in (self.uav_w, self.map_w):
+            nn.init.orthogonal_(layer.weight, nn.init.calculate_gain("tanh"))
+        nn.init.zeros_(self.uav_w.bias)
+        self.edge_w = nn.Linear(self.EDGES, hidden, bias=False)
+        self.score = nn.Sequential(nn.LayerNorm(hidden), mlp(hidden, hidden, 1, out_gain=0.01))
+        self.keep_logits, self.last_logits = False, None
+
+    def forward(self, *inputs):
+        lead, (position, slot, waypoint, gain_db, _, _, _, users) = flat_inputs(*inputs)
+        uav, world, snap = self.gnn.target_inputs(position, slot, waypoint, gain_db, users)
+        from_me, from_others = self.gnn.map_distances(position)
+        hops = self.hops[waypoint]  # [B, N, M]
+        base = self.uav_w(uav).unsqueeze(2) + self.map_w(world)[snap].unsqueeze(1)  # [B, N, M, H]
+
+        def logits(others_p):
+            edges = torch.stack([from_me, from_others, hops, others_p], -1)
+            return self.score(torch.tanh(base + self.edge_w(edges))).squeeze(-1)
+
+        first = torch.softmax(logits(torch.zeros_like(from_me)), -1)
+        logits = logits(first.sum(1, keepdim=True) - first)  # [B, N, M]
+        logits = logits.view(*lead, *logits.shape[1:])
+        if self.keep_logits:
+            self.last_logits = logits
+        return logits
+
+
+class FlyTowards(TensorDictModuleBase):
+    """The move ``("agents", "action")`` towards each UAV's ``("agents", "target")``: the legal move
+    that leaves the fewest hops to it, then the nearest to it in the plane, then the first listed.
+    At the target that is hovering."""
+
+    in_keys = [("agents", "target"), ("agents", "neighbours"), ("agents", "action_mask")]
+    out_keys = [("agents", "action")]
+
+    def __init__(self, hops: torch.Tensor, waypoint_position: torch.Tensor):
+        super().__init__()
+        self.register_buffer("hops", hops.clone())
+        self.register_buffer("xy", waypoint_position.clone().float())
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        target = td.get(("agents", "target")).unsqueeze(-1)  # [..., N, 1]
+        nb = td.get(("agents", "neighbours"))  # [..., N, D]
+        left = self.hops[nb, target].float()
+        # a tie-break below one hop: positions are in the area's side, so a distance is under 1.5
+        left = left + (self.xy[nb] - self.xy[target]).norm(dim=-1) / 3.0
+        td.set(("agents", "action"), left.masked_fill(~td.get(("agents", "action_mask")), float("inf")).argmin(-1))
+        return td
+
+
+class GreedyTarget(TensorDictModuleBase):
+    in_keys = [("agents", "target_logits")]
+    out_keys = [("agents", "target")]
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        td.set(("agents", "target"), td.get(("agents", "target_logits")).argmax(-1))
+        return td
 
 
 class CriticHead(nn.Module):
@@ -496,22 +601,38 @@ class GNNAC(ModuleLearner):
         if cfg.global_view and info.waypoint_position is None:
             raise ConfigError("algo.global_view", "is true, but this environment gives no waypoint positions for the map")
         map_position = info.waypoint_position if cfg.global_view else None
-        self.actor_net = TensorDictModule(ActorHead(UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position), h), in_keys=in_keys,
-                                          out_keys=[("agents", "logits")])
+        self.targeting = cfg.action == "target"
+        if self.targeting and info.neighbours is None:
+            raise ConfigError("algo.action", "is target, but this environment gives no neighbour table to find paths on")
+        gnn = UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position)
+        # the actor's output: logits over each UAV's moves, or over the map's waypoints (algo.action)
+        self.logits_key, self.action_key = (("agents", "target_logits"), ("agents", "target")) if self.targeting else (("agents", "logits"), ("agents", "action"))
+        head = TargetActorHead(gnn, h, info.hops) if self.targeting else ActorHead(gnn, h)
+        self.actor_net = TensorDictModule(head, in_keys=in_keys, out_keys=[self.logits_key])
         # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
         self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage, map_position=map_position), h),
                                        in_keys=critic_keys, out_keys=[("agents", "state_value")])
-        self.actor = ProbabilisticActor(
-            self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
-            distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
-        )
-        self.greedy = TensorDictSequential(self.actor_net, GreedyFromLogits())
-        self.actor.to(self.device), self.critic.to(self.device)
+        if self.targeting:  # every waypoint of the map is a legal target; the flight there is FlyTowards'
+            self.actor = ProbabilisticActor(
+                self.actor_net, in_keys={"logits": self.logits_key}, out_keys=[self.action_key], distribution_class=torch.distributions.Categorical,
+                return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
+            )
+            fly = FlyTowards(info.hops, info.waypoint_position)
+            self.explore_policy = TensorDictSequential(self.actor, fly)
+            self.greedy = TensorDictSequential(self.actor_net, GreedyTarget(), fly)
+        else:
+            self.actor = ProbabilisticActor(
+                self.actor_net, in_keys={"logits": self.logits_key, "mask": ("agents", "action_mask")}, out_keys=[self.action_key],
+                distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
+            )
+            self.explore_policy = self.actor
+            self.greedy = TensorDictSequential(self.actor_net, GreedyFromLogits())
+        self.explore_policy.to(self.device), self.greedy.to(self.device), self.critic.to(self.device)
         self.loss = ClipPPOLoss(self.actor, self.critic, clip_epsilon=cfg.clip_epsilon, entropy_coeff=cfg.entropy_coef,
                                 critic_coeff=cfg.critic_coef, loss_critic_type="l2", normalize_advantage=True,
                                 normalize_advantage_exclude_dims=(-2,))
-        self.loss.set_keys(action=("agents", "action"), sample_log_prob=("agents", "action_log_prob"), value=("agents", "state_value"),
+        self.loss.set_keys(action=self.action_key, sample_log_prob=("agents", "action_log_prob"), value=("agents", "state_value"),
                            reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"))
         # deactivate_vmap: the network dedupes users and waypoints with torch.unique, which vmap cannot batch
         self.gae = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False, deactivate_vmap=True)
@@ -529,7 +650,7 @@ class GNNAC(ModuleLearner):
         return {"user_features": True, "teacher": teacher}
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
-        return on_device(self.actor if explore else self.greedy, self.device)
+        return on_device(self.explore_policy if explore else self.greedy, self.device)
 
     def set_progress(self, episodes_done: int) -> dict[str, float]:
         c = self.cfg
@@ -579,8 +700,9 @@ class GNNAC(ModuleLearner):
         self.actor_net.module.keep_logits = imitate
         self.actor_net.module.gnn.keep_attention = goal
         # what the loss reads, and nothing of "next" (the minibatches are gathers of these)
-        flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), ("agents", "action"), ("agents", "action_log_prob"),
-                            ("agents", "advantage"), ("agents", "value_target"), *([("agents", "teacher_moves")] if imitate else []),
+        label = ("agents", "teacher_target") if self.targeting else ("agents", "teacher_moves")
+        flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), self.action_key, ("agents", "action_log_prob"),
+                            ("agents", "advantage"), ("agents", "value_target"), *([label] if imitate else []),
                             *([("agents", "teacher_target")] if goal else [])).reshape(-1)
         stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0, "critic_grad_norm": 0.0}
         if imitate:
@@ -615,7 +737,7 @@ class GNNAC(ModuleLearner):
         self.actor_net.module.gnn.keep_attention, self.actor_net.module.gnn.last_attention = False, None
         for _ in range(c.teacher_epochs if imitate else 0):  # DAgger: the teacher's labels alone, more passes
             for mb in self.minibatches(flat):
-                cross_entropy, _ = self.teacher_loss(mb, self.actor_net(mb.select(*self.actor_net.in_keys))["agents", "logits"])
+                cross_entropy, _ = self.teacher_loss(mb, self.actor_net(mb.select(*self.actor_net.in_keys))[self.logits_key])
                 self.optimiser.zero_grad()
                 (self.teacher_weight * cross_entropy).backward()
                 torch.nn.utils.clip_grad_norm_(self.actor_params, c.grad_clip)
@@ -632,7 +754,12 @@ class GNNAC(ModuleLearner):
         """(the policy's mean cross-entropy to the teacher, the fraction of UAVs whose greedy move is
         one of the teacher's) over a minibatch, from the policy's ``logits``. The teacher's label is a
         set of equally good moves (``("agents", "teacher_moves")``), so the loss is -log of the
-        probability the policy gives the set."""
+        probability the policy gives the set. With ``algo.action=target`` the label is the waypoint the
+        teacher flies each UAV to (``("agents", "teacher_target")``) and the logits are over the map."""
+        if self.targeting:
+            target = mb.get(("agents", "teacher_target")).unsqueeze(-1)
+            cross_entropy = -logits.log_softmax(-1).gather(-1, target).mean()
+            return cross_entropy, float((logits.argmax(-1, keepdim=True) == target).float().mean())
         logits = logits.masked_fill(~mb.get(("agents", "action_mask")), float("-inf"))
         teacher = mb.get(("agents", "teacher_moves"))
         log_p = logits.log_softmax(-1)

@@ -15,6 +15,7 @@ import math
 import torch
 
 from rl_uav.condensation import WaypointGraph
+from rl_uav.condensation.graph import fewest_hops
 from rl_uav.condensation.exhaustive import greedy_swap_best, unrank_combinations
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
 
@@ -100,21 +101,8 @@ def best_subsets(score, num_waypoints: int, num_uavs: int, num_objectives: int, 
 
 
 def hop_distances(graph: WaypointGraph) -> torch.Tensor:
-    """Fewest hops between every pair of waypoints ``[M, M]`` (breadth-first, all sources at once)."""
-    m = graph.num_waypoints
-    adj = torch.zeros(m, m, dtype=torch.bool)
-    adj[torch.arange(m).unsqueeze(1).expand_as(graph.neighbours)[graph.mask], graph.neighbours[graph.mask]] = True
-    dist = torch.full((m, m), m, dtype=torch.long)  # m = unreachable (the graphs are connected)
-    reached = torch.eye(m, dtype=torch.bool)
-    dist[reached] = 0
-    hops = 0
-    while True:  # one round per hop: the graph's diameter, a handful
-        hops += 1
-        new = (reached.float() @ adj.float() > 0) & ~reached
-        if not bool(new.any()):
-            return dist
-        dist[new] = hops
-        reached |= new
+    """Fewest hops between every pair of waypoints ``[M, M]``."""
+    return fewest_hops(graph.neighbours, graph.mask)
 
 
 def hops_left(graph: WaypointGraph, dist: torch.Tensor, waypoint: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
