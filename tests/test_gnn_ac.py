@@ -10,7 +10,7 @@ from rl_uav.experiment.loop import train
 from rl_uav.experiment.training import Task
 from rl_uav.errors import ConfigError
 from rl_uav.learners import GNNAC, GNNACConfig
-from rl_uav.learners.gnn_ac import AGENT_IN, coverage_feature, others_best_gain_db, progress_towards, users_near
+from rl_uav.learners.gnn_ac import AGENT_IN, FlyTowards, coverage_feature, others_best_gain_db, progress_towards, users_near
 
 
 @pytest.fixture(scope="module")
@@ -27,9 +27,9 @@ def rows(env, slots=3):
         return env.rollout(slots, break_when_any_done=False)
 
 
-@pytest.mark.parametrize("coverage,global_view", [(False, False), (True, False), (True, True)])
-def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, global_view):
-    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage, global_view=global_view), task.env_info(), seed=0)
+@pytest.mark.parametrize("coverage,global_view,action", [(False, False, "move"), (True, False, "move"), (True, True, "move"), (True, True, "target")])
+def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, global_view, action):
+    learner = GNNAC(GNNACConfig(hidden=16, coverage=coverage, global_view=global_view, action=action), task.env_info(), seed=0)
     env = task.env(4, seed=0, **learner.env_options())
     td = rows(env)[:, -1]  # states with moved UAVs
     actor, critic = learner.actor_net.module, learner.critic.module
@@ -308,3 +308,89 @@ def test_the_goal_term_is_the_cross_entropy_of_the_map_attention_to_the_teachers
     assert float(learner.goal_loss(mb, gnn.last_attention)) < 0.8 * before
     with pytest.raises(ConfigError, match="algo.teacher_goal_coef"):
         GNNACConfig(teacher_goal_coef=1.0, teacher="static_best").validate()
+
+
+def test_fly_towards_takes_a_fewest_hop_move_nearest_the_target_and_hovers_there(task):
+    info = task.env_info()
+    hops, xy = info.hops, info.waypoint_position
+    env = task.env(16, seed=3, user_features=True)
+    td = rows(env, slots=2)[:, -1]
+    targets = torch.randint(0, info.num_waypoints, (16, 3), generator=torch.Generator().manual_seed(0))
+    targets[0] = td["agents", "waypoint"][0]  # the first environment's UAVs are at their targets
+    td.set(("agents", "target"), targets)
+    move = FlyTowards(hops, xy)(td.clone())["agents", "action"]
+    nb, mask, here = td["agents", "neighbours"], td["agents", "action_mask"], td["agents", "waypoint"]
+    assert mask.gather(-1, move.unsqueeze(-1)).all()
+    to = nb.gather(-1, move.unsqueeze(-1)).squeeze(-1)  # the waypoint each UAV moves to
+    assert torch.equal(to[0], here[0])  # at the target: hover
+    left, before = hops[to, targets], hops[here, targets]
+    assert torch.equal(left, (before - 1).clamp_min(0))  # one hop closer, every UAV
+    # of the moves one hop closer, the one nearest the target in the plane
+    for b in range(16):
+        for n in range(3):
+            closer = [int(nb[b, n, d]) for d in range(nb.shape[-1]) if mask[b, n, d] and hops[nb[b, n, d], targets[b, n]] == left[b, n]]
+            dist = [float((xy[w] - xy[targets[b, n]]).norm()) for w in closer]
+            assert float((xy[to[b, n]] - xy[targets[b, n]]).norm()) == pytest.approx(min(dist))
+    # on the 100 m grid a UAV at a corner heads for the opposite corner diagonally
+    corner, far = int(xy.sum(-1).argmin()), int(xy.sum(-1).argmax())
+    assert hops[corner, far] == 9
+
+
+def test_the_target_actor_flies_legal_moves_to_the_targets_it_samples(task):
+    from torchrl.collectors import Collector
+
+    learner = GNNAC(GNNACConfig(hidden=16, global_view=True, action="target"), task.env_info(), seed=0)
+    env = task.env(20, seed=1, **learner.env_options())
+    collector = Collector(env, learner.as_module(explore=True), frames_per_batch=20 * 10, total_frames=-1, auto_register_policy_transforms=False)
+    batch = next(iter(collector))
+    collector.shutdown()
+    target, move = batch["agents", "target"], batch["agents", "action"]
+    assert target.max() < 100 and target.unique().numel() > 50  # near-uniform over the map at first
+    assert batch["agents", "action_mask"].gather(-1, move.unsqueeze(-1)).all()
+    hops = task.env_info().hops
+    to = batch["agents", "neighbours"].gather(-1, move.unsqueeze(-1)).squeeze(-1)
+    assert torch.equal(hops[to, target], (hops[batch["agents", "waypoint"], target] - 1).clamp_min(0))
+    # the log-probability is the target's, under the logits over the map
+    logits = batch["agents", "target_logits"]
+    assert logits.shape[-1] == 100
+    by_hand = logits.log_softmax(-1).gather(-1, target.unsqueeze(-1)).squeeze(-1)
+    torch.testing.assert_close(batch["agents", "action_log_prob"], by_hand)
+    # greedy: the most likely target, and the path to it
+    with torch.no_grad():
+        td = learner.as_module(explore=False)(env.reset())
+    assert torch.equal(td["agents", "target"], td["agents", "target_logits"].argmax(-1))
+
+
+def test_the_target_actor_learns_the_teachers_targets(task):
+    cfg = GNNACConfig(hidden=16, global_view=True, action="target", teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6,
+                      minibatch_size=40, lr=1e-2)
+    learner = GNNAC(cfg, task.env_info(), seed=0)
+    env = task.env(4, seed=0, **learner.env_options())
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
+    mb = batch.reshape(-1)[:20]
+
+    def cross_entropy():
+        logits = learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())["agents", "target_logits"]
+        ce, _ = learner.teacher_loss(mb, logits)
+        return logits, ce
+
+    logits, ce = cross_entropy()
+    target = mb["agents", "teacher_target"]
+    by_hand = -torch.stack([logits[r, i].log_softmax(-1)[target[r, i]] for r in range(20) for i in range(3)]).mean()
+    torch.testing.assert_close(ce, by_hand)
+    before = float(ce)
+    for _ in range(8):
+        learner.update(batch.clone())
+    assert float(cross_entropy()[1]) < 0.8 * before
+
+
+def test_target_actions_need_the_map_and_a_neighbour_table(task):
+    from dataclasses import replace
+
+    with pytest.raises(ConfigError, match="algo.action"):
+        GNNACConfig(action="target").validate()
+    with pytest.raises(ConfigError, match="algo.teacher_goal_coef"):
+        GNNACConfig(action="target", global_view=True, teacher="static_best", teacher_goal_coef=1.0).validate()
+    with pytest.raises(ConfigError, match="algo.action"):
+        GNNAC(GNNACConfig(hidden=16, global_view=True, action="target"), replace(task.env_info(), neighbours=None), seed=0)

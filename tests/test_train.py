@@ -136,11 +136,13 @@ def test_bad_algo_value_is_one_line(run, tmp_path):
 RESAMPLE = [*ALGO["vdn"], "scenario.resample=episode"]
 # kickstarted from static_best on fresh layouts: the teacher's weight reaches 0 after the stop
 TEACHER = [*ALGO["gnn_ac"], "scenario.resample=episode", "algo.teacher=static_best", "algo.teacher_episodes=32"]
+# the actor picks targets on the map, taught the teacher's targets, then not
+TARGET = [*TEACHER, "algo.global_view=true", "algo.action=target"]
 
 
-@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher"])
+@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target"])
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
-    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER}[algo]
+    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER, "gnn_ac_target": TARGET}[algo]
     full = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
     half = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)
@@ -241,7 +243,8 @@ def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_ol
 
     old = {"algo": {"name": "gnn_ac", "hidden": 64}, "seed": 0}
     later = {"agent_id": (False, True), "coverage": (False, True), "global_view": (False, True), "teacher": ("none", "static_best"),
-             "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4)}
+             "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4),
+             "teacher_assignment": ("slot", "episode"), "teacher_goal_coef": (0.0, 1.0), "action": ("move", "target")}
     for field, (then, other) in later.items():
         now = {"algo": {"name": "gnn_ac", "hidden": 64, **{f: v[0] for f, v in later.items()}}, "seed": 0}
         assert same_run(json.dumps(old), json.dumps(now)), field
@@ -414,6 +417,8 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
     (["+algo=dqn", "algo.buffer_size=10"], "error: algo.buffer_size must be in [512, 100000000], got 10"),
     (["+algo=gnn_ac", "algo.clip_epsilon=2"], "error: algo.clip_epsilon must be in (0, 1], got 2.0"),
     (["+algo=gnn_ac", "algo.epochs=0"], "error: algo.epochs must be in [1, 1000], got 0"),
+    (["+algo=gnn_ac", "algo.action=target"], "error: algo.action is target, which picks a waypoint of the map: it needs algo.global_view=true"),
+    (["+algo=gnn_ac", "algo.action=fly"], "error: algo.action must be one of move, target, got 'fly'"),
     (["+algo=dqn", "graph=grid"], "error: algo.max_joint_actions is 4096, but this graph's joint action space is D^N = 29^3 = 24389"),
 ])
 def test_deep_learner_nonsense_is_one_line(args, message, run, tmp_path):
