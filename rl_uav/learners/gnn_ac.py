@@ -364,7 +364,15 @@ class UAVUserGNN(nn.Module):
         """Where each UAV heads: (the embedding of the map it attends to ``[B, N, H]``, each move's
         progress towards it ``[B, N, D]`` or None). Two rounds: the second also reads how much the
         other UAVs attend to each waypoint, so the UAVs can share the map out between them."""
-        xy = self.map_position
+        attention = self.goal_attention(uav, position, snap, views)
+        self.last_attention = attention if self.keep_attention else None  # for the teacher's goal term
+        goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
+        if nb_position is None:
+            return goal, None
+        return goal, progress_towards(attention, position, nb_position, self.map_position)
+
+    def goal_attention(self, uav, position, snap, views):
+        """Each UAV's attention over the map ``[B, N, M]`` (:meth:`goal`'s two rounds)."""
         from_me, from_others = self.map_distances(position)
         k = self.goal_k(views)[snap]  # [B, M, H]
         score = torch.bmm(self.goal_q(uav), k.transpose(1, 2)) * self.scale  # [B, N, M]
@@ -372,12 +380,7 @@ class UAVUserGNN(nn.Module):
         score = score + from_me * w_e[0] + from_others * w_e[1] + self.goal_edge.bias[0]
         attention = torch.softmax(score, -1)
         others_attention = attention.sum(1, keepdim=True) - attention  # on each waypoint, by the other UAVs
-        attention = torch.softmax(score + others_attention * w_e[2], -1)
-        self.last_attention = attention if self.keep_attention else None  # for the teacher's goal term
-        goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
-        if nb_position is None:
-            return goal, None
-        return goal, progress_towards(attention, position, nb_position, xy)
+        return torch.softmax(score + others_attention * w_e[2], -1)
 
     def embed_uavs(self, position, slot, here):
         """Each UAV's embedding ``[B, N, H]``: its position, slot (and id) plus ``here``, the view from
@@ -410,14 +413,16 @@ class UAVUserGNN(nn.Module):
     def target_inputs(self, position, slot, waypoint, gain_db, users):
         """What the target actor (``algo.action=target``) scores the map from: (the UAVs with what
         they attend to on the map ``[B, N, H]``, the map of each snapshot ``[U, M, H]``, each row's
-        snapshot ``[B]``). No candidate moves: the flight to a target is the environment's path."""
+        snapshot ``[B]``, their attention over it ``[B, N, M]``). No candidate moves: the flight to a
+        target is FlyTowards' path."""
         keys, values, distinct, snap = self.users_tower(users)
         views_of = self.coverage_views if self.coverage else self.waypoint_views
         views, which = views_of(keys, values, distinct, snap, waypoint, position, gain_db)
         uav = self.embed_uavs(position, slot, views[which[..., 0]])
         world = self.map_views(keys, values, distinct)
-        goal, _ = self.goal(uav, position, snap, world)
-        return uav + goal, world, snap
+        attention = self.goal_attention(uav, position, snap, world)
+        goal = self.goal_out(torch.bmm(attention, self.goal_v(world)[snap]))
+        return uav + goal, world, snap, attention
 
     def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
@@ -477,12 +482,14 @@ class ActorHead(nn.Module):
 
 class TargetActorHead(nn.Module):
     """``algo.action=target``: each UAV's logits over every waypoint of the map ``[B, N, M]``, the
-    waypoint to head for (the environment's move is then the first hop of a fewest-hop path to it,
-    :class:`FlyTowards`). A target is scored from [the UAV, the map's embedding of it, its distance
-    from the UAV, from the nearest other UAV, its hops from the UAV] and, in a second round, how much
-    probability the other UAVs' first-round logits put on it, so the UAVs can share the map out."""
+    waypoint to head for (the move is then the first hop of a fewest-hop path to it,
+    :class:`FlyTowards`). A pointer network's additive attention (Vinyals et al. 2015):
+    v . tanh(W_u uav + W_m waypoint + W_e edges), the edges being the waypoint's distance from the
+    UAV, from the nearest other UAV, its hops from the UAV, and how much the other UAVs attend to it
+    on the map (:meth:`UAVUserGNN.goal_attention`), so the UAVs can share the map out. One tanh over
+    [B, N, M, H] and no layer on it: that tensor is what the head costs."""
 
-    EDGES = 4  # distance from me, from the nearest other UAV, hops from me, the others' probability
+    EDGES = 4
 
     def __init__(self, gnn: UAVUserGNN, hidden: int, hops: torch.Tensor):
         super().__init__()
@@ -493,22 +500,19 @@ class TargetActorHead(nn.Module):
             nn.init.orthogonal_(layer.weight, nn.init.calculate_gain("tanh"))
         nn.init.zeros_(self.uav_w.bias)
         self.edge_w = nn.Linear(self.EDGES, hidden, bias=False)
-        self.score = nn.Sequential(nn.LayerNorm(hidden), mlp(hidden, hidden, 1, out_gain=0.01))
+        self.score = nn.Linear(hidden, 1)
+        nn.init.orthogonal_(self.score.weight, 0.01)  # a near-uniform start over the map, with a live gradient
+        nn.init.zeros_(self.score.bias)
         self.keep_logits, self.last_logits = False, None
 
     def forward(self, *inputs):
         lead, (position, slot, waypoint, gain_db, _, _, _, users) = flat_inputs(*inputs)
-        uav, world, snap = self.gnn.target_inputs(position, slot, waypoint, gain_db, users)
+        uav, world, snap, attention = self.gnn.target_inputs(position, slot, waypoint, gain_db, users)
         from_me, from_others = self.gnn.map_distances(position)
-        hops = self.hops[waypoint]  # [B, N, M]
+        others = attention.sum(1, keepdim=True) - attention  # [B, N, M]
+        edges = torch.stack([from_me, from_others, self.hops[waypoint], others], -1)
         base = self.uav_w(uav).unsqueeze(2) + self.map_w(world)[snap].unsqueeze(1)  # [B, N, M, H]
-
-        def logits(others_p):
-            edges = torch.stack([from_me, from_others, hops, others_p], -1)
-            return self.score(torch.tanh(base + self.edge_w(edges))).squeeze(-1)
-
-        first = torch.softmax(logits(torch.zeros_like(from_me)), -1)
-        logits = logits(first.sum(1, keepdim=True) - first)  # [B, N, M]
+        logits = self.score(torch.tanh(base + self.edge_w(edges))).squeeze(-1)
         logits = logits.view(*lead, *logits.shape[1:])
         if self.keep_logits:
             self.last_logits = logits
