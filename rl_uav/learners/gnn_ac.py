@@ -25,6 +25,10 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   and every move also gets its progress towards those waypoints. Without it a UAV sees only
   the waypoints it is at or can reach in one slot, so it cannot tell where on an unseen layout
   it should head (the generalist: README).
+* **Targets** (``algo.action=target``, off by default, needs the global view): the actor
+  picks a waypoint of the map for each UAV to head for, scored by a pointer network's
+  additive attention, and the move is the first hop of a fewest-hop path there
+  (``FlyTowards``): PPO learns where to be, not how to fly there.
 * **UAVs**: an embedding of the position and the slot (and, with ``algo.agent_id``, a
   one-hot of the UAV's index: the actor's only input that is not equivariant in the UAVs)
   plus the view from the waypoint the UAV is at, then a mean over the other UAVs of a
