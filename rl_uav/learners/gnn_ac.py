@@ -368,16 +368,17 @@ class UAVUserGNN(nn.Module):
         """Where each UAV heads: (the embedding of the map it attends to ``[B, N, H]``, each move's
         progress towards it ``[B, N, D]`` or None). Two rounds: the second also reads how much the
         other UAVs attend to each waypoint, so the UAVs can share the map out between them."""
-        attention = self.goal_attention(uav, position, snap, views)
+        attention = self.goal_attention(uav, self.map_distances(position), snap, views)
         self.last_attention = attention if self.keep_attention else None  # for the teacher's goal term
         goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
         if nb_position is None:
             return goal, None
         return goal, progress_towards(attention, position, nb_position, self.map_position)
 
-    def goal_attention(self, uav, position, snap, views):
-        """Each UAV's attention over the map ``[B, N, M]`` (:meth:`goal`'s two rounds)."""
-        from_me, from_others = self.map_distances(position)
+    def goal_attention(self, uav, distances, snap, views):
+        """Each UAV's attention over the map ``[B, N, M]`` (:meth:`goal`'s two rounds), from its
+        :meth:`map_distances`."""
+        from_me, from_others = distances
         k = self.goal_k(views)[snap]  # [B, M, H]
         score = torch.bmm(self.goal_q(uav), k.transpose(1, 2)) * self.scale  # [B, N, M]
         w_e = self.goal_edge.weight[0]
@@ -417,16 +418,17 @@ class UAVUserGNN(nn.Module):
     def target_inputs(self, position, slot, waypoint, gain_db, users):
         """What the target actor (``algo.action=target``) scores the map from: (the UAVs with what
         they attend to on the map ``[B, N, H]``, the map of each snapshot ``[U, M, H]``, each row's
-        snapshot ``[B]``, their attention over it ``[B, N, M]``). No candidate moves: the flight to a
-        target is FlyTowards' path."""
+        snapshot ``[B]``, their attention over it ``[B, N, M]``, their :meth:`map_distances`). No
+        candidate moves: the flight to a target is FlyTowards' path."""
         keys, values, distinct, snap = self.users_tower(users)
         views_of = self.coverage_views if self.coverage else self.waypoint_views
         views, which = views_of(keys, values, distinct, snap, waypoint, position, gain_db)
         uav = self.embed_uavs(position, slot, views[which[..., 0]])
         world = self.map_views(keys, values, distinct)
-        attention = self.goal_attention(uav, position, snap, world)
+        distances = self.map_distances(position)
+        attention = self.goal_attention(uav, distances, snap, world)
         goal = self.goal_out(torch.bmm(attention, self.goal_v(world)[snap]))
-        return uav + goal, world, snap, attention
+        return uav + goal, world, snap, attention, distances
 
     def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
@@ -511,8 +513,7 @@ class TargetActorHead(nn.Module):
 
     def forward(self, *inputs):
         lead, (position, slot, waypoint, gain_db, _, _, _, users) = flat_inputs(*inputs)
-        uav, world, snap, attention = self.gnn.target_inputs(position, slot, waypoint, gain_db, users)
-        from_me, from_others = self.gnn.map_distances(position)
+        uav, world, snap, attention, (from_me, from_others) = self.gnn.target_inputs(position, slot, waypoint, gain_db, users)
         others = attention.sum(1, keepdim=True) - attention  # [B, N, M]
         edges = torch.stack([from_me, from_others, self.hops[waypoint], others], -1)
         base = self.uav_w(uav).unsqueeze(2) + self.map_w(world)[snap].unsqueeze(1)  # [B, N, M, H]
