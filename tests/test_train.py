@@ -138,11 +138,13 @@ RESAMPLE = [*ALGO["vdn"], "scenario.resample=episode"]
 TEACHER = [*ALGO["gnn_ac"], "scenario.resample=episode", "algo.teacher=static_best", "algo.teacher_episodes=32"]
 # the actor picks targets on the map, taught the teacher's targets, then not
 TARGET = [*TEACHER, "algo.global_view=true", "algo.action=target"]
+# with the map's own layers and its gains
+MAP = [*TEACHER, "algo.global_view=true", "algo.map_layers=1", "algo.map_gains=true"]
 
 
-@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target"])
+@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target", "gnn_ac_map"])
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
-    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER, "gnn_ac_target": TARGET}[algo]
+    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER, "gnn_ac_target": TARGET, "gnn_ac_map": MAP}[algo]
     full = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
     half = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)

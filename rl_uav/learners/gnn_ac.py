@@ -32,6 +32,11 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   the waypoint's gain is above the best other UAV's now (the coverage feature, on the whole
   map). Attention pools a mean over users, so it cannot compare a waypoint's gain with the
   others' user by user; this is what static_best's greedy additions and swaps compare.
+* **Map layers** (``algo.map_layers``, 0 by default, needs the global view): self-attention
+  layers (a pre-norm transformer encoder) over the waypoints of each layout's map, so a
+  waypoint's embedding can compare it with the rest of the map (the densest spot, the best
+  one left beside another) before the UAVs attend over it. Without them each waypoint sees
+  the users alone, and only the UAVs' softmax over the map compares waypoints.
 * **Targets** (``algo.action=target``, off by default, needs the global view): the actor
   picks a waypoint of the map for each UAV to head for, scored by a pointer network's
   additive attention, and the move is the first hop of a fewest-hop path there
