@@ -10,7 +10,7 @@ from rl_uav.experiment.loop import train
 from rl_uav.experiment.training import Task
 from rl_uav.errors import ConfigError
 from rl_uav.learners import GNNAC, GNNACConfig
-from rl_uav.learners.gnn_ac import AGENT_IN, FlyTowards, coverage_feature, map_coverage, others_best_gain_db, progress_towards, users_near
+from rl_uav.learners.gnn_ac import AGENT_IN, FlyTowards, coverage_feature, others_best_gain_db, progress_towards, users_near
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +19,7 @@ def task(grid_task):
 
 
 def inputs(td):
-    return [td.get(k) for k in AGENT_IN] + [td.get("users")] + ([td.get("waypoint_gain_db")] if "waypoint_gain_db" in td.keys() else [])
+    return [td.get(k) for k in AGENT_IN] + [td.get("users")]
 
 
 def rows(env, slots=3):
@@ -27,11 +27,10 @@ def rows(env, slots=3):
         return env.rollout(slots, break_when_any_done=False)
 
 
-@pytest.mark.parametrize("coverage,global_view,action,map_gains,map_layers", [
-    (False, False, "move", False, 0), (True, False, "move", False, 0), (True, True, "move", False, 0), (True, True, "target", False, 0),
-    (True, True, "move", True, 0), (True, True, "target", True, 0), (True, True, "move", False, 1), (True, True, "target", False, 2)])
-def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, global_view, action, map_gains, map_layers):
-    cfg = GNNACConfig(hidden=16, coverage=coverage, global_view=global_view, action=action, map_gains=map_gains, map_layers=map_layers)
+@pytest.mark.parametrize("coverage,global_view,action,map_layers", [
+    (False, False, "move", 0), (True, False, "move", 0), (True, True, "move", 0), (True, True, "target", 0), (True, True, "move", 1), (True, True, "target", 2)])
+def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, global_view, action, map_layers):
+    cfg = GNNACConfig(hidden=16, coverage=coverage, global_view=global_view, action=action, map_layers=map_layers)
     learner = GNNAC(cfg, task.env_info(), seed=0)
     env = task.env(4, seed=0, **learner.env_options())
     td = rows(env)[:, -1]  # states with moved UAVs
@@ -43,12 +42,11 @@ def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task
 
     logits, value = actor(*x), critic_of(x)
     uav_perm = torch.tensor([2, 0, 1])
-    xp = [v[:, uav_perm] for v in x[:7]] + x[7:]  # (the users and the map's gains are nobody's)
+    xp = [v[:, uav_perm] for v in x[:7]] + [x[7]]
     torch.testing.assert_close(actor(*xp), logits[:, uav_perm], rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(critic_of(xp), value[:, uav_perm], rtol=1e-5, atol=1e-5)
     user_perm = torch.randperm(30, generator=torch.Generator().manual_seed(0))
-    xu = [x[0], x[1], x[2], x[3][..., user_perm], x[4], x[5], x[6][..., user_perm], x[7][:, user_perm], *[g[..., user_perm] for g in x[8:]]]
-    assert len(x) == 8 + map_gains
+    xu = [x[0], x[1], x[2], x[3][..., user_perm], x[4], x[5], x[6][..., user_perm], x[7][:, user_perm]]
     torch.testing.assert_close(actor(*xu), logits, rtol=1e-5, atol=1e-5)
     torch.testing.assert_close(critic_of(xu), value, rtol=1e-5, atol=1e-5)
     assert torch.equal(value, value[:, :1].expand_as(value))  # one team value
@@ -158,39 +156,6 @@ def test_the_coverage_feature_is_the_gain_above_the_best_other_uav():
     # one UAV has no others: every user counts as fully its own
     alone = others_best_gain_db(gain_db[:, :1])
     assert torch.isneginf(alone).all() and torch.equal(coverage_feature(gain_db[:, :1], alone), torch.full((1, 1, 3), 3.0))
-
-
-def test_the_map_coverage_is_the_mean_gain_above_the_best_other_uav_on_every_waypoint():
-    # 2 UAVs, 2 waypoints, 2 users (user 1 a priority user)
-    gain_db = torch.tensor([[[-90.0, -100.0], [-80.0, -120.0]]])  # [B, N, K]: where the UAVs are
-    map_gain_db = torch.tensor([[[-70.0, -90.0], [-100.0, -130.0]]])  # [B, M, K]
-    priority = torch.tensor([[0.0, 1.0]])
-    cover = map_coverage(gain_db, map_gain_db, priority)
-    assert cover.shape == (1, 2, 2, 2)
-    # UAV 0's others' best: UAV 1's gains (-80, -120). At waypoint 0: user 0 +1.0, user 1 +3.0 (capped)
-    # -> mean 2.0, priority share 3.0 / 2. At waypoint 1: user 0 below, user 1 -130 < -120: 0.
-    # UAV 1's others': UAV 0's (-90, -100). Waypoint 0: +2.0 and +1.0 -> 1.5, 0.5. Waypoint 1: 0.
-    expected = torch.tensor([[[[2.0, 1.5], [0.0, 0.0]], [[1.5, 0.5], [0.0, 0.0]]]])
-    torch.testing.assert_close(cover, expected)
-
-
-def test_the_environment_gives_every_waypoints_gains_only_when_asked(task):
-    env = task.env(3, seed=0, user_features=True, waypoint_gains=True)
-    td = rows(env)[:, -1]
-    gains = td["waypoint_gain_db"]  # [B, M, K]
-    assert gains.shape == (3, 100, 30)
-    torch.testing.assert_close(gains, (-env.table.loss_db[0]).expand_as(gains))
-    # the rows at the UAVs' waypoints are the gains each UAV observes
-    here = gains.gather(1, td["agents", "waypoint"].unsqueeze(-1).expand(-1, -1, 30))
-    assert torch.equal(here, td["agents", "user_gain_db"])
-    assert "waypoint_gain_db" not in task.env(3, seed=0, user_features=True).reset().keys()
-    with pytest.raises(ValueError, match="user_features"):
-        task.env(3, seed=0, waypoint_gains=True)
-    # the learner asks for them only with algo.map_gains, which needs the map
-    assert GNNAC(GNNACConfig(hidden=16, global_view=True, map_gains=True), task.env_info(), seed=0).env_options()["waypoint_gains"]
-    assert "waypoint_gains" not in GNNAC(GNNACConfig(hidden=16, global_view=True), task.env_info(), seed=0).env_options()
-    with pytest.raises(ConfigError, match="algo.map_gains"):
-        GNNACConfig(map_gains=True).validate()
 
 
 def test_map_layers_let_the_waypoints_of_the_map_see_each_other(task):

@@ -138,8 +138,8 @@ RESAMPLE = [*ALGO["vdn"], "scenario.resample=episode"]
 TEACHER = [*ALGO["gnn_ac"], "scenario.resample=episode", "algo.teacher=static_best", "algo.teacher_episodes=32"]
 # the actor picks targets on the map, taught the teacher's targets, then not
 TARGET = [*TEACHER, "algo.global_view=true", "algo.action=target"]
-# with the map's own layers and its gains
-MAP = [*TEACHER, "algo.global_view=true", "algo.map_layers=1", "algo.map_gains=true"]
+# with the map's own layers
+MAP = [*TEACHER, "algo.global_view=true", "algo.map_layers=1"]
 
 
 @pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target", "gnn_ac_map"])
@@ -247,7 +247,7 @@ def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_ol
     later = {"agent_id": (False, True), "coverage": (False, True), "global_view": (False, True), "teacher": ("none", "static_best"),
              "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4),
              "teacher_assignment": ("slot", "episode"), "teacher_goal_coef": (0.0, 1.0), "action": ("move", "target"),
-             "map_gains": (False, True), "map_layers": (0, 2)}
+             "map_layers": (0, 2)}
     for field, (then, other) in later.items():
         now = {"algo": {"name": "gnn_ac", "hidden": 64, **{f: v[0] for f, v in later.items()}}, "seed": 0}
         assert same_run(json.dumps(old), json.dumps(now)), field
@@ -422,7 +422,7 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
     (["+algo=gnn_ac", "algo.epochs=0"], "error: algo.epochs must be in [1, 1000], got 0"),
     (["+algo=gnn_ac", "algo.action=target"], "error: algo.action is target, which picks a waypoint of the map: it needs algo.global_view=true"),
     (["+algo=gnn_ac", "algo.action=fly"], "error: algo.action must be one of move, target, got 'fly'"),
-    (["+algo=gnn_ac", "algo.map_gains=true"], "error: algo.map_gains is true, which adds gains to the map: it needs algo.global_view=true"),
+    (["+algo=gnn_ac", "algo.map_layers=2"], "error: algo.map_layers is above 0, which adds layers to the map: it needs algo.global_view=true"),
     (["+algo=dqn", "graph=grid"], "error: algo.max_joint_actions is 4096, but this graph's joint action space is D^N = 29^3 = 24389"),
 ])
 def test_deep_learner_nonsense_is_one_line(args, message, run, tmp_path):

@@ -29,6 +29,5 @@ teacher_coef: 1.0                 # the teacher's cross-entropy weight at first,
 teacher_episodes: 2500            # ... at this episode; PPO alone after it
 teacher_epochs: 0                 # DAgger: more passes of the cross-entropy alone per batch (actor only) while the teacher weighs
 action: move                      # target: pick any waypoint of the map to head for (needs global_view=true); the move is a fewest-hop path there
-map_gains: false                  # with global_view: the map's gains to every user, and the users each UAV would take over at each waypoint
 map_layers: 0                     # with global_view: self-attention layers over the map's waypoints (a transformer encoder)
 device: cpu

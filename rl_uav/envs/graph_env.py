@@ -27,8 +27,6 @@ With ``user_features=True`` (for learners that see the users; off for tabular IQ
     ("agents", "neighbour_position")  float [B, N, D, 2] each move's waypoint / area
     ("agents", "neighbour_gain_db")   float [B, N, D, K] the same gains from each move's waypoint
     "users"                     float [B, K, 3] user x / area, y / area, tier (1 = priority)
-With ``waypoint_gains=True`` as well (``algo.map_gains``):
-    "waypoint_gain_db"          float [B, M, K] the same gains from every waypoint of the graph
 With a ``teacher`` (training only: ``algo.teacher``; see ``rl_uav.planners.teacher``):
     ("agents", "teacher_moves") bool [B, N, D]  the moves the teacher would make in this state (its ties)
     ("agents", "teacher_target") long [B, N]    the waypoint the teacher flies each UAV to from here
@@ -82,7 +80,6 @@ class GraphEnv(EnvBase):
         reward_channel: str = "faded",
         resample: bool = False,
         teacher=None,
-        waypoint_gains: bool = False,
     ):
         check_choice("algo.reward", reward, REWARDS)
         check_choice("algo.reward_channel", reward_channel, REWARD_CHANNELS)
@@ -90,9 +87,6 @@ class GraphEnv(EnvBase):
         super().__init__(batch_size=torch.Size([batch_size]), device="cpu")
         self.reward_mode = reward
         self.user_features = user_features
-        if waypoint_gains and not user_features:
-            raise ValueError("GraphEnv: waypoint_gains are user features: they need user_features=True")
-        self.waypoint_gains = waypoint_gains
         self.graph, self.scenario, self.channel = graph, scenario, channel
         self.num_agents = scenario.cfg.num_uavs
         self.horizon = scenario.cfg.horizon
@@ -138,7 +132,6 @@ class GraphEnv(EnvBase):
                 shape=agents,
             ),
             **({"users": Unbounded(shape=(b, k, 3))} if user_features else {}),
-            **({"waypoint_gain_db": Unbounded(shape=(b, m, k))} if waypoint_gains else {}),
             **{key: Unbounded(shape=(b, 1)) for key in INFO_KEYS},
             per_user_mbps=Unbounded(shape=(b, k)),
             shape=(b,),
@@ -277,8 +270,6 @@ class GraphEnv(EnvBase):
             agents["neighbour_gain_db"] = -self.table.loss_db[snap.unsqueeze(-1), nb]  # [B, N, D, K]
             tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
             info = {**info, "users": torch.cat([users, tier], -1)}
-            if self.waypoint_gains:  # (the copy the comment above avoids: B x M x K floats a step, asked for)
-                info["waypoint_gain_db"] = -self.table.loss_db[snapshot]  # [B, M, K]
         if self.teacher is not None:
             agents["teacher_moves"] = self.teacher.moves(wp, self._teacher_targets)
             agents["teacher_target"] = self.teacher.assigned(wp, self._teacher_targets)

@@ -25,13 +25,6 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   and every move also gets its progress towards those waypoints. Without it a UAV sees only
   the waypoints it is at or can reach in one slot, so it cannot tell where on an unseen layout
   it should head (the generalist: README).
-* **Map gains** (``algo.map_gains``, off by default, needs the global view): the environment
-  also gives the mean-channel gain from every waypoint of the map to every user, and each
-  UAV's attention over the map (and, with targets, its target scores) reads, for every
-  waypoint, the share of users, and of priority users, it would take over there: how far
-  the waypoint's gain is above the best other UAV's now (the coverage feature, on the whole
-  map). Attention pools a mean over users, so it cannot compare a waypoint's gain with the
-  others' user by user; this is what static_best's greedy additions and swaps compare.
 * **Map layers** (``algo.map_layers``, 0 by default, needs the global view): self-attention
   layers (a pre-norm transformer encoder) over the waypoints of each layout's map, so a
   waypoint's embedding can compare it with the rest of the map (the densest spot, the best
@@ -142,11 +135,6 @@ class GNNACConfig:
     # first hop of a fewest-hop path there (FlyTowards). PPO then learns where to be, not how to fly,
     # and a teacher's label is its target
     action: str = "move"
-    # with the global view: the environment also gives every waypoint's gains to every user
-    # (B x M x K floats a step), and every UAV's map attention and target scores read, per waypoint,
-    # the mean over users (and over priority users) of how far its gain is above the best other
-    # UAV's: the users it would take over there. Without it the map sees users by distance only
-    map_gains: bool = False
     # with the global view: this many self-attention layers (a transformer encoder, 4 heads) over the
     # map's waypoints of each layout, so a waypoint's embedding can compare it with the others (the
     # densest spot, the best one left given another). Without them each waypoint sees the users alone
@@ -186,8 +174,6 @@ class GNNACConfig:
         check_range(f"{prefix}.map_layers", self.map_layers, 0, 16)
         if self.map_layers > 0 and not self.global_view:
             raise ConfigError(f"{prefix}.map_layers", "is above 0, which adds layers to the map: it needs algo.global_view=true")
-        if self.map_gains and not self.global_view:
-            raise ConfigError(f"{prefix}.map_gains", "is true, which adds gains to the map: it needs algo.global_view=true")
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
         if self.device == "cuda" and not torch.cuda.is_available():
             raise ConfigError(f"{prefix}.device", "is cuda, but torch sees no CUDA device here: use algo.device=cpu")
@@ -232,17 +218,6 @@ def coverage_feature(gain_db: torch.Tensor, others_db: torch.Tensor) -> torch.Te
     return ((gain_db - others_db) / 10.0).clamp(0.0, COVERAGE_CAP_DB / 10.0)
 
 
-def map_coverage(gain_db: torch.Tensor, map_gain_db: torch.Tensor, priority: torch.Tensor) -> torch.Tensor:
-    """``algo.map_gains``: for every UAV and waypoint of the map ``[B, N, M, 2]``, the mean over users
-    of :func:`coverage_feature` (how far the waypoint's gain is above the best other UAV's), then
-    the same for priority users only (the mean over all users of it times the tier, as
-    :func:`users_near` counts). From each UAV's gains ``gain_db`` [B, N, K], the map's
-    ``map_gain_db`` [B, M, K] and the tier ``priority`` [B, K]."""
-    cover = coverage_feature(map_gain_db.unsqueeze(1), others_best_gain_db(gain_db).unsqueeze(2))  # [B, N, M, K]
-    weight = torch.stack([torch.ones_like(priority), priority], -1) / priority.shape[-1]  # [B, K, 2]
-    return torch.einsum("bnmk,bkc->bnmc", cover, weight)
-
-
 def users_near(dist: torch.Tensor, priority: torch.Tensor) -> torch.Tensor:
     """The fraction of users, then of users that are priority users, within each radius of
     ``MAP_RADII`` of each waypoint: ``[U, M, 2 x radii]`` from distances ``dist`` [U, M, K] and the
@@ -285,7 +260,7 @@ class UAVUserGNN(nn.Module):
     """
 
     def __init__(self, hidden: int, horizon: int, num_waypoints: int, agent_ids: int = 0, coverage: bool = False,
-                 map_position: torch.Tensor | None = None, map_gains: bool = False, map_layers: int = 0):
+                 map_position: torch.Tensor | None = None, map_layers: int = 0):
         super().__init__()
         h = hidden
         self.hidden, self.horizon, self.num_waypoints, self.scale = h, horizon, num_waypoints, h**-0.5
@@ -313,13 +288,10 @@ class UAVUserGNN(nn.Module):
             self.goal_edge = nn.Linear(3, 1)  # [distance from me, from the nearest other UAV, the others' attention]
             self.goal_out = nn.Linear(h, h)
             self.goal_move = nn.Linear(1, h, bias=False)  # a move's progress towards where the UAV attends
-        self.map_gains = map_gains and self.global_view
         self.map_encoder = None
         if map_layers and self.global_view:  # waypoint <-> waypoint, per layout (dropout 0: seeded runs repeat)
             layer = nn.TransformerEncoderLayer(h, nhead=4 if h % 4 == 0 else 1, dim_feedforward=2 * h, dropout=0.0, batch_first=True, norm_first=True)
             self.map_encoder = nn.TransformerEncoder(layer, map_layers, enable_nested_tensor=False)
-        if self.map_gains:  # the users (and priority users) each UAV would take over at each waypoint
-            self.goal_cover = nn.Linear(2, 1, bias=False)
 
     def attend(self, query, keys, values, edges):
         """query [R, Q, H], keys/values [R, K, H], link features ``edges`` (each [R, Q, K]) -> [R, Q, H]."""
@@ -409,27 +381,25 @@ class UAVUserGNN(nn.Module):
         world = self.map_norm(emb + seen)
         return world if self.map_encoder is None else self.map_encoder(world)
 
-    def goal(self, uav, position, snap, views, nb_position=None, cover=None):
+    def goal(self, uav, position, snap, views, nb_position=None):
         """Where each UAV heads: (the embedding of the map it attends to ``[B, N, H]``, each move's
         progress towards it ``[B, N, D]`` or None). Two rounds: the second also reads how much the
         other UAVs attend to each waypoint, so the UAVs can share the map out between them."""
-        attention = self.goal_attention(uav, self.map_distances(position), snap, views, cover)
+        attention = self.goal_attention(uav, self.map_distances(position), snap, views)
         self.last_attention = attention if self.keep_attention else None  # for the teacher's goal term
         goal = self.goal_out(torch.bmm(attention, self.goal_v(views)[snap]))
         if nb_position is None:
             return goal, None
         return goal, progress_towards(attention, position, nb_position, self.map_position)
 
-    def goal_attention(self, uav, distances, snap, views, cover=None):
+    def goal_attention(self, uav, distances, snap, views):
         """Each UAV's attention over the map ``[B, N, M]`` (:meth:`goal`'s two rounds), from its
-        :meth:`map_distances` (and, with map gains, its :func:`map_coverage` ``cover``)."""
+        :meth:`map_distances`."""
         from_me, from_others = distances
         k = self.goal_k(views)[snap]  # [B, M, H]
         score = torch.bmm(self.goal_q(uav), k.transpose(1, 2)) * self.scale  # [B, N, M]
         w_e = self.goal_edge.weight[0]
         score = score + from_me * w_e[0] + from_others * w_e[1] + self.goal_edge.bias[0]
-        if cover is not None:
-            score = score + self.goal_cover(cover).squeeze(-1)
         attention = torch.softmax(score, -1)
         others_attention = attention.sum(1, keepdim=True) - attention  # on each waypoint, by the other UAVs
         return torch.softmax(score + others_attention * w_e[2], -1)
@@ -462,32 +432,22 @@ class UAVUserGNN(nn.Module):
         pair = from_me.unsqueeze(1).expand(b, n, n, -1)  # [B, i, j, M]: UAV j's distance
         return from_me, pair.masked_fill(~others.view(1, n, n, 1), float("inf")).amin(2)
 
-    def coverage_of(self, gain_db, users, map_gain_db):
-        """:func:`map_coverage` ``[B, N, M, 2]`` with map gains, else None."""
-        if not self.map_gains:
-            return None
-        if map_gain_db is None:
-            raise ValueError("UAVUserGNN: built with map_gains, but given no waypoint_gain_db")
-        return map_coverage(gain_db, map_gain_db, users[..., 2])
-
-    def target_inputs(self, position, slot, waypoint, gain_db, users, map_gain_db=None):
+    def target_inputs(self, position, slot, waypoint, gain_db, users):
         """What the target actor (``algo.action=target``) scores the map from: (the UAVs with what
         they attend to on the map ``[B, N, H]``, the map of each snapshot ``[U, M, H]``, each row's
-        snapshot ``[B]``, their attention over it ``[B, N, M]``, their :meth:`map_distances`, their
-        :meth:`coverage_of` the map or None). No candidate moves: the flight to a target is
-        FlyTowards' path."""
+        snapshot ``[B]``, their attention over it ``[B, N, M]``, their :meth:`map_distances`). No
+        candidate moves: the flight to a target is FlyTowards' path."""
         keys, values, distinct, snap = self.users_tower(users)
         views_of = self.coverage_views if self.coverage else self.waypoint_views
         views, which = views_of(keys, values, distinct, snap, waypoint, position, gain_db)
         uav = self.embed_uavs(position, slot, views[which[..., 0]])
         world = self.map_views(keys, values, distinct)
         distances = self.map_distances(position)
-        cover = self.coverage_of(gain_db, users, map_gain_db)
-        attention = self.goal_attention(uav, distances, snap, world, cover)
+        attention = self.goal_attention(uav, distances, snap, world)
         goal = self.goal_out(torch.bmm(attention, self.goal_v(world)[snap]))
-        return uav + goal, world, snap, attention, distances, cover
+        return uav + goal, world, snap, attention, distances
 
-    def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, map_gain_db=None, candidates: bool = True):
+    def forward(self, position, slot, waypoint, gain_db, neighbours, nb_position, nb_gain_db, users, candidates: bool = True):
         """``candidates=False`` skips the candidate moves (the critic needs the UAVs only): ``(uav, None)``."""
         b, n, _ = position.shape
         h = self.hidden
@@ -499,8 +459,7 @@ class UAVUserGNN(nn.Module):
         uav = self.embed_uavs(position, slot, here)
         progress = None
         if self.global_view:
-            goal, progress = self.goal(uav, position, snap, self.map_views(keys, values, distinct), nb_position if candidates else None,
-                                       self.coverage_of(gain_db, users, map_gain_db))
+            goal, progress = self.goal(uav, position, snap, self.map_views(keys, values, distinct), nb_position if candidates else None)
             uav = uav + goal
         if not candidates:
             return uav, None
@@ -519,10 +478,9 @@ class UAVUserGNN(nn.Module):
         return uav, torch.tanh(per_uav.unsqueeze(2) + per_move)
 
 
-def flat_inputs(*xs, tails=(2, 2, 1, 2, 2, 3, 3, 2, 2)):
+def flat_inputs(*xs, tails=(2, 2, 1, 2, 2, 3, 3, 2)):
     """Any leading batch dims (envs, slots) folded into one: (lead shape, inputs). ``tails``: the
-    trailing dims of each (position, slot, waypoint, gains, neighbours, nb position, nb gains, users[,
-    the map's gains])."""
+    trailing dims of each (position, slot, waypoint, gains, neighbours, nb position, nb gains, users)."""
     lead = xs[0].shape[:-2]
     return lead, [x.reshape(-1, *x.shape[x.dim() - t:]) for x, t in zip(xs, tails)]
 
@@ -565,22 +523,18 @@ class TargetActorHead(nn.Module):
             nn.init.orthogonal_(layer.weight, nn.init.calculate_gain("tanh"))
         nn.init.zeros_(self.uav_w.bias)
         self.edge_w = nn.Linear(self.EDGES, hidden, bias=False)
-        if gnn.map_gains:  # the users (and priority users) the UAV would take over at each waypoint
-            self.cover_w = nn.Linear(2, hidden, bias=False)
         self.score = nn.Linear(hidden, 1)
         nn.init.orthogonal_(self.score.weight, 0.01)  # a near-uniform start over the map, with a live gradient
         nn.init.zeros_(self.score.bias)
         self.keep_logits, self.last_logits = False, None
 
     def forward(self, *inputs):
-        lead, (position, slot, waypoint, gain_db, _, _, _, users, *map_gain_db) = flat_inputs(*inputs)
-        uav, world, snap, attention, (from_me, from_others), cover = self.gnn.target_inputs(position, slot, waypoint, gain_db, users, *map_gain_db)
+        lead, (position, slot, waypoint, gain_db, _, _, _, users) = flat_inputs(*inputs)
+        uav, world, snap, attention, (from_me, from_others) = self.gnn.target_inputs(position, slot, waypoint, gain_db, users)
         others = attention.sum(1, keepdim=True) - attention  # [B, N, M]
         edges = torch.stack([from_me, from_others, self.hops[waypoint], others], -1)
-        base = self.uav_w(uav).unsqueeze(2) + self.map_w(world)[snap].unsqueeze(1) + self.edge_w(edges)  # [B, N, M, H]
-        if cover is not None:
-            base = base + self.cover_w(cover)
-        logits = self.score(torch.tanh(base)).squeeze(-1)
+        base = self.uav_w(uav).unsqueeze(2) + self.map_w(world)[snap].unsqueeze(1)  # [B, N, M, H]
+        logits = self.score(torch.tanh(base + self.edge_w(edges))).squeeze(-1)
         logits = logits.view(*lead, *logits.shape[1:])
         if self.keep_logits:
             self.last_logits = logits
@@ -629,7 +583,7 @@ class CriticHead(nn.Module):
 
     def forward(self, position, slot, waypoint, gain_db, users):
         lead, (position, slot, waypoint, gain_db, users) = flat_inputs(position, slot, waypoint, gain_db, users, tails=(2, 2, 1, 2, 2))
-        uav, _ = self.gnn(position, slot, waypoint, gain_db, None, None, None, users, candidates=False)  # (no map gains)
+        uav, _ = self.gnn(position, slot, waypoint, gain_db, None, None, None, users, candidates=False)
         pooled = torch.cat([uav.mean(-2), uav.amax(-2)], -1)
         value = self.value(pooled).unsqueeze(-2).expand(*uav.shape[:-1], 1)
         return value.reshape(*lead, *value.shape[1:])
@@ -666,7 +620,7 @@ class GNNAC(ModuleLearner):
 
         torch.manual_seed(seed)  # network initialisation
         self.device = torch.device(cfg.device)
-        in_keys = [*AGENT_IN, "users", *(["waypoint_gain_db"] if cfg.map_gains else [])]
+        in_keys = [*AGENT_IN, "users"]
         h, m = cfg.hidden, info.num_waypoints
         # separate GNNs for actor and critic (no shared gradients between the two losses)
         ids = info.num_agents if cfg.agent_id else 0  # the actor only: the critic's team value stays invariant
@@ -676,7 +630,7 @@ class GNNAC(ModuleLearner):
         self.targeting = cfg.action == "target"
         if self.targeting and info.neighbours is None:
             raise ConfigError("algo.action", "is target, but this environment gives no neighbour table to find paths on")
-        gnn = UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position, cfg.map_gains, cfg.map_layers)
+        gnn = UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position, cfg.map_layers)
         # the actor's output: logits over each UAV's moves, or over the map's waypoints (algo.action)
         self.logits_key, self.action_key = (("agents", "target_logits"), ("agents", "target")) if self.targeting else (("agents", "logits"), ("agents", "action"))
         head = TargetActorHead(gnn, h, info.hops) if self.targeting else ActorHead(gnn, h)
@@ -719,7 +673,7 @@ class GNNAC(ModuleLearner):
 
     def env_options(self) -> dict:
         teacher = None if self.cfg.teacher == "none" else {"name": self.cfg.teacher, "assignment": self.cfg.teacher_assignment}
-        return {"user_features": True, "teacher": teacher, **({"waypoint_gains": True} if self.cfg.map_gains else {})}
+        return {"user_features": True, "teacher": teacher}
 
     def as_module(self, explore: bool) -> TensorDictModuleBase:
         return on_device(self.explore_policy if explore else self.greedy, self.device)
