@@ -26,8 +26,6 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   (``experiments/generalist.py GEN PER --scheme igcvis_coverage``);
 - ``generalist_teacher``: that generalist kickstarted from the ``static_best`` planner's moves in
   training (``algo.teacher=static_best``), against the same per-layout runs;
-- ``generalist_map``: that kickstarted generalist with the map of the whole layout and two
-  self-attention layers over its waypoints (``algo.global_view``, ``algo.map_layers=2``);
 - ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
   55-wide neighbour table makes it the slowest scheme) over ``--ablation-seeds`` on scenario 0;
 - ``robust_<name>``: the paper's pairwise conclusions under the choices it leaves open
@@ -141,8 +139,6 @@ def parts(args) -> dict[str, list[str]]:
         "generalist_coverage": ["+experiment=igcvis_generalist_coverage", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
         # that generalist kickstarted from the static_best planner (its moves as labels in training)
         "generalist_teacher": ["+experiment=igcvis_generalist_teacher", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
-        # and with the map of the whole layout and its self-attention layers (algo.map_layers)
-        "generalist_map": ["+experiment=igcvis_generalist_map", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
     }
     mobile = [f"scenario={','.join(MOBILE)}", f"scenario.seed={seeds(args.scenario_seeds)}"]
     out["mobility_yardsticks"] = [f"+experiment={','.join(YARDSTICKS)}", *mobile, f"seed={seeds(args.mobility_seeds)}"]

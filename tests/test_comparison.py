@@ -125,7 +125,6 @@ def test_paper_comparison_runs_the_deep_schemes_under_the_channel_settings_only_
     assert pc.parts(args)["generalist_coverage"] == ["+experiment=igcvis_generalist_coverage", "seed=0,1,2,3,4", "eval.scenario_seeds=[0,1,2]"]
     assert pc.parts(args)["deep_coverage"] == ["+experiment=igcvis_coverage", "seed=0,1,2,3,4", "scenario.seed=0,1,2"]
     assert pc.parts(args)["generalist_teacher"] == ["+experiment=igcvis_generalist_teacher", "seed=0,1,2,3,4", "eval.scenario_seeds=[0,1,2]"]
-    assert pc.parts(args)["generalist_map"] == ["+experiment=igcvis_generalist_map", "seed=0,1,2,3,4", "eval.scenario_seeds=[0,1,2]"]
     with pytest.raises(SystemExit) as e:
         pc.main(["--out", "unused", "--robust-deep-seeds", "0"])
     assert e.value.code == 2

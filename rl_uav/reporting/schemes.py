@@ -17,8 +17,6 @@ SCHEMES = {
     "igcvis_coverage": ("extra: iGCVis with coverage links", "gnn_ac", "grid"),
     "igcvis_generalist_coverage": ("extra: iGCVis with coverage links, one policy for any layout", "gnn_ac", "grid"),
     "igcvis_generalist_teacher": ("extra: iGCVis with coverage links, one policy for any layout, kickstarted from static_best", "gnn_ac", "grid"),
-    "igcvis_generalist_map": ("extra: iGCVis with coverage links and a map with its own layers, one policy for any layout, kickstarted from static_best",
-                              "gnn_ac", "grid"),
     "optimal": ("extra: optimal static", "static", "optimal"),
     "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
     "iql_grid": ("extra: IQL on grid", "iql", "grid"),
