@@ -491,3 +491,37 @@ def test_the_cloning_probe_lowers_the_teachers_cross_entropy_on_its_training_sta
     assert "cloned policy, greedy, time-avg total on layouts [3]" in out
     with pytest.raises(SystemExit, match="nothing to clone"):
         probe.clone(tmp_path / "plain", layouts=4, steps=1)
+
+
+def test_the_deployment_probe_learns_the_teachers_deployments_and_flies_them(tmp_path, monkeypatch, capsys):
+    """``experiments/predict_deployment.py``: the teacher forcing marks a prefix of the teacher's
+    waypoints and labels the rest; training lowers the cross-entropy and raises the predicted
+    deployments' utility on unseen layouts; decoded deployments are N distinct waypoints; both
+    deployments are flown on the evaluation layouts; moving users are refused in one line."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("predict_deployment", Path(__file__).resolve().parents[1] / "experiments" / "predict_deployment.py")
+    probe = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(probe)
+    gen = torch.Generator().manual_seed(0)
+    deployments = torch.tensor([[1, 4, 7], [0, 2, 9]])
+    chosen, rest = probe.teacher_forced(deployments, 10, gen)
+    for row, c, r in zip(deployments, chosen, rest):
+        assert not (c & r).any() and ((c | r).nonzero().squeeze(-1) == row).all() and r.sum() >= 1
+    logits = torch.zeros(2, 10)
+    assert torch.isclose(probe.cross_entropy(logits, rest), torch.log(torch.tensor(10.0)))  # uniform: log M
+
+    monkeypatch.chdir(tmp_path)  # (the graph cache goes here)
+    overrides = ["+experiment=igcvis_generalist_teacher", "scenario.num_users=30", "scenario.horizon=10", "graph=grid_coarse",
+                 "graph.grid_spacing_m=200", "eval.fading_draws=2", "eval.starts=2", "eval.scenario_seeds=[3,4]"]
+    out = probe.run(overrides, layouts=40, unseen=20, steps=150, hidden=16, layers=1, every=150, seed=0)
+    first, last = out["rows"][0], out["rows"][-1]
+    assert [first["step"], last["step"]] == [0, 150]
+    assert last["u_ratio"] > first["u_ratio"] + 0.05 and last["ce_train"] < 3.0
+    assert len(out["flown"]["predicted"]) == len(out["flown"]["teacher"]) == 2
+    net = probe.DeploymentScorer(torch.rand(25, 2), hidden=8, layers=1)
+    ids = net.decode(torch.rand(5, 25, probe.NUM_FEATURES), num_uavs=3)
+    assert ids.shape == (5, 3) and all(len(set(row.tolist())) == 3 for row in ids)
+    with pytest.raises(SystemExit, match="needs static users"):
+        probe.run(["+experiment=igcvis", "scenario=walk", "graph=grid_coarse"], layouts=2, unseen=2, steps=1, hidden=8, layers=1, every=1, seed=0)
+    assert "teacher deployment flown from the fixed starts" in capsys.readouterr().out

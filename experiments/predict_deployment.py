@@ -1,0 +1,207 @@
+"""How well can a network predict ``static_best``'s deployment of a layout it has not seen?
+
+    python experiments/predict_deployment.py [OVERRIDE ...] [--layouts 5000] [--steps 6000]
+
+The generalist (``scenario.resample=episode``) must decide, from the users it observes,
+where on an unseen layout the fleet belongs. This probe asks that question without
+reinforcement learning, flight or fading, as directly as it can be asked: supervised
+learning of the teacher's answer (``algo.teacher=static_best``: greedy additions and swaps
+on the mean-channel utility, one deployment per layout) from the users alone.
+
+1. It draws ``--layouts`` training layouts and ``--unseen`` others from the scenario of the
+   configuration the overrides compose (by default ``+experiment=igcvis_generalist_teacher``),
+   and labels each with the teacher's deployment.
+2. Every waypoint of the graph gets fixed features of the users around it: the share of users,
+   and of priority users, within 8 radii, and 4 Gaussian kernel densities of each; a small
+   transformer over the waypoints (``--hidden``, ``--layers``) scores them.
+3. The deployment is predicted one waypoint at a time: the waypoints already chosen are marked
+   in the input, and the network is trained on the cross-entropy to the teacher's waypoints not
+   yet chosen (a random number of the teacher's marked first, in random order). Decoding takes
+   the best unchosen waypoint N times.
+4. Every ``--every`` steps it prints the cross-entropy on the training layouts, and on the unseen
+   ones the mean-channel U and total of the predicted deployments held against the teacher's,
+   and the share of predicted waypoints that are the teacher's.
+5. At the end it flies the predicted deployment of each layout of ``eval.scenario_seeds`` from
+   the fixed starts, as ``static_best`` flies its own (the same planner, the same greedy,
+   faded rollouts), and prints its time-averaged total beside the teacher's deployment flown
+   the same way.
+
+A learner reads no gain here and no learner is trained: the answer bounds what an
+observation of the users can tell about where ``static_best`` deploys, for this network.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from dataclasses import replace
+
+import torch
+from torch import nn
+
+RADII = (0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.45, 0.7)  # fractions of the area's side
+BANDWIDTHS = (0.05, 0.1, 0.2, 0.4)
+NUM_FEATURES = 2 * len(RADII) + 2 * len(BANDWIDTHS)
+
+
+def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: torch.Tensor) -> torch.Tensor:
+    """What every waypoint ``[M, 2]`` sees of each layout's users ``[L, K, 2]`` (all in area sides):
+    the shares of users and of priority users within each radius, and their kernel densities,
+    ``[L, M, F]``."""
+    dist = torch.cdist(waypoints.expand(users.shape[0], -1, -1), users).unsqueeze(-1)  # [L, M, K, 1]
+    near = (dist < torch.tensor(RADII)).float()
+    density = torch.exp(-((dist / torch.tensor(BANDWIDTHS)) ** 2))
+    prio = priority.float().view(1, 1, -1, 1)
+    return torch.cat([near.mean(2), (near * prio).mean(2), density.mean(2), (density * prio).mean(2)], -1)
+
+
+class DeploymentScorer(nn.Module):
+    """Scores every waypoint as the next one of the deployment, given the ones already chosen."""
+
+    def __init__(self, waypoints: torch.Tensor, hidden: int, layers: int):
+        super().__init__()
+        self.register_buffer("waypoints", waypoints)
+        self.inputs = nn.Sequential(nn.Linear(2 + 1 + NUM_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
+        layer = nn.TransformerEncoderLayer(hidden, 4 if hidden % 4 == 0 else 1, 2 * hidden, dropout=0.0, batch_first=True, norm_first=True)
+        self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+        self.score = nn.Sequential(nn.LayerNorm(hidden), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
+
+    def forward(self, features: torch.Tensor, chosen: torch.Tensor) -> torch.Tensor:
+        """Logits ``[B, M]`` for ``features`` ``[B, M, F]`` and the chosen waypoints ``chosen`` ``[B, M]`` (bool)."""
+        # the features are shares of at most 1: x10 brings the small radii's to order one
+        x = torch.cat([self.waypoints.expand(features.shape[0], -1, -1), chosen.unsqueeze(-1).float(), 10 * features], -1)
+        return self.score(self.encoder(self.inputs(x))).squeeze(-1).masked_fill(chosen, float("-inf"))
+
+    @torch.no_grad()
+    def decode(self, features: torch.Tensor, num_uavs: int) -> torch.Tensor:
+        """The predicted deployment ``[B, N]``: the best unchosen waypoint, N times."""
+        chosen = torch.zeros(features.shape[:2], dtype=torch.bool)
+        picks = []
+        for _ in range(num_uavs):  # one pass per UAV of the fleet, each seeing the picks before it
+            pick = self(features, chosen).argmax(-1)
+            chosen[torch.arange(features.shape[0]), pick] = True
+            picks.append(pick)
+        return torch.stack(picks, 1)
+
+
+def teacher_forced(deployments: torch.Tensor, num_waypoints: int, gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    """(chosen ``[B, M]``, still to choose ``[B, M]``): a random number of each teacher deployment
+    ``[B, N]``'s waypoints, in random order, marked as chosen; the rest are the labels."""
+    b, n = deployments.shape
+    order = deployments.gather(1, torch.rand(b, n, generator=gen).argsort(1))
+    first = torch.arange(n) < torch.randint(0, n, (b, 1), generator=gen)  # [B, N]
+    chosen = torch.zeros(b, num_waypoints, dtype=torch.bool).scatter_(1, order, first)
+    rest = torch.zeros(b, num_waypoints, dtype=torch.bool).scatter_(1, order, ~first)
+    return chosen, rest
+
+
+def cross_entropy(logits: torch.Tensor, rest: torch.Tensor) -> torch.Tensor:
+    """-log P of the teacher's remaining waypoints, uniform over them (any one of them is right next)."""
+    logp = logits.log_softmax(-1).masked_fill(~rest, 0.0)
+    return -(logp.sum(-1) / rest.sum(-1)).mean()
+
+
+def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int, layers: int, every: int, seed: int) -> dict:
+    from hydra import compose, initialize_config_module
+
+    from rl_uav.experiment.cli import typed
+    from rl_uav.experiment.configs import register
+    from rl_uav.experiment.evaluation import policy_evaluation
+    from rl_uav.experiment.stage1 import graph_for
+    from rl_uav.experiment.training import Task
+    from rl_uav.physics import CandidateGainTable, make_scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
+    from rl_uav.physics.scenario import draw_layouts
+    from rl_uav.planners import StaticBest, StaticBestConfig
+    from rl_uav.planners.teacher import StaticBestTeacher
+
+    register()
+    with initialize_config_module("rl_uav.conf", version_base="1.3"):
+        cfg = compose("train", overrides=overrides)
+    scenario, channel = make_scenario(typed(cfg.scenario, "scenario")), typed(cfg.channel, "channel")
+    if scenario.num_snapshots > 1:
+        raise SystemExit("error: scenario.mobility is not static: the teacher holds one deployment per layout, so this needs static users")
+    graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *a: None)
+    n, m, side = scenario.cfg.num_uavs, graph.num_waypoints, scenario.cfg.area_m
+    weights = tier_weights(scenario.priority, channel)
+    teacher = StaticBestTeacher(graph, channel, n)
+    waypoints = graph.waypoints / side
+
+    def labelled(seeds: list[int]):
+        users = draw_layouts(scenario, torch.as_tensor(seeds))
+        table = CandidateGainTable(graph.waypoints, users, scenario.cfg.altitude_m, channel)
+        chunks = [torch.arange(i, min(i + 200, len(seeds))) for i in range(0, len(seeds), 200)]  # bounded memory
+        deployment = torch.cat([teacher.deployments(table, c, weights) for c in chunks])
+        return waypoint_features(users / side, scenario.priority, waypoints), table, deployment
+
+    def held(table, ids):  # mean-channel U and total [Mbps] of deployments ids [L, N], layout l on table's snapshot l
+        rate = uplink_from_gains(table.gains(ids, torch.arange(ids.shape[0])), channel).rate_bps
+        return weighted_utility_mbps(rate, weights), rate.sum(-1) * 1e-6
+
+    t0 = time.time()
+    # seeds far from the comparison's scenario seeds (0-9) and the deep tuning's (100-102)
+    train_f, _, train_d = labelled(list(range(10**5, 10**5 + layouts)))
+    unseen_f, unseen_t, unseen_d = labelled(list(range(2 * 10**5, 2 * 10**5 + unseen)))
+    teacher_u, teacher_total = held(unseen_t, unseen_d)
+    print(f"{layouts} training layouts and {unseen} unseen ones labelled by the teacher in {time.time() - t0:.0f} s; M = {m}, N = {n}")
+
+    torch.manual_seed(seed)
+    net = DeploymentScorer(waypoints, hidden, layers)
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    gen = torch.Generator().manual_seed(seed)
+    print("| step | CE train | U unseen (of the teacher's) | total unseen [Mbps] (of the teacher's) | teacher's waypoints hit |\n|---|---|---|---|---|")
+    ce_train, rows = float("nan"), []
+    for step in range(steps + 1):
+        if step % every == 0 or step == steps:
+            pred = net.decode(unseen_f, n)
+            u, total = held(unseen_t, pred)
+            hit = float((pred.unsqueeze(-1) == unseen_d.unsqueeze(-2)).any(-1).float().mean())
+            rows.append({"step": step, "ce_train": ce_train, "u_ratio": float(u.mean() / teacher_u.mean()), "total_ratio": float(total.mean() / teacher_total.mean()), "hit": hit})
+            print(f"| {step} | {ce_train:.3f} | {u.mean():.1f} ({rows[-1]['u_ratio']:.3f}) | {total.mean():.1f} ({rows[-1]['total_ratio']:.3f}) | {hit:.2f} |", flush=True)
+        if step == steps:
+            break
+        i = torch.randint(0, layouts, (64,), generator=gen)
+        chosen, rest = teacher_forced(train_d[i], m, gen)
+        loss = cross_entropy(net(train_f[i], chosen), rest)
+        opt.zero_grad()
+        loss.backward()
+        nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+        opt.step()
+        ce_train = loss.item()
+
+    ev = typed(cfg.eval, "eval")
+    flown = {"predicted": [], "teacher": []}
+    eval_seeds = [int(s) for s in (ev.scenario_seeds or [scenario.cfg.seed])]
+    eval_f, _, eval_d = labelled(eval_seeds)
+    for name, deployments in (("predicted", net.decode(eval_f, n)), ("teacher", eval_d)):
+        for s, deployment in zip(eval_seeds, deployments):
+            task = Task(make_scenario(replace(scenario.cfg, seed=s, resample="none")), channel, graph)
+            planner = StaticBest(StaticBestConfig(), task, int(cfg.seed))
+            # the planner's own search replaced by the deployment to fly to (static_best flies and holds it)
+            planner.utility.searches[("static_best", m, planner.cfg.exhaustive_limit)] = (deployment, float("nan"), name)
+            flown[name].append(policy_evaluation(task, planner, ev, int(cfg.seed))["time_avg"]["total_mbps"])
+    for name, totals in flown.items():
+        print(f"{name} deployment flown from the fixed starts, time-avg total on layouts {eval_seeds}: {[round(t, 1) for t in totals]}, mean {sum(totals) / len(totals):.1f}")
+    return {"rows": rows, "flown": flown}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("overrides", nargs="*", default=["+experiment=igcvis_generalist_teacher", "eval.scenario_seeds=[0,1,2,3,4]"],
+                   help="Hydra overrides of the configuration whose scenario, channel, graph and eval are used")
+    p.add_argument("--layouts", type=int, default=5000, help="training layouts")
+    p.add_argument("--unseen", type=int, default=300, help="unseen layouts scored every --every steps")
+    p.add_argument("--steps", type=int, default=6000, help="gradient steps (minibatches of 64 layouts)")
+    p.add_argument("--hidden", type=int, default=64)
+    p.add_argument("--layers", type=int, default=3)
+    p.add_argument("--every", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    for name in ("layouts", "unseen", "steps", "hidden", "layers", "every"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name} is {getattr(args, name)}: it must be at least 1")
+    run(args.overrides, args.layouts, args.unseen, args.steps, args.hidden, args.layers, args.every, args.seed)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
