@@ -58,10 +58,17 @@ def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: to
 class DeploymentScorer(nn.Module):
     """Scores every waypoint as the next one of the deployment, given the ones already chosen."""
 
-    def __init__(self, waypoints: torch.Tensor, hidden: int, layers: int):
+    def __init__(self, waypoints: torch.Tensor, hidden: int, layers: int, conditioning: str = "full"):
         super().__init__()
         self.register_buffer("waypoints", waypoints)
-        self.inputs = nn.Sequential(nn.Linear(2 + 1 + NUM_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
+        # full: the chosen waypoints are marked in the transformer's input (one pass per pick); light:
+        # the transformer runs once per layout, and the picks enter after it, through each waypoint's
+        # attention over the chosen ones and its distance to the nearest of them
+        self.conditioning = conditioning
+        self.inputs = nn.Sequential(nn.Linear(2 + int(conditioning == "full") + NUM_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
+        if conditioning == "light":
+            self.chosen_q, self.chosen_k, self.chosen_v = (nn.Linear(hidden, hidden) for _ in range(3))
+            self.near_chosen = nn.Linear(1, hidden)
         layer = nn.TransformerEncoderLayer(hidden, 4 if hidden % 4 == 0 else 1, 2 * hidden, dropout=0.0, batch_first=True, norm_first=True)
         self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
         self.score = nn.Sequential(nn.LayerNorm(hidden), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
@@ -69,8 +76,17 @@ class DeploymentScorer(nn.Module):
     def forward(self, features: torch.Tensor, chosen: torch.Tensor) -> torch.Tensor:
         """Logits ``[B, M]`` for ``features`` ``[B, M, F]`` and the chosen waypoints ``chosen`` ``[B, M]`` (bool)."""
         # the features are shares of at most 1: x10 brings the small radii's to order one
-        x = torch.cat([self.waypoints.expand(features.shape[0], -1, -1), chosen.unsqueeze(-1).float(), 10 * features], -1)
-        return self.score(self.encoder(self.inputs(x))).squeeze(-1).masked_fill(chosen, float("-inf"))
+        xy = self.waypoints.expand(features.shape[0], -1, -1)
+        if self.conditioning == "full":
+            x = self.encoder(self.inputs(torch.cat([xy, chosen.unsqueeze(-1).float(), 10 * features], -1)))
+        else:  # (the encoder's output is the same for every pick of one layout: a caller may reuse it)
+            x = self.encoder(self.inputs(torch.cat([xy, 10 * features], -1)))
+            score = torch.bmm(self.chosen_q(x), self.chosen_k(x).transpose(1, 2)) * x.shape[-1] ** -0.5  # [B, M, M]
+            score = score.masked_fill(~chosen.unsqueeze(1), float("-inf"))
+            w = torch.nan_to_num(torch.softmax(score, -1))  # no pick yet: no message
+            dist = torch.cdist(self.waypoints, self.waypoints).unsqueeze(0).masked_fill(~chosen.unsqueeze(1), 2.0).amin(-1, keepdim=True)
+            x = x + torch.bmm(w, self.chosen_v(x)) + self.near_chosen(dist)
+        return self.score(x).squeeze(-1).masked_fill(chosen, float("-inf"))
 
     @torch.no_grad()
     def decode(self, features: torch.Tensor, num_uavs: int) -> torch.Tensor:
@@ -101,7 +117,8 @@ def cross_entropy(logits: torch.Tensor, rest: torch.Tensor) -> torch.Tensor:
     return -(logp.sum(-1) / rest.sum(-1)).mean()
 
 
-def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int, layers: int, every: int, seed: int) -> dict:
+def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int, layers: int, every: int, seed: int,
+        conditioning: str = "full") -> dict:
     from hydra import compose, initialize_config_module
 
     from rl_uav.experiment.cli import typed
@@ -145,7 +162,7 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
     print(f"{layouts} training layouts and {unseen} unseen ones labelled by the teacher in {time.time() - t0:.0f} s; M = {m}, N = {n}")
 
     torch.manual_seed(seed)
-    net = DeploymentScorer(waypoints, hidden, layers)
+    net = DeploymentScorer(waypoints, hidden, layers, conditioning)
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     gen = torch.Generator().manual_seed(seed)
     print("| step | CE train | U unseen (of the teacher's) | total unseen [Mbps] (of the teacher's) | teacher's waypoints hit |\n|---|---|---|---|---|")
@@ -170,6 +187,8 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
 
     ev = typed(cfg.eval, "eval")
     flown = {"predicted": [], "teacher": []}
+    flown_u = {"predicted": [], "teacher": []}
+    flown_priority = {"predicted": [], "teacher": []}
     eval_seeds = [int(s) for s in (ev.scenario_seeds or [scenario.cfg.seed])]
     eval_f, _, eval_d = labelled(eval_seeds)
     for name, deployments in (("predicted", net.decode(eval_f, n)), ("teacher", eval_d)):
@@ -178,10 +197,15 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
             planner = StaticBest(StaticBestConfig(), task, int(cfg.seed))
             # the planner's own search replaced by the deployment to fly to (static_best flies and holds it)
             planner.utility.searches[("static_best", m, planner.cfg.exhaustive_limit)] = (deployment, float("nan"), name)
-            flown[name].append(policy_evaluation(task, planner, ev, int(cfg.seed))["time_avg"]["total_mbps"])
+            time_avg = policy_evaluation(task, planner, ev, int(cfg.seed))["time_avg"]
+            flown[name].append(time_avg["total_mbps"])
+            flown_u[name].append(time_avg["utility"])
+            flown_priority[name].append(time_avg["priority_mbps"])
     for name, totals in flown.items():
-        print(f"{name} deployment flown from the fixed starts, time-avg total on layouts {eval_seeds}: {[round(t, 1) for t in totals]}, mean {sum(totals) / len(totals):.1f}")
-    return {"rows": rows, "flown": flown}
+        u, prio = flown_u[name], flown_priority[name]
+        print(f"{name} deployment flown from the fixed starts, time-avg total on layouts {eval_seeds}: {[round(t, 1) for t in totals]}, "
+              f"mean {sum(totals) / len(totals):.1f}; utility U mean {sum(u) / len(u):.1f}; priority mean {sum(prio) / len(prio):.1f} Mbps")
+    return {"rows": rows, "flown": flown, "flown_utility": flown_u, "flown_priority": flown_priority}
 
 
 def main(argv=None) -> int:
@@ -195,11 +219,12 @@ def main(argv=None) -> int:
     p.add_argument("--layers", type=int, default=3)
     p.add_argument("--every", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--conditioning", choices=["full", "light"], default="full", help="how the waypoints already chosen enter (DeploymentScorer)")
     args = p.parse_args(argv)
     for name in ("layouts", "unseen", "steps", "hidden", "layers", "every"):
         if getattr(args, name) < 1:
             p.error(f"--{name} is {getattr(args, name)}: it must be at least 1")
-    run(args.overrides, args.layouts, args.unseen, args.steps, args.hidden, args.layers, args.every, args.seed)
+    run(args.overrides, args.layouts, args.unseen, args.steps, args.hidden, args.layers, args.every, args.seed, args.conditioning)
     return 0
 
 
