@@ -26,8 +26,9 @@ on the mean-channel utility, one deployment per layout) from the users alone.
    faded rollouts), and prints its time-averaged total beside the teacher's deployment flown
    the same way.
 
-A learner reads no gain here and no learner is trained: the answer bounds what an
-observation of the users can tell about where ``static_best`` deploys, for this network.
+No gain is read and no learner is trained: the answer shows how much, at least, an
+observation of the users can tell about where ``static_best`` deploys (this network's
+share; a better one could tell more).
 """
 
 from __future__ import annotations
