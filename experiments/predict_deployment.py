@@ -40,6 +40,8 @@ from dataclasses import replace
 import torch
 from torch import nn
 
+from rl_uav.planners import StaticBest, StaticBestConfig
+
 RADII = (0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.45, 0.7)  # fractions of the area's side
 BANDWIDTHS = (0.05, 0.1, 0.2, 0.4)
 NUM_FEATURES = 2 * len(RADII) + 2 * len(BANDWIDTHS)
@@ -49,6 +51,7 @@ def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: to
     """What every waypoint ``[M, 2]`` sees of each layout's users ``[L, K, 2]`` (all in area sides):
     the shares of users and of priority users within each radius, and their kernel densities,
     ``[L, M, F]``."""
+    # (strictly within: gnn_ac's users_near counts a user on the circle, which the measured runs did not)
     dist = torch.cdist(waypoints.expand(users.shape[0], -1, -1), users).unsqueeze(-1)  # [L, M, K, 1]
     near = (dist < torch.tensor(RADII)).float()
     density = torch.exp(-((dist / torch.tensor(BANDWIDTHS)) ** 2))
@@ -118,6 +121,18 @@ def cross_entropy(logits: torch.Tensor, rest: torch.Tensor) -> torch.Tensor:
     return -(logp.sum(-1) / rest.sum(-1)).mean()
 
 
+class FlyTo(StaticBest):
+    """``static_best``'s flight to a deployment it is given instead of its search's (then held)."""
+
+    def __init__(self, task, seed: int, deployment: torch.Tensor):
+        super().__init__(StaticBestConfig(), task, seed)
+        self.given = deployment
+
+    @property
+    def deployment(self) -> torch.Tensor:
+        return self.given
+
+
 def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int, layers: int, every: int, seed: int,
         conditioning: str = "full") -> dict:
     from hydra import compose, initialize_config_module
@@ -127,9 +142,8 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
     from rl_uav.experiment.evaluation import policy_evaluation
     from rl_uav.experiment.stage1 import graph_for
     from rl_uav.experiment.training import Task
-    from rl_uav.physics import CandidateGainTable, make_scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
+    from rl_uav.physics import CandidateGainTable, make_scenario, tier_weights, weighted_utility_mbps
     from rl_uav.physics.scenario import draw_layouts
-    from rl_uav.planners import StaticBest, StaticBestConfig
     from rl_uav.planners.teacher import StaticBestTeacher
 
     register()
@@ -152,7 +166,7 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
         return waypoint_features(users / side, scenario.priority, waypoints), table, deployment
 
     def held(table, ids):  # mean-channel U and total [Mbps] of deployments ids [L, N], layout l on table's snapshot l
-        rate = uplink_from_gains(table.gains(ids, torch.arange(ids.shape[0])), channel).rate_bps
+        rate = table.uplink(ids, torch.arange(ids.shape[0])).rate_bps
         return weighted_utility_mbps(rate, weights), rate.sum(-1) * 1e-6
 
     t0 = time.time()
@@ -195,10 +209,7 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
     for name, deployments in (("predicted", net.decode(eval_f, n)), ("teacher", eval_d)):
         for s, deployment in zip(eval_seeds, deployments):
             task = Task(make_scenario(replace(scenario.cfg, seed=s, resample="none")), channel, graph)
-            planner = StaticBest(StaticBestConfig(), task, int(cfg.seed))
-            # the planner's own search replaced by the deployment to fly to (static_best flies and holds it)
-            planner.utility.searches[("static_best", m, planner.cfg.exhaustive_limit)] = (deployment, float("nan"), name)
-            time_avg = policy_evaluation(task, planner, ev, int(cfg.seed))["time_avg"]
+            time_avg = policy_evaluation(task, FlyTo(task, int(cfg.seed), deployment), ev, int(cfg.seed))["time_avg"]
             flown[name].append(time_avg["total_mbps"])
             flown_u[name].append(time_avg["utility"])
             flown_priority[name].append(time_avg["priority_mbps"])
