@@ -8,7 +8,9 @@ layout the environment's action space needs. Files hold tensors only
 
 from __future__ import annotations
 
+import itertools
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -278,3 +280,22 @@ def build_graph(
     meta = dict(meta or {})
     meta.update(components_before_repair=components_before, bridging_added=added, components=num_components(points, hop_m))
     return WaypointGraph(points, neighbours, mask, hop_m, deployment, dict(diagnostics or {}), meta)
+
+
+def assign_targets(start: torch.Tensor, targets: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
+    """Which target waypoint each UAV flies to: the assignment of ``targets`` (``[N]`` for every
+    row, or one row of targets per start ``[R, N]``) to the UAVs at ``start`` ``[R, N]`` with the
+    fewest total hops, ``[R, N]`` (first of ties)."""
+    r, n = start.shape
+    targets = targets.expand(r, n)
+    if math.factorial(n) <= 40320:  # N <= 8: every permutation at once
+        perms = torch.tensor(list(itertools.permutations(range(n))), dtype=torch.long)  # [P, N]
+        cost = dist[start.unsqueeze(1), targets[:, perms]].sum(-1)  # [R, P]
+        return targets.gather(1, perms[cost.argmin(1)])
+    from scipy.optimize import linear_sum_assignment
+
+    out = torch.empty_like(start)
+    for i in range(r):  # large fleets: the Hungarian method, one start deployment at a time
+        rows, cols = linear_sum_assignment(dist[start[i].unsqueeze(1), targets[i].unsqueeze(0)].numpy())
+        out[i, torch.as_tensor(rows)] = targets[i, torch.as_tensor(cols)]
+    return out

@@ -67,6 +67,7 @@ from torch import nn
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
+from rl_uav.learners.deployment import AssignPicks, DeploymentHead, SampleDeployment, teacher_cross_entropy, teacher_forced
 from rl_uav.learners.features import agent_ids
 
 TEACHERS = ("none", "static_best")  # rl_uav.planners.teacher: the environment computes the labels
@@ -133,8 +134,13 @@ class GNNACConfig:
     # move: the actor picks each UAV's next waypoint among its legal moves; target: it picks any
     # waypoint of the map to head for (needs the map: algo.global_view=true), and the move is the
     # first hop of a fewest-hop path there (FlyTowards). PPO then learns where to be, not how to fly,
-    # and a teacher's label is its target
+    # and a teacher's label is its target. deployment: the actor picks the fleet's deployment, N
+    # waypoints one after another, each pick seeing the ones before (rl_uav.learners.deployment), from
+    # the users alone; the picks are assigned to the UAVs by fewest hops and flown as targets. A
+    # teacher's label is then its deployment, as a set
     action: str = "move"
+    # with algo.action=deployment: the transformer layers over the waypoints of the deployment's encoder
+    deployment_layers: int = 3
     # with the global view: this many self-attention layers (a transformer encoder, 4 heads) over the
     # map's waypoints of each layout, so a waypoint's embedding can compare it with the others (the
     # densest spot, the best one left given another). Without them each waypoint sees the users alone
@@ -166,12 +172,15 @@ class GNNACConfig:
         check_range(f"{prefix}.teacher_goal_coef", self.teacher_goal_coef, 0, 100)
         if self.teacher_goal_coef > 0 and (self.teacher == "none" or not self.global_view):
             raise ConfigError(f"{prefix}.teacher_goal_coef", "is above 0, which needs a teacher (algo.teacher) and the map (algo.global_view=true)")
-        check_choice(f"{prefix}.action", self.action, ["move", "target"])
+        check_choice(f"{prefix}.action", self.action, ["move", "target", "deployment"])
         if self.action == "target" and not self.global_view:
             raise ConfigError(f"{prefix}.action", "is target, which picks a waypoint of the map: it needs algo.global_view=true")
-        if self.action == "target" and self.teacher_goal_coef > 0:
-            raise ConfigError(f"{prefix}.teacher_goal_coef", "is above 0, but with algo.action=target the teacher's target is the action's label already: use 0")
+        if self.action in ("target", "deployment") and self.teacher_goal_coef > 0:
+            raise ConfigError(f"{prefix}.teacher_goal_coef", f"is above 0, but with algo.action={self.action} the teacher's target is the action's label already: use 0")
         check_range(f"{prefix}.map_layers", self.map_layers, 0, 16)
+        check_range(f"{prefix}.deployment_layers", self.deployment_layers, 1, 16)
+        if self.action == "deployment" and self.map_layers > 0:
+            raise ConfigError(f"{prefix}.map_layers", "is above 0, but with algo.action=deployment the actor reads no map of the GNN (its own encoder has algo.deployment_layers): use 0")
         if self.map_layers > 0 and not self.global_view:
             raise ConfigError(f"{prefix}.map_layers", "is above 0, which adds layers to the map: it needs algo.global_view=true")
         check_choice(f"{prefix}.device", self.device, ["cpu", "cuda"])
@@ -627,19 +636,35 @@ class GNNAC(ModuleLearner):
         if cfg.global_view and info.waypoint_position is None:
             raise ConfigError("algo.global_view", "is true, but this environment gives no waypoint positions for the map")
         map_position = info.waypoint_position if cfg.global_view else None
-        self.targeting = cfg.action == "target"
-        if self.targeting and info.neighbours is None:
-            raise ConfigError("algo.action", "is target, but this environment gives no neighbour table to find paths on")
-        gnn = UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position, cfg.map_layers)
-        # the actor's output: logits over each UAV's moves, or over the map's waypoints (algo.action)
-        self.logits_key, self.action_key = (("agents", "target_logits"), ("agents", "target")) if self.targeting else (("agents", "logits"), ("agents", "action"))
-        head = TargetActorHead(gnn, h, info.hops) if self.targeting else ActorHead(gnn, h)
+        self.targeting, self.deploying = cfg.action == "target", cfg.action == "deployment"
+        if (self.targeting or self.deploying) and info.neighbours is None:
+            raise ConfigError("algo.action", f"is {cfg.action}, but this environment gives no neighbour table to find paths on")
+        if self.deploying and info.waypoint_position is None:
+            raise ConfigError("algo.action", "is deployment, but this environment gives no waypoint positions to pick from")
+        # the actor's output: logits over each UAV's moves, over the map's waypoints for each UAV, or
+        # over the map for each pick of the fleet's deployment (algo.action)
+        self.logits_key, self.action_key = {"move": (("agents", "logits"), ("agents", "action")), "target": (("agents", "target_logits"), ("agents", "target")),
+                                            "deployment": (("agents", "pick_logits"), ("agents", "pick"))}[cfg.action]
+        if self.deploying:  # the users alone decide the deployment: no GNN in the actor
+            head = DeploymentHead(info.waypoint_position, h, cfg.deployment_layers)
+            in_keys = ["users", ("agents", "pick")]  # PPO's pass scores the stored picks, each given those before it
+        else:
+            gnn = UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position, cfg.map_layers)
+            head = TargetActorHead(gnn, h, info.hops) if self.targeting else ActorHead(gnn, h)
         self.actor_net = TensorDictModule(head, in_keys=in_keys, out_keys=[self.logits_key])
         # the critic reads no candidate moves, whose gains [B, T, N, D, K] are most of an observation
         critic_keys = [("agents", k) for k in ("position", "slot", "waypoint", "user_gain_db")] + ["users"]
         self.critic = TensorDictModule(CriticHead(UAVUserGNN(h, info.horizon, m, coverage=cfg.coverage, map_position=map_position), h),
                                        in_keys=critic_keys, out_keys=[("agents", "state_value")])
-        if self.targeting:  # every waypoint of the map is a legal target; the flight there is FlyTowards'
+        if self.deploying:  # collection samples the picks in sequence, which ProbabilisticActor cannot
+            self.actor = ProbabilisticActor(
+                self.actor_net, in_keys={"logits": self.logits_key}, out_keys=[self.action_key], distribution_class=torch.distributions.Categorical,
+                return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
+            )
+            fly = TensorDictSequential(AssignPicks(info.hops), FlyTowards(info.hops, info.waypoint_position))
+            self.explore_policy = TensorDictSequential(SampleDeployment(head, info.num_agents, greedy=False), fly)
+            self.greedy = TensorDictSequential(SampleDeployment(head, info.num_agents, greedy=True), fly)
+        elif self.targeting:  # every waypoint of the map is a legal target; the flight there is FlyTowards'
             self.actor = ProbabilisticActor(
                 self.actor_net, in_keys={"logits": self.logits_key}, out_keys=[self.action_key], distribution_class=torch.distributions.Categorical,
                 return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
@@ -724,10 +749,11 @@ class GNNAC(ModuleLearner):
         # own pass, so the teacher's term costs no second pass through the network
         goal = imitate and c.teacher_goal_coef > 0
         self.actor_net.module.keep_logits = imitate
-        self.actor_net.module.gnn.keep_attention = goal
+        if goal:
+            self.actor_net.module.gnn.keep_attention = True
         # what the loss reads, and nothing of "next" (the minibatches are gathers of these)
-        label = ("agents", "teacher_target") if self.targeting else ("agents", "teacher_moves")
-        flat = batch.select(*self.actor_net.in_keys, ("agents", "action_mask"), self.action_key, ("agents", "action_log_prob"),
+        label = ("agents", "teacher_target") if self.targeting or self.deploying else ("agents", "teacher_moves")
+        flat = batch.select(*self.actor_net.in_keys, *self.critic.in_keys, ("agents", "action_mask"), self.action_key, ("agents", "action_log_prob"),
                             ("agents", "advantage"), ("agents", "value_target"), *([label] if imitate else []),
                             *([("agents", "teacher_target")] if goal else [])).reshape(-1)
         stats = {"loss_objective": 0.0, "loss_critic": 0.0, "loss_entropy": 0.0, "entropy": 0.0, "grad_norm": 0.0, "critic_grad_norm": 0.0}
@@ -760,9 +786,12 @@ class GNNAC(ModuleLearner):
                 stats["critic_grad_norm"] += float(cgn)
                 steps += 1
         self.actor_net.module.keep_logits, self.actor_net.module.last_logits = False, None
-        self.actor_net.module.gnn.keep_attention, self.actor_net.module.gnn.last_attention = False, None
+        if goal:
+            self.actor_net.module.gnn.keep_attention, self.actor_net.module.gnn.last_attention = False, None
         for _ in range(c.teacher_epochs if imitate else 0):  # DAgger: the teacher's labels alone, more passes
             for mb in self.minibatches(flat):
+                if self.deploying:  # the teacher's own deployment as the picks made so far (teacher forcing)
+                    mb.set(self.action_key, teacher_forced(mb.get(("agents", "teacher_target")), self.rng))
                 cross_entropy, _ = self.teacher_loss(mb, self.actor_net(mb.select(*self.actor_net.in_keys))[self.logits_key])
                 self.optimiser.zero_grad()
                 (self.teacher_weight * cross_entropy).backward()
@@ -781,7 +810,11 @@ class GNNAC(ModuleLearner):
         one of the teacher's) over a minibatch, from the policy's ``logits``. The teacher's label is a
         set of equally good moves (``("agents", "teacher_moves")``), so the loss is -log of the
         probability the policy gives the set. With ``algo.action=target`` the label is the waypoint the
-        teacher flies each UAV to (``("agents", "teacher_target")``) and the logits are over the map."""
+        teacher flies each UAV to (``("agents", "teacher_target")``) and the logits are over the map; with
+        ``algo.action=deployment`` the label is the teacher's deployment, as a set, and every pick's
+        cross-entropy is to the teacher's waypoints not among the picks before it."""
+        if self.deploying:
+            return teacher_cross_entropy(logits, mb.get(self.action_key), mb.get(("agents", "teacher_target")))
         if self.targeting:
             target = mb.get(("agents", "teacher_target")).unsqueeze(-1)
             cross_entropy = -logits.log_softmax(-1).gather(-1, target).mean()

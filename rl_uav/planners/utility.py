@@ -9,13 +9,12 @@ same faded greedy rollouts as every learner.
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import torch
 
 from rl_uav.condensation import WaypointGraph
-from rl_uav.condensation.graph import fewest_hops
+from rl_uav.condensation.graph import assign_targets, fewest_hops  # noqa: F401 (the planners import assign_targets from here)
 from rl_uav.condensation.exhaustive import greedy_swap_best, unrank_combinations
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
 
@@ -110,22 +109,3 @@ def hops_left(graph: WaypointGraph, dist: torch.Tensor, waypoint: torch.Tensor, 
     ``[B, N, D]``; an illegal move counts M + 1 (more than any path)."""
     nb = graph.neighbours[waypoint]  # [B, N, D]
     return dist[nb, target.unsqueeze(-1)].masked_fill(~graph.mask[waypoint], graph.num_waypoints + 1)
-
-
-def assign_targets(start: torch.Tensor, targets: torch.Tensor, dist: torch.Tensor) -> torch.Tensor:
-    """Which target waypoint each UAV flies to: the assignment of ``targets`` (``[N]`` for every
-    row, or one row of targets per start ``[R, N]``) to the UAVs at ``start`` ``[R, N]`` with the
-    fewest total hops, ``[R, N]`` (first of ties)."""
-    r, n = start.shape
-    targets = targets.expand(r, n)
-    if math.factorial(n) <= 40320:  # N <= 8: every permutation at once
-        perms = torch.tensor(list(itertools.permutations(range(n))), dtype=torch.long)  # [P, N]
-        cost = dist[start.unsqueeze(1), targets[:, perms]].sum(-1)  # [R, P]
-        return targets.gather(1, perms[cost.argmin(1)])
-    from scipy.optimize import linear_sum_assignment
-
-    out = torch.empty_like(start)
-    for i in range(r):  # large fleets: the Hungarian method, one start deployment at a time
-        rows, cols = linear_sum_assignment(dist[start[i].unsqueeze(1), targets[i].unsqueeze(0)].numpy())
-        out[i, torch.as_tensor(rows)] = targets[i, torch.as_tensor(cols)]
-    return out

@@ -1,0 +1,19 @@
+# @package _global_
+# the taught generalist (igcvis_generalist_teacher) whose action is the fleet's deployment, picked
+# waypoint by waypoint from the users (algo.action=deployment), assigned to the UAVs by fewest hops
+# and flown there; the teacher's label is static_best's deployment of the episode's users, also in
+# teacher-forced passes (algo.teacher_epochs); the critic reads the map (algo.global_view)
+# python -m rl_uav.train +experiment=igcvis_generalist_deployment 'eval.scenario_seeds=[0,1,2,3,4]'
+defaults:
+  - /algo: gnn_ac
+  - _self_
+
+scheme: igcvis_generalist_deployment
+scenario:
+  resample: episode
+  seed: 1000   # where the tiers sit, and the layout of the run's own evaluation (none of the comparison's)
+algo:
+  coverage: true
+  global_view: true
+  teacher: static_best
+  action: deployment
