@@ -40,23 +40,8 @@ from dataclasses import replace
 import torch
 from torch import nn
 
+from rl_uav.learners.deployment import NUM_FEATURES, waypoint_features
 from rl_uav.planners import StaticBest, StaticBestConfig
-
-RADII = (0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.45, 0.7)  # fractions of the area's side
-BANDWIDTHS = (0.05, 0.1, 0.2, 0.4)
-NUM_FEATURES = 2 * len(RADII) + 2 * len(BANDWIDTHS)
-
-
-def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: torch.Tensor) -> torch.Tensor:
-    """What every waypoint ``[M, 2]`` sees of each layout's users ``[L, K, 2]`` (all in area sides):
-    the shares of users and of priority users within each radius, and their kernel densities,
-    ``[L, M, F]``."""
-    # (strictly within: gnn_ac's users_near counts a user on the circle, which the measured runs did not)
-    dist = torch.cdist(waypoints.expand(users.shape[0], -1, -1), users).unsqueeze(-1)  # [L, M, K, 1]
-    near = (dist < torch.tensor(RADII)).float()
-    density = torch.exp(-((dist / torch.tensor(BANDWIDTHS)) ** 2))
-    prio = priority.float().view(1, 1, -1, 1)
-    return torch.cat([near.mean(2), (near * prio).mean(2), density.mean(2), (density * prio).mean(2)], -1)
 
 
 class DeploymentScorer(nn.Module):

@@ -413,3 +413,126 @@ def test_target_actions_need_the_map_and_a_neighbour_table(task):
         GNNACConfig(action="target", global_view=True, teacher="static_best", teacher_goal_coef=1.0).validate()
     with pytest.raises(ConfigError, match="algo.action"):
         GNNAC(GNNACConfig(hidden=16, global_view=True, action="target"), replace(task.env_info(), neighbours=None), seed=0)
+
+
+def deployment_learner(task, **kw):
+    cfg = GNNACConfig(hidden=16, action="deployment", deployment_layers=1, **kw)
+    return GNNAC(cfg, task.env_info(), seed=0)
+
+
+def test_the_deployment_actor_picks_distinct_waypoints_and_flies_them_by_fewest_hops(task):
+    import itertools
+
+    from torchrl.collectors import Collector
+
+    learner = deployment_learner(task)
+    env = task.env(8, seed=1, **learner.env_options())
+    collector = Collector(env, learner.as_module(explore=True), frames_per_batch=8 * 10, total_frames=-1, auto_register_policy_transforms=False)
+    batch = next(iter(collector)).reshape(-1)
+    collector.shutdown()
+    picks, target, move = batch["agents", "pick"], batch["agents", "target"], batch["agents", "action"]
+    assert picks.shape == (80, 3) and picks.max() < 100
+    assert all(len(set(row.tolist())) == 3 for row in picks)  # a deployment: three distinct waypoints
+    assert picks.unique().numel() > 50  # near-uniform over the map at first
+    # every UAV heads for one of the picks, the fleet for all of them, with the fewest total hops
+    assert torch.equal(target.sort(-1).values, picks.sort(-1).values)
+    hops, here = task.env_info().hops, batch["agents", "waypoint"]
+    for r in range(0, 80, 7):
+        best = min(sum(int(hops[here[r, i], picks[r, p[i]]]) for i in range(3)) for p in itertools.permutations(range(3)))
+        assert sum(int(hops[here[r, i], target[r, i]]) for i in range(3)) == best
+    assert batch["agents", "action_mask"].gather(-1, move.unsqueeze(-1)).all()
+    to = batch["agents", "neighbours"].gather(-1, move.unsqueeze(-1)).squeeze(-1)
+    assert torch.equal(hops[to, target], (hops[here, target] - 1).clamp_min(0))
+    # the sampled picks' log-probabilities are what PPO's pass (each pick given those before it) gives them
+    logits = learner.actor_net(batch.select(*learner.actor_net.in_keys))["agents", "pick_logits"]
+    torch.testing.assert_close(batch["agents", "action_log_prob"], torch.distributions.Categorical(logits=logits).log_prob(picks))
+    for q in range(3):  # and no pick can take a waypoint picked before it
+        assert torch.isinf(logits[:, q].gather(-1, picks[:, :q])).all()
+    # greedy: the best waypoint left, pick after pick, the same all episode (it reads only the users)
+    with torch.no_grad():
+        td = env.rollout(4, learner.as_module(explore=False), break_when_any_done=False)
+    greedy = td["agents", "pick"]
+    assert torch.equal(greedy, greedy[:, :1].expand_as(greedy))
+    logits = learner.actor_net(td.select(*learner.actor_net.in_keys))["agents", "pick_logits"]
+    assert torch.equal(logits.argmax(-1), greedy)
+
+
+def test_the_deployment_reads_the_users_as_a_set_and_the_picks_so_far_as_a_set(task):
+    learner = deployment_learner(task)
+    head = learner.actor_net.module
+    for p in head.parameters():  # weights large enough that the picks matter
+        torch.nn.init.normal_(p, 0, 0.3)
+    env = task.env(4, seed=0, **learner.env_options())
+    users = env.reset()["users"]
+    picks = torch.tensor([[5, 40, 77], [12, 13, 90], [0, 99, 50], [64, 3, 21]])
+    logits = head(users, picks)
+    user_perm = torch.randperm(30, generator=torch.Generator().manual_seed(0))
+    torch.testing.assert_close(head(users[:, user_perm], picks), logits, rtol=1e-5, atol=1e-5)
+    # the third pick sees the first two as a set: in either order, the same logits
+    swapped = picks[:, [1, 0, 2]]
+    torch.testing.assert_close(head(users, swapped)[:, 2], logits[:, 2], rtol=1e-5, atol=1e-5)
+    encoded, layout = head.encode(users)
+    torch.testing.assert_close(head.next_pick(encoded, layout, picks[:, [1, 0]]), head.next_pick(encoded, layout, picks[:, :2]), rtol=1e-5, atol=1e-5)
+    # the picks so far change the next one (the conditioning is live), and rows of one layout share its encoder
+    assert not torch.allclose(logits[:, 1], logits[:, 0].masked_fill(torch.isinf(logits[:, 1]), float("-inf")))
+    same = head(users[:1].expand(4, -1, -1), picks)
+    torch.testing.assert_close(same[0], logits[0])
+
+
+def test_the_deployment_teachers_term_is_the_cross_entropy_to_its_waypoints_left(task):
+    from rl_uav.learners.deployment import teacher_cross_entropy, teacher_forced
+
+    logits = torch.randn(2, 3, 6, generator=torch.Generator().manual_seed(0))
+    picks = torch.tensor([[4, 1, 0], [2, 5, 3]])
+    teacher = torch.tensor([[1, 2, 3], [3, 2, 5]])
+    ce, agreement = teacher_cross_entropy(logits, picks, teacher)
+    by_hand, hits = [], []
+    for r in range(2):
+        for q in range(3):
+            left = [w for w in teacher[r].tolist() if w not in picks[r, :q].tolist()]
+            log_p = logits[r, q].log_softmax(-1)
+            by_hand.append(-sum(log_p[w] for w in left) / len(left))
+            hits.append(int(logits[r, q].argmax()) in left)
+    torch.testing.assert_close(ce, torch.stack(by_hand).mean())
+    assert agreement == pytest.approx(sum(hits) / 6)
+    forced = teacher_forced(teacher.repeat(50, 1), torch.Generator().manual_seed(0))
+    assert torch.equal(forced.sort(-1).values, teacher.repeat(50, 1).sort(-1).values)  # the teacher's set ...
+    assert len({tuple(row) for row in forced[::2].tolist()}) > 1  # ... in random orders
+
+
+def test_the_deployment_actor_learns_the_teachers_deployment(task):
+    from rl_uav.learners.deployment import teacher_cross_entropy
+
+    learner = deployment_learner(task, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6, teacher_epochs=2, minibatch_size=40, lr=1e-2)
+    env = task.env(4, seed=0, **learner.env_options())
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
+    mb = batch.reshape(-1)[:20]
+    teacher = mb["agents", "teacher_target"]
+
+    def cross_entropy():  # every pick, given the teacher's waypoints before it
+        inputs = mb.select(*learner.actor_net.in_keys).clone()
+        inputs.set(("agents", "pick"), teacher)
+        with torch.no_grad():
+            return teacher_cross_entropy(learner.actor_net(inputs)["agents", "pick_logits"], teacher, teacher)[0]
+
+    before = float(cross_entropy())
+    assert before == pytest.approx(torch.tensor([100.0, 99.0, 98.0]).log().mean().item(), rel=0.02)  # near-uniform start
+    for _ in range(8):
+        learner.update(batch.clone())
+    assert float(cross_entropy()) < 0.8 * before
+
+
+def test_deployment_actions_need_a_neighbour_table_and_waypoints_and_take_no_map_layers(task):
+    from dataclasses import replace
+
+    with pytest.raises(ConfigError, match="algo.map_layers"):
+        GNNACConfig(action="deployment", global_view=True, map_layers=1).validate()
+    with pytest.raises(ConfigError, match="algo.teacher_goal_coef"):
+        GNNACConfig(action="deployment", global_view=True, teacher="static_best", teacher_goal_coef=1.0).validate()
+    with pytest.raises(ConfigError, match="algo.deployment_layers"):
+        GNNACConfig(action="deployment", deployment_layers=0).validate()
+    with pytest.raises(ConfigError, match="algo.action"):
+        GNNAC(GNNACConfig(hidden=16, action="deployment"), replace(task.env_info(), neighbours=None), seed=0)
+    with pytest.raises(ConfigError, match="algo.action"):
+        GNNAC(GNNACConfig(hidden=16, action="deployment"), replace(task.env_info(), waypoint_position=None), seed=0)

@@ -140,11 +140,13 @@ TEACHER = [*ALGO["gnn_ac"], "scenario.resample=episode", "algo.teacher=static_be
 TARGET = [*TEACHER, "algo.global_view=true", "algo.action=target"]
 # with the map's own layers
 MAP = [*TEACHER, "algo.global_view=true", "algo.map_layers=1"]
+# the fleet's deployment, picked in sequence, taught the teacher's with teacher-forced passes (its own generator), then not
+DEPLOYMENT = [*TEACHER, "algo.action=deployment", "algo.deployment_layers=1", "algo.teacher_epochs=1"]
 
 
-@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target", "gnn_ac_map"])
+@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target", "gnn_ac_map", "gnn_ac_deployment"])
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
-    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER, "gnn_ac_target": TARGET, "gnn_ac_map": MAP}[algo]
+    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER, "gnn_ac_target": TARGET, "gnn_ac_map": MAP, "gnn_ac_deployment": DEPLOYMENT}[algo]
     full = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
     half = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)
@@ -247,7 +249,7 @@ def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_ol
     later = {"agent_id": (False, True), "coverage": (False, True), "global_view": (False, True), "teacher": ("none", "static_best"),
              "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4),
              "teacher_assignment": ("slot", "episode"), "teacher_goal_coef": (0.0, 1.0), "action": ("move", "target"),
-             "map_layers": (0, 2)}
+             "map_layers": (0, 2), "deployment_layers": (3, 1)}
     for field, (then, other) in later.items():
         now = {"algo": {"name": "gnn_ac", "hidden": 64, **{f: v[0] for f, v in later.items()}}, "seed": 0}
         assert same_run(json.dumps(old), json.dumps(now)), field
@@ -421,7 +423,10 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
     (["+algo=gnn_ac", "algo.clip_epsilon=2"], "error: algo.clip_epsilon must be in (0, 1], got 2.0"),
     (["+algo=gnn_ac", "algo.epochs=0"], "error: algo.epochs must be in [1, 1000], got 0"),
     (["+algo=gnn_ac", "algo.action=target"], "error: algo.action is target, which picks a waypoint of the map: it needs algo.global_view=true"),
-    (["+algo=gnn_ac", "algo.action=fly"], "error: algo.action must be one of move, target, got 'fly'"),
+    (["+algo=gnn_ac", "algo.action=fly"], "error: algo.action must be one of move, target, deployment, got 'fly'"),
+    (["+algo=gnn_ac", "algo.action=deployment", "algo.global_view=true", "algo.map_layers=1"],
+     "error: algo.map_layers is above 0, but with algo.action=deployment the actor reads no map of the GNN (its own encoder has algo.deployment_layers): use 0"),
+    (["+algo=gnn_ac", "algo.action=deployment", "algo.deployment_layers=0"], "error: algo.deployment_layers must be in [1, 16], got 0"),
     (["+algo=gnn_ac", "algo.map_layers=2"], "error: algo.map_layers is above 0, which adds layers to the map: it needs algo.global_view=true"),
     (["+algo=dqn", "graph=grid"], "error: algo.max_joint_actions is 4096, but this graph's joint action space is D^N = 29^3 = 24389"),
 ])

@@ -44,6 +44,8 @@ def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: to
     the shares of users and of priority users within each radius (strictly), and their kernel
     densities, ``[L, M, F]``. ``priority`` is the tier of every user, ``[K]`` or one row per layout
     ``[L, K]`` (1 = priority)."""
+    # strictly within: gnn_ac's users_near (the map of algo.global_view) counts a user on the circle;
+    # these counts are the deployment probe's (experiments/predict_deployment.py), whose runs are reported
     dist = torch.cdist(waypoints.expand(users.shape[0], -1, -1), users).unsqueeze(-1)  # [L, M, K, 1]
     near = (dist < dist.new_tensor(RADII)).float()
     density = torch.exp(-((dist / dist.new_tensor(BANDWIDTHS)) ** 2))
