@@ -17,3 +17,4 @@ algo:
   global_view: true
   teacher: static_best
   action: deployment
+  teacher_epochs: 8   # teacher-forced passes per batch while the teacher weighs (cheap: the actor reads only the users)
