@@ -11,6 +11,9 @@ on the mean-channel utility, one deployment per layout) from the users alone.
 1. It draws ``--layouts`` training layouts and ``--unseen`` others from the scenario of the
    configuration the overrides compose (by default ``+experiment=igcvis_generalist_teacher``),
    and labels each with the teacher's deployment.
+With ``--jobs DIR [DIR ...]`` it trains nothing: it scores the greedy deployments of trained
+``gnn_ac`` jobs with ``algo.action=deployment`` on the same unseen layouts, against the teacher's.
+
 2. Every waypoint of the graph gets fixed features of the users around it: the share of users,
    and of priority users, within 8 radii, and 4 Gaussian kernel densities of each; a small
    transformer over the waypoints (``--hidden``, ``--layers``) scores them.
@@ -119,7 +122,7 @@ class FlyTo(StaticBest):
 
 
 def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int, layers: int, every: int, seed: int,
-        conditioning: str = "full") -> dict:
+        conditioning: str = "full", jobs: list | None = None) -> dict:
     from hydra import compose, initialize_config_module
 
     from rl_uav.experiment.cli import typed
@@ -155,6 +158,8 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
         return weighted_utility_mbps(rate, weights), rate.sum(-1) * 1e-6
 
     t0 = time.time()
+    if jobs:  # trained gnn_ac jobs with algo.action=deployment: their greedy deployments on the same unseen layouts
+        return score_jobs(jobs, scenario, graph, labelled, held, unseen)
     # seeds far from the comparison's scenario seeds (0-9) and the deep tuning's (100-102)
     train_f, _, train_d = labelled(list(range(10**5, 10**5 + layouts)))
     unseen_f, unseen_t, unseen_d = labelled(list(range(2 * 10**5, 2 * 10**5 + unseen)))
@@ -205,6 +210,41 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
     return {"rows": rows, "flown": flown, "flown_utility": flown_u, "flown_priority": flown_priority}
 
 
+def score_jobs(jobs, scenario, graph, labelled, held, unseen: int) -> dict:
+    """The held ratios of each job's greedy deployments (its actor's picks, best first, as its
+    evaluation flies them) on the probe's unseen layouts, to the teacher's."""
+    import sys
+    from pathlib import Path
+
+    from rl_uav.physics.scenario import draw_layouts
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from diagnose_gnn_ac import rebuild_run
+
+    seeds = list(range(2 * 10**5, 2 * 10**5 + unseen))
+    _, table, teacher_d = labelled(seeds)
+    teacher_u, teacher_total = held(table, teacher_d)
+    side = scenario.cfg.area_m
+    users = torch.cat([draw_layouts(scenario, torch.as_tensor(seeds)) / side, scenario.priority.float().expand(unseen, -1).unsqueeze(-1)], -1)
+    print("| job | U unseen (of the teacher's) | total unseen [Mbps] (of the teacher's) | teacher's waypoints hit |\n|---|---|---|---|")
+    out = {}
+    for job in jobs:
+        job = Path(job)
+        cfg, task, learner = rebuild_run(job)
+        if cfg.algo.name != "gnn_ac" or cfg.algo.action != "deployment":
+            raise SystemExit(f"error: {job}: not a gnn_ac run with algo.action=deployment")
+        if not (torch.equal(task.graph.waypoints, graph.waypoints) and torch.equal(task.scenario.priority, scenario.priority)):
+            raise SystemExit(f"error: {job}: its graph or users' tiers are not those of the overrides' scenario: pass the overrides it was trained with")
+        learner.load_state_dict(torch.load(job / "checkpoints" / "last.pt", weights_only=False)["learner"])
+        with torch.no_grad():
+            picks, _ = learner.actor_net.module.decode(users, scenario.cfg.num_uavs, greedy=True)
+        u, total = held(table, picks)
+        hit = float((picks.unsqueeze(-1) == teacher_d.unsqueeze(-2)).any(-1).float().mean())
+        out[str(job)] = {"u_ratio": float(u.mean() / teacher_u.mean()), "total_ratio": float(total.mean() / teacher_total.mean()), "hit": hit}
+        print(f"| {job} | {u.mean():.1f} ({out[str(job)]['u_ratio']:.3f}) | {total.mean():.1f} ({out[str(job)]['total_ratio']:.3f}) | {hit:.2f} |", flush=True)
+    return out
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("overrides", nargs="*", default=["+experiment=igcvis_generalist_teacher", "eval.scenario_seeds=[0,1,2,3,4]"],
@@ -217,11 +257,12 @@ def main(argv=None) -> int:
     p.add_argument("--every", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--conditioning", choices=["full", "light"], default="full", help="how the waypoints already chosen enter (DeploymentScorer)")
+    p.add_argument("--jobs", nargs="+", default=None, help="instead: score these trained gnn_ac jobs (algo.action=deployment) on the unseen layouts")
     args = p.parse_args(argv)
     for name in ("layouts", "unseen", "steps", "hidden", "layers", "every"):
         if getattr(args, name) < 1:
             p.error(f"--{name} is {getattr(args, name)}: it must be at least 1")
-    run(args.overrides, args.layouts, args.unseen, args.steps, args.hidden, args.layers, args.every, args.seed, args.conditioning)
+    run(args.overrides, args.layouts, args.unseen, args.steps, args.hidden, args.layers, args.every, args.seed, args.conditioning, args.jobs)
     return 0
 
 

@@ -535,3 +535,13 @@ def test_the_deployment_probe_learns_the_teachers_deployments_and_flies_them(tmp
     with pytest.raises(SystemExit, match="needs static users"):
         probe.run(["+experiment=igcvis", "scenario=walk", "graph=grid_coarse"], layouts=2, unseen=2, steps=1, hidden=8, layers=1, every=1, seed=0)
     assert "teacher deployment flown from the fixed starts" in capsys.readouterr().out
+    # --jobs: a trained gnn_ac deployment job's greedy deployments, held against the teacher's on the same unseen layouts
+    job = tmp_path / "job"
+    tiny_job = ["+experiment=igcvis_generalist_deployment", *overrides[1:5], "train.episodes=8", "train.num_envs=4", "algo.hidden=8",
+                "algo.deployment_layers=1", "algo.minibatch_size=20", "eval.scenario_seeds=[3]", "logger.figures=false", f"hydra.run.dir={job}"]
+    trained = subprocess.run([sys.executable, "-m", "rl_uav.train", *tiny_job], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert trained.returncode == 0, trained.stderr[-3000:]
+    scored = probe.run(overrides, layouts=1, unseen=20, steps=1, hidden=8, layers=1, every=1, seed=0, jobs=[job])[str(job)]
+    assert 0 < scored["u_ratio"] <= 1.5 and 0 < scored["total_ratio"] <= 1.5 and 0 <= scored["hit"] <= 1
+    with pytest.raises(SystemExit, match="pass the overrides it was trained with"):
+        probe.run([*overrides, "scenario.seed=7"], layouts=1, unseen=5, steps=1, hidden=8, layers=1, every=1, seed=0, jobs=[job])

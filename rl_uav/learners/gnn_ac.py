@@ -34,6 +34,10 @@ user nodes. Every edge to a user carries the mean-channel gain in dB and the dis
   picks a waypoint of the map for each UAV to head for, scored by a pointer network's
   additive attention, and the move is the first hop of a fewest-hop path there
   (``FlyTowards``): PPO learns where to be, not how to fly there.
+* **Deployment** (``algo.action=deployment``, off by default): the actor picks the fleet's
+  deployment from the users alone, one waypoint after another, each pick seeing those before
+  it (``rl_uav.learners.deployment``); the picks are assigned to the UAVs by fewest hops and
+  flown as targets. PPO's ratio is taken per pick; the GNN is then the critic's only.
 * **UAVs**: an embedding of the position and the slot (and, with ``algo.agent_id``, a
   one-hot of the UAV's index: the actor's only input that is not equivariant in the UAVs)
   plus the view from the waypoint the UAV is at, then a mean over the other UAVs of a
