@@ -17,6 +17,7 @@ SCHEMES = {
     "igcvis_coverage": ("extra: iGCVis with coverage links", "gnn_ac", "grid"),
     "igcvis_generalist_coverage": ("extra: iGCVis with coverage links, one policy for any layout", "gnn_ac", "grid"),
     "igcvis_generalist_teacher": ("extra: iGCVis with coverage links, one policy for any layout, kickstarted from static_best", "gnn_ac", "grid"),
+    "igcvis_generalist_deployment": ("extra: iGCVis with coverage links, one policy for any layout, kickstarted from static_best, picking the fleet's deployment pick by pick", "gnn_ac", "grid"),
     "optimal": ("extra: optimal static", "static", "optimal"),
     "static_ra_qagc": ("extra: static RA-QAGC", "static", "ra_qagc"),
     "iql_grid": ("extra: IQL on grid", "iql", "grid"),
