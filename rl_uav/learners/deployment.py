@@ -33,6 +33,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
 from rl_uav.condensation.graph import assign_targets
+from rl_uav.learners.features import distinct_rows
 
 RADII = (0.03, 0.06, 0.1, 0.15, 0.2, 0.3, 0.45, 0.7)  # fractions of the area's side
 BANDWIDTHS = (0.05, 0.1, 0.2, 0.4)
@@ -51,14 +52,6 @@ def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: to
     density = torch.exp(-((dist / dist.new_tensor(BANDWIDTHS)) ** 2))
     prio = priority.to(dist.dtype).expand(users.shape[0], -1).view(users.shape[0], 1, -1, 1)
     return torch.cat([near.mean(2), (near * prio).mean(2), density.mean(2), (density * prio).mean(2)], -1)
-
-
-def distinct_layouts(users: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(the distinct layouts of ``users`` [R, K, 3], the index of each row's one ``[R]``), sorted."""
-    if bool((users == users[:1]).all()):
-        return users[:1], torch.zeros(users.shape[0], dtype=torch.long, device=users.device)
-    distinct, inverse = torch.unique(users.reshape(users.shape[0], -1), dim=0, return_inverse=True)
-    return distinct.view(-1, *users.shape[1:]), inverse
 
 
 class DeploymentHead(nn.Module):
@@ -83,7 +76,7 @@ class DeploymentHead(nn.Module):
     def encode(self, users: torch.Tensor):
         """(each distinct layout's waypoint embeddings ``[U, M, H]`` with their queries, keys and
         values for the picks, the layout of every row ``[R]``), from ``users`` [R, K, 3]."""
-        distinct, layout = distinct_layouts(users)
+        distinct, layout = distinct_rows(users)
         features = waypoint_features(distinct[..., :2], distinct[..., 2], self.waypoints)
         xy = self.waypoints.expand(distinct.shape[0], -1, -1)
         # the features are shares of at most 1: x10 brings the small radii's to order one

@@ -1,4 +1,5 @@
-"""Observation features the value learners share: what each candidate move would change.
+"""Observation features the learners share: what each candidate move would change, and the
+distinct rows of a batch (the user layouts, which repeat across its slots).
 
 All from the environment's observations (``user_features=True``), never from the channel:
 ``user_gain_db`` [*B, N, K] (each UAV's mean-channel gain to every user, where it is),
@@ -49,3 +50,11 @@ def agent_ids(position: torch.Tensor, expected: int) -> torch.Tensor:
     if n != expected:
         raise ValueError(f"agent ids: the network was built for {expected} UAVs, given {n}")
     return torch.eye(n, dtype=position.dtype, device=position.device).expand(*position.shape[:-2], n, n)
+
+
+def distinct_rows(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """(the distinct rows of ``x`` [R, ...], the index of each row's one), sorted, so deterministic."""
+    if bool((x == x[:1]).all()):  # static users: one snapshot (and no sort)
+        return x[:1], torch.zeros(x.shape[0], dtype=torch.long, device=x.device)
+    distinct, inverse = torch.unique(x.reshape(x.shape[0], -1), dim=0, return_inverse=True)
+    return distinct.view(-1, *x.shape[1:]), inverse

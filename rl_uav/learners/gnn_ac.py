@@ -72,7 +72,7 @@ from torch import nn
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 from rl_uav.learners.deployment import AssignPicks, DeploymentHead, SampleDeployment, teacher_cross_entropy, teacher_forced
-from rl_uav.learners.features import agent_ids
+from rl_uav.learners.features import agent_ids, distinct_rows
 
 TEACHERS = ("none", "static_best")  # rl_uav.planners.teacher: the environment computes the labels
 
@@ -247,14 +247,6 @@ def progress_towards(attention, position, nb_position, map_position) -> torch.Te
     from_move = (nb_position.unsqueeze(-2) - map_position).norm(dim=-1)  # [B, N, D, M]
     step = (nb_position - position.unsqueeze(2)).norm(dim=-1).amax(-1, keepdim=True).clamp_min(1e-6)  # [B, N, 1]
     return ((from_me.unsqueeze(2) - from_move) * attention.unsqueeze(2)).sum(-1) / step
-
-
-def distinct_rows(x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-    """(the distinct rows of ``x`` [R, ...], the index of each row's one), sorted, so deterministic."""
-    if bool((x == x[:1]).all()):  # static users: one snapshot (and no sort)
-        return x[:1], torch.zeros(x.shape[0], dtype=torch.long, device=x.device)
-    distinct, inverse = torch.unique(x.reshape(x.shape[0], -1), dim=0, return_inverse=True)
-    return distinct.view(-1, *x.shape[1:]), inverse
 
 
 def first_of_each(inverse: torch.Tensor, count: int) -> torch.Tensor:
