@@ -523,6 +523,49 @@ def test_the_deployment_actor_learns_the_teachers_deployment(task):
     assert float(cross_entropy()) < 0.8 * before
 
 
+def test_the_teacher_replay_keeps_each_layout_once_with_its_label_and_resumes_exactly(task):
+    import copy
+
+    kw = dict(teacher="static_best", teacher_episodes=10**6, teacher_epochs=1, minibatch_size=40, teacher_replay=6, teacher_replay_batch=5)
+    learner = deployment_learner(task, **kw)
+    env = task.env(4, seed=0, resample=True, **learner.env_options())
+
+    def batch():
+        with torch.no_grad():
+            return env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
+
+    def layouts(td):  # each episode's users and the teacher's deployment of them, as sets
+        return [(u, set(t.tolist())) for u, t in zip(td["users"][:, 0], td["agents", "teacher_target"][:, 0])]
+
+    def stored():
+        rows = learner.layouts[:len(learner.layouts)]
+        return [(u, set(t.tolist())) for u, t in zip(rows["users"], rows["agents", "teacher_target"])]
+
+    def holds(rows, layout):
+        return any(torch.equal(u, layout[0]) and t == layout[1] for u, t in rows)
+
+    first = batch()
+    learner.update(first.clone())
+    assert len(learner.layouts) == 4  # one row per episode's layout, not one per slot
+    assert all(holds(stored(), layout) for layout in layouts(first))
+    second = batch()
+    learner.update(second.clone())
+    assert len(learner.layouts) == 6  # at most teacher_replay: the newest are kept
+    assert all(holds(stored(), layout) for layout in layouts(second))
+    assert sum(holds(stored(), layout) for layout in layouts(first)) == 2
+    # the replay is in the checkpoint: a restored learner takes the same teacher-forced steps, one without it does not
+    state = copy.deepcopy(learner.state_dict())
+    resumed, without = deployment_learner(task, **kw), deployment_learner(task, **kw)
+    resumed.load_state_dict(copy.deepcopy(state))
+    without.load_state_dict({k: v for k, v in copy.deepcopy(state).items() if k != "teacher_replay"})
+    third = batch()
+    for one in (learner, resumed, without):
+        one.update(third.clone())
+    params = [torch.cat([p.detach().flatten() for p in one.actor_net.parameters()]) for one in (learner, resumed, without)]
+    assert torch.equal(params[0], params[1])
+    assert not torch.equal(params[0], params[2])
+
+
 def test_deployment_actions_need_a_neighbour_table_and_waypoints_and_take_no_map_layers(task):
     from dataclasses import replace
 
@@ -532,6 +575,10 @@ def test_deployment_actions_need_a_neighbour_table_and_waypoints_and_take_no_map
         GNNACConfig(action="deployment", global_view=True, teacher="static_best", teacher_goal_coef=1.0).validate()
     with pytest.raises(ConfigError, match="algo.deployment_layers"):
         GNNACConfig(action="deployment", deployment_layers=0).validate()
+    with pytest.raises(ConfigError, match="algo.teacher_replay"):  # the replay's labels are deployments, taught in teacher-forced passes
+        GNNACConfig(action="target", global_view=True, teacher="static_best", teacher_epochs=1, teacher_replay=10).validate()
+    with pytest.raises(ConfigError, match="algo.teacher_replay"):
+        GNNACConfig(action="deployment", teacher="static_best", teacher_replay=10).validate()
     with pytest.raises(ConfigError, match="algo.action"):
         GNNAC(GNNACConfig(hidden=16, action="deployment"), replace(task.env_info(), neighbours=None), seed=0)
     with pytest.raises(ConfigError, match="algo.action"):

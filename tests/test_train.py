@@ -140,8 +140,10 @@ TEACHER = [*ALGO["gnn_ac"], "scenario.resample=episode", "algo.teacher=static_be
 TARGET = [*TEACHER, "algo.global_view=true", "algo.action=target"]
 # with the map's own layers
 MAP = [*TEACHER, "algo.global_view=true", "algo.map_layers=1"]
-# the fleet's deployment, picked in sequence, taught the teacher's with teacher-forced passes (its own generator), then not
-DEPLOYMENT = [*TEACHER, "algo.action=deployment", "algo.deployment_layers=1", "algo.teacher_epochs=1"]
+# the fleet's deployment, picked in sequence, taught the teacher's with teacher-forced passes (its own generator)
+# on layouts replayed from all training so far (the replay is in the checkpoint), then not
+DEPLOYMENT = [*TEACHER, "algo.action=deployment", "algo.deployment_layers=1", "algo.teacher_epochs=1", "algo.teacher_replay=16",
+              "algo.teacher_replay_batch=4"]
 
 
 @pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target", "gnn_ac_map", "gnn_ac_deployment"])
@@ -249,7 +251,7 @@ def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_ol
     later = {"agent_id": (False, True), "coverage": (False, True), "global_view": (False, True), "teacher": ("none", "static_best"),
              "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4),
              "teacher_assignment": ("slot", "episode"), "teacher_goal_coef": (0.0, 1.0), "action": ("move", "target"),
-             "map_layers": (0, 2), "deployment_layers": (3, 1)}
+             "map_layers": (0, 2), "deployment_layers": (3, 1), "teacher_replay": (0, 100), "teacher_replay_batch": (64, 8)}
     for field, (then, other) in later.items():
         now = {"algo": {"name": "gnn_ac", "hidden": 64, **{f: v[0] for f, v in later.items()}}, "seed": 0}
         assert same_run(json.dumps(old), json.dumps(now)), field

@@ -28,6 +28,8 @@ teacher: none                     # static_best: kickstart from the planner's mo
 teacher_coef: 1.0                 # the teacher's cross-entropy weight at first, falling linearly to 0 ...
 teacher_episodes: 2500            # ... at this episode; PPO alone after it
 teacher_epochs: 0                 # DAgger: more passes of the cross-entropy alone per batch (actor only) while the teacher weighs
+teacher_replay: 0                 # with action=deployment: the teacher-forced passes draw from the last this-many labelled layouts ...
+teacher_replay_batch: 64          # ... this many at a time (0 above: the batch's own rows)
 action: move                      # target: pick any waypoint of the map to head for (needs global_view=true); the move is a fewest-hop path there;
                                   # deployment: pick the fleet's N waypoints one after another from the users, assigned to UAVs by fewest hops
 map_layers: 0                     # with global_view: self-attention layers over the map's waypoints (a transformer encoder)

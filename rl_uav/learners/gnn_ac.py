@@ -128,6 +128,12 @@ class GNNACConfig:
     # DAgger passes: after PPO's epochs, this many more passes of the cross-entropy alone over
     # the batch's labelled states (actor only), while the teacher's weight is above 0
     teacher_epochs: int = 0
+    # with algo.action=deployment: the teacher-forced passes (algo.teacher_epochs) draw their rows from
+    # the last teacher_replay labelled layouts of training (each layout's users with the teacher's
+    # deployment, which does not depend on the policy), teacher_replay_batch at a time, instead of the
+    # batch's own few layouts; as many steps per pass as the batch has minibatches. 0: the batch's own
+    teacher_replay: int = 0
+    teacher_replay_batch: int = 64
     # slot: the teacher re-assigns UAVs to its targets every slot (static_best's flight); episode:
     # once, from the episode's start, so each UAV's label leads to a target of its own all episode
     teacher_assignment: str = "slot"
@@ -172,6 +178,11 @@ class GNNACConfig:
         check_range(f"{prefix}.teacher_coef", self.teacher_coef, 0, 100)
         check_range(f"{prefix}.teacher_episodes", self.teacher_episodes, 1, 10**9)
         check_range(f"{prefix}.teacher_epochs", self.teacher_epochs, 0, 1000)
+        check_range(f"{prefix}.teacher_replay", self.teacher_replay, 0, 10**7)
+        check_range(f"{prefix}.teacher_replay_batch", self.teacher_replay_batch, 1, 10**6)
+        if self.teacher_replay > 0 and (self.action != "deployment" or self.teacher == "none" or self.teacher_epochs == 0):
+            raise ConfigError(f"{prefix}.teacher_replay", "is above 0, which replays labelled layouts in the teacher-forced passes: it needs algo.action=deployment, "
+                              "a teacher (algo.teacher) and algo.teacher_epochs above 0")
         check_choice(f"{prefix}.teacher_assignment", self.teacher_assignment, ["slot", "episode"])
         check_range(f"{prefix}.teacher_goal_coef", self.teacher_goal_coef, 0, 100)
         if self.teacher_goal_coef > 0 and (self.teacher == "none" or not self.global_view):
@@ -691,6 +702,13 @@ class GNNAC(ModuleLearner):
         self.optimiser = torch.optim.Adam(self.actor_params + self.critic_params, lr=cfg.lr, eps=cfg.adam_eps)
         self.lr = cfg.lr
         self.teacher_weight = cfg.teacher_coef if cfg.teacher != "none" else 0.0
+        self.layouts = None  # algo.teacher_replay: the labelled layouts the teacher-forced passes draw from
+        if cfg.teacher_replay > 0:
+            from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+            from torchrl.data.replay_buffers import RandomSampler
+
+            self.layouts = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.teacher_replay), sampler=RandomSampler(),
+                                                  batch_size=cfg.teacher_replay_batch, generator=self.rng)
 
     def env_options(self) -> dict:
         teacher = None if self.cfg.teacher == "none" else {"name": self.cfg.teacher, "assignment": self.cfg.teacher_assignment}
@@ -784,8 +802,15 @@ class GNNAC(ModuleLearner):
         self.actor_net.module.keep_logits, self.actor_net.module.last_logits = False, None
         if goal:
             self.actor_net.module.gnn.keep_attention, self.actor_net.module.gnn.last_attention = False, None
+        if imitate and self.layouts is not None:
+            self.remember_layouts(flat)
+        steps_per_pass = -(-flat.shape[0] // c.minibatch_size)
         for _ in range(c.teacher_epochs if imitate else 0):  # DAgger: the teacher's labels alone, more passes
-            for mb in self.minibatches(flat):
+            if self.layouts is not None:  # fresh layouts of all training so far, as many steps as a pass over the batch
+                draws = (self.layouts.sample().to(self.device) for _ in range(steps_per_pass))
+            else:
+                draws = self.minibatches(flat)
+            for mb in draws:
                 if self.deploying:  # the teacher's own deployment as the picks made so far (teacher forcing)
                     mb.set(self.action_key, teacher_forced(mb.get(("agents", "teacher_target")), self.rng))
                 cross_entropy, _ = self.teacher_loss(mb, self.actor_net(mb.select(*self.actor_net.in_keys))[self.logits_key])
@@ -794,6 +819,14 @@ class GNNAC(ModuleLearner):
                 torch.nn.utils.clip_grad_norm_(self.actor_params, c.grad_clip)
                 self.optimiser.step()
         return {k: v / steps for k, v in stats.items()}
+
+    def remember_layouts(self, flat: TensorDictBase) -> None:
+        """Adds one row of each distinct layout of the batch's rows ``flat``, its users with the
+        teacher's deployment, to the layouts the teacher-forced passes draw from (algo.teacher_replay)."""
+        users = flat.get("users")
+        _, inverse = distinct_rows(users)
+        first = first_of_each(inverse, int(inverse.max()) + 1)
+        self.layouts.extend(flat[first].select("users", ("agents", "teacher_target")).cpu())
 
     def minibatches(self, flat: TensorDictBase):
         """One pass over ``flat`` in a fresh random order, ``algo.minibatch_size`` rows at a time."""
@@ -830,11 +863,19 @@ class GNNAC(ModuleLearner):
         return -attention.gather(-1, target).clamp_min(1e-12).log().mean()
 
     def state_dict(self) -> dict:
-        return {**super().state_dict(), "loss": self.loss.state_dict(), "optimiser": self.optimiser.state_dict()}
+        state = {**super().state_dict(), "loss": self.loss.state_dict(), "optimiser": self.optimiser.state_dict()}
+        if self.layouts is not None:
+            state["teacher_replay"] = self.layouts.state_dict()
+        return state
+
+    training_only_state = ("teacher_replay",)
 
     def load_state_dict(self, state: dict) -> None:
         super().load_state_dict(state)
         self.loss.load_state_dict(state["loss"])
         self.optimiser.load_state_dict(state["optimiser"])
+        if self.layouts is not None and "teacher_replay" in state:  # (left out when the run is only scored again)
+            self.layouts.load_state_dict(state["teacher_replay"])
+            self.layouts.set_rng(self.rng)  # the buffer restores a generator of its own: draw from the learner's again
 
 
