@@ -457,8 +457,9 @@ def test_the_deployment_actor_picks_distinct_waypoints_and_flies_them_by_fewest_
     assert torch.equal(logits.argmax(-1), greedy)
 
 
-def test_the_deployment_reads_the_users_as_a_set_and_the_picks_so_far_as_a_set(task):
-    learner = deployment_learner(task)
+@pytest.mark.parametrize("marginal", [False, True])
+def test_the_deployment_reads_the_users_as_a_set_and_the_picks_so_far_as_a_set(task, marginal):
+    learner = deployment_learner(task, deployment_marginal=marginal)
     head = learner.actor_net.module
     for p in head.parameters():  # weights large enough that the picks matter
         torch.nn.init.normal_(p, 0, 0.3)
@@ -477,6 +478,33 @@ def test_the_deployment_reads_the_users_as_a_set_and_the_picks_so_far_as_a_set(t
     assert not torch.allclose(logits[:, 1], logits[:, 0].masked_fill(torch.isinf(logits[:, 1]), float("-inf")))
     same = head(users[:1].expand(4, -1, -1), picks)
     torch.testing.assert_close(same[0], logits[0])
+
+
+def test_the_marginal_shares_count_the_users_a_waypoint_would_add_to_the_picks(task):
+    from rl_uav.learners.deployment import RADII
+
+    learner = deployment_learner(task, deployment_marginal=True)
+    head = learner.actor_net.module
+    users = torch.rand(2, 30, 3, generator=torch.Generator().manual_seed(3))
+    users[..., 2] = (users[..., 2] < 0.3).float()  # the tier
+    encoded, layout = head.encode(users)
+    picks = torch.tensor([[7, 55], [90, 3]])
+    shares = head.marginal_shares(encoded[-1], layout, picks)
+    waypoints = head.waypoints
+    for r in range(2):
+        for w in (0, 7, 42, 99):
+            for i, radius in enumerate(RADII):
+                gained = [k for k in range(30) if float((waypoints[w] - users[r, k, :2]).norm()) < radius
+                          and all(float((waypoints[w] - users[r, k, :2]).norm()) < float((waypoints[p] - users[r, k, :2]).norm()) for p in picks[r].tolist())]
+                assert float(shares[r, w, i]) == pytest.approx(len(gained) / 30, abs=1e-6)
+                assert float(shares[r, w, len(RADII) + i]) == pytest.approx(sum(float(users[r, k, 2]) for k in gained) / 30, abs=1e-6)
+    assert float(shares[0, 7].abs().sum()) == 0.0  # a pick adds nothing to itself
+    # before any pick, every user within the radius counts
+    first = head.marginal_shares(encoded[-1], layout, picks[:, :0])
+    near = (torch.cdist(waypoints.expand(2, -1, -1), users[..., :2]).unsqueeze(-1) < torch.tensor(RADII)).float().mean(2)
+    torch.testing.assert_close(first[..., :len(RADII)], near)
+    with pytest.raises(ConfigError, match="algo.deployment_marginal"):
+        GNNACConfig(action="target", global_view=True, deployment_marginal=True).validate()
 
 
 def test_the_deployment_teachers_term_is_the_cross_entropy_to_its_waypoints_left(task):

@@ -251,7 +251,8 @@ def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_ol
     later = {"agent_id": (False, True), "coverage": (False, True), "global_view": (False, True), "teacher": ("none", "static_best"),
              "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4),
              "teacher_assignment": ("slot", "episode"), "teacher_goal_coef": (0.0, 1.0), "action": ("move", "target"),
-             "map_layers": (0, 2), "deployment_layers": (3, 1), "teacher_replay": (0, 100), "teacher_replay_batch": (64, 8)}
+             "map_layers": (0, 2), "deployment_layers": (3, 1), "teacher_replay": (0, 100), "teacher_replay_batch": (64, 8),
+             "deployment_marginal": (False, True)}
     for field, (then, other) in later.items():
         now = {"algo": {"name": "gnn_ac", "hidden": 64, **{f: v[0] for f, v in later.items()}}, "seed": 0}
         assert same_run(json.dumps(old), json.dumps(now)), field

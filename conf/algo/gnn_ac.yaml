@@ -34,4 +34,5 @@ action: move                      # target: pick any waypoint of the map to head
                                   # deployment: pick the fleet's N waypoints one after another from the users, assigned to UAVs by fewest hops
 map_layers: 0                     # with global_view: self-attention layers over the map's waypoints (a transformer encoder)
 deployment_layers: 3              # with action=deployment: the transformer layers of its encoder over the waypoints
+deployment_marginal: false        # with action=deployment: each pick also reads the users every waypoint would add to the picks so far
 device: cpu

@@ -60,7 +60,8 @@ ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixin
                 ("algo", "teacher_episodes"): 2500, ("algo", "teacher_epochs"): 0, ("algo", "global_view"): False,
                 ("algo", "teacher_assignment"): "slot", ("algo", "teacher_goal_coef"): 0.0,
                 ("algo", "action"): "move", ("algo", "map_layers"): 0,
-                ("algo", "deployment_layers"): 3, ("algo", "teacher_replay"): 0, ("algo", "teacher_replay_batch"): 64}
+                ("algo", "deployment_layers"): 3, ("algo", "teacher_replay"): 0, ("algo", "teacher_replay_batch"): 64,
+                ("algo", "deployment_marginal"): False}
 
 
 def same_run(saved: str | None, current: str) -> bool:

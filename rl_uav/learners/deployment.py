@@ -57,9 +57,12 @@ def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: to
 class DeploymentHead(nn.Module):
     """Logits of every pick of the deployment over the map, given the picks before it."""
 
-    def __init__(self, waypoint_position: torch.Tensor, hidden: int, layers: int):
+    def __init__(self, waypoint_position: torch.Tensor, hidden: int, layers: int, marginal: bool = False):
         super().__init__()
         h = hidden
+        # marginal: each waypoint also reads, per radius, the share of users (and of priority users)
+        # within it that are nearer to it than to every pick so far: what it would add to the picks
+        self.marginal = nn.Linear(2 * len(RADII), h) if marginal else None
         self.register_buffer("waypoints", waypoint_position.clone().float())  # [M, 2], in area sides
         self.register_buffer("between", torch.cdist(self.waypoints, self.waypoints))  # [M, M]
         self.inputs = nn.Sequential(nn.Linear(2 + NUM_FEATURES, h), nn.ReLU(), nn.Linear(h, h))
@@ -81,15 +84,41 @@ class DeploymentHead(nn.Module):
         xy = self.waypoints.expand(distinct.shape[0], -1, -1)
         # the features are shares of at most 1: x10 brings the small radii's to order one
         x = self.encoder(self.inputs(torch.cat([xy, 10 * features], -1)))
-        return (x, self.chosen_q(x), self.chosen_k(x), self.chosen_v(x)), layout
+        users_at = None
+        if self.marginal is not None:  # each layout's users' distances to the waypoints, the radius bin of each, and their tiers
+            dist = torch.cdist(self.waypoints.expand(distinct.shape[0], -1, -1), distinct[..., :2])
+            bins = torch.bucketize(dist, dist.new_tensor(RADII), right=True)  # i: within RADII[i:] (strictly), 8: none
+            users_at = (dist, bins, distinct[..., 2])
+        return (x, self.chosen_q(x), self.chosen_k(x), self.chosen_v(x), users_at), layout
+
+    def marginal_shares(self, users_at, layout: torch.Tensor, chosen: torch.Tensor) -> torch.Tensor:
+        """``[R, M, 2 x radii]``: per radius of :data:`RADII`, the share of the layout's users, and of
+        its priority users, within it of each waypoint and nearer to it than to every pick in ``chosen``
+        [R, J] (strictly: a user at equal distance is the pick's)."""
+        dist, bins, priority = users_at
+        r, m, k = chosen.shape[0], *dist.shape[1:]
+        bins, priority = bins[layout], priority[layout].unsqueeze(1)  # [R, M, K], [R, 1, K]
+        if chosen.shape[1] == 0:
+            gains = torch.ones(r, m, k, dtype=dist.dtype, device=dist.device)
+        else:
+            nearest = dist[layout.unsqueeze(-1), chosen].amin(1, keepdim=True)  # each user's distance to its nearest pick [R, 1, K]
+            gains = (dist[layout] < nearest).to(dist.dtype)
+        # the users gained, counted by radius bin, then summed over the bins inside each radius: one
+        # pass over [R, M, K] for all radii (never a [R, M, K, radii] tensor)
+        counts = dist.new_zeros(r, m, 2, len(RADII) + 1)
+        counts[:, :, 0].scatter_add_(-1, bins, gains)
+        counts[:, :, 1].scatter_add_(-1, bins, gains * priority)
+        return (counts[..., :-1].cumsum(-1) / k).flatten(2)
 
     def next_pick(self, encoded, layout: torch.Tensor, chosen: torch.Tensor) -> torch.Tensor:
         """Logits ``[R, M]`` of the next pick of rows whose layouts are ``layout`` [R] (indices into
         ``encoded``) and whose picks so far are ``chosen`` [R, J]; none of those can be picked again."""
-        x, q, k, v = encoded
+        x, q, k, v, users_at = encoded
         r, j = chosen.shape
         m = self.waypoints.shape[0]
         x = x[layout]  # [R, M, H]
+        if self.marginal is not None:  # (shares of at most 1: x10, as the encoder's features)
+            x = x + self.marginal(10 * self.marginal_shares(users_at, layout, chosen))
         if j == 0:  # the first pick: no message, every waypoint "far" from the picks (2 > the diagonal)
             return self.score(x + self.near_chosen(x.new_full((1, 1, 1), 2.0))).squeeze(-1)
         # every waypoint's score for each pick made, gathered (never the [R, M, M] of all pairs)

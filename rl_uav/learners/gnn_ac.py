@@ -151,6 +151,10 @@ class GNNACConfig:
     action: str = "move"
     # with algo.action=deployment: the transformer layers over the waypoints of the deployment's encoder
     deployment_layers: int = 3
+    # with algo.action=deployment: every waypoint also reads, for each pick, the shares of users and of
+    # priority users within each radius that are nearer to it than to every pick so far (what it would
+    # add to them: the marginal gain a greedy planner weighs), not only the picks' embeddings and distance
+    deployment_marginal: bool = False
     # with the global view: this many self-attention layers (a transformer encoder, 4 heads) over the
     # map's waypoints of each layout, so a waypoint's embedding can compare it with the others (the
     # densest spot, the best one left given another). Without them each waypoint sees the users alone
@@ -194,6 +198,8 @@ class GNNACConfig:
             raise ConfigError(f"{prefix}.teacher_goal_coef", f"is above 0, but with algo.action={self.action} the teacher's target is the action's label already: use 0")
         check_range(f"{prefix}.map_layers", self.map_layers, 0, 16)
         check_range(f"{prefix}.deployment_layers", self.deployment_layers, 1, 16)
+        if self.deployment_marginal and self.action != "deployment":
+            raise ConfigError(f"{prefix}.deployment_marginal", f"is true, which conditions the deployment's picks: it needs algo.action=deployment, got {self.action}")
         if self.action == "deployment" and self.map_layers > 0:
             raise ConfigError(f"{prefix}.map_layers", "is above 0, but with algo.action=deployment the actor reads no map of the GNN (its own encoder has algo.deployment_layers): use 0")
         if self.map_layers > 0 and not self.global_view:
@@ -653,7 +659,7 @@ class GNNAC(ModuleLearner):
         self.logits_key, self.action_key = {"move": (("agents", "logits"), ("agents", "action")), "target": (("agents", "target_logits"), ("agents", "target")),
                                             "deployment": (("agents", "pick_logits"), ("agents", "pick"))}[cfg.action]
         if self.deploying:  # the users alone decide the deployment: no GNN in the actor
-            head = DeploymentHead(info.waypoint_position, h, cfg.deployment_layers)
+            head = DeploymentHead(info.waypoint_position, h, cfg.deployment_layers, cfg.deployment_marginal)
             in_keys = ["users", ("agents", "pick")]  # PPO's pass scores the stored picks, each given those before it
         else:
             gnn = UAVUserGNN(h, info.horizon, m, ids, cfg.coverage, map_position, cfg.map_layers)
