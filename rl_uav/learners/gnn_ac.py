@@ -829,9 +829,8 @@ class GNNAC(ModuleLearner):
     def remember_layouts(self, flat: TensorDictBase) -> None:
         """Adds one row of each distinct layout of the batch's rows ``flat``, its users with the
         teacher's deployment, to the layouts the teacher-forced passes draw from (algo.teacher_replay)."""
-        users = flat.get("users")
-        _, inverse = distinct_rows(users)
-        first = first_of_each(inverse, int(inverse.max()) + 1)
+        distinct, inverse = distinct_rows(flat.get("users"))
+        first = first_of_each(inverse, distinct.shape[0])
         self.layouts.extend(flat[first].select("users", ("agents", "teacher_target")).cpu())
 
     def minibatches(self, flat: TensorDictBase):
