@@ -45,12 +45,22 @@ def waypoint_features(users: torch.Tensor, priority: torch.Tensor, waypoints: to
     the shares of users and of priority users within each radius (strictly), and their kernel
     densities, ``[L, M, F]``. ``priority`` is the tier of every user, ``[K]`` or one row per layout
     ``[L, K]`` (1 = priority)."""
+    return features_at_distances(waypoint_distances(users, waypoints), priority)
+
+
+def waypoint_distances(users: torch.Tensor, waypoints: torch.Tensor) -> torch.Tensor:
+    """``[L, M, K]``: every waypoint's ``[M, 2]`` distance to each user of each layout ``[L, K, 2]``."""
+    return torch.cdist(waypoints.expand(users.shape[0], -1, -1), users)
+
+
+def features_at_distances(dist: torch.Tensor, priority: torch.Tensor) -> torch.Tensor:
+    """:func:`waypoint_features` from the waypoints' distances to the users ``[L, M, K]``."""
     # strictly within: gnn_ac's users_near (the map of algo.global_view) counts a user on the circle;
     # these counts are the deployment probe's (experiments/predict_deployment.py), whose runs are reported
-    dist = torch.cdist(waypoints.expand(users.shape[0], -1, -1), users).unsqueeze(-1)  # [L, M, K, 1]
+    dist = dist.unsqueeze(-1)  # [L, M, K, 1]
     near = (dist < dist.new_tensor(RADII)).float()
     density = torch.exp(-((dist / dist.new_tensor(BANDWIDTHS)) ** 2))
-    prio = priority.to(dist.dtype).expand(users.shape[0], -1).view(users.shape[0], 1, -1, 1)
+    prio = priority.to(dist.dtype).expand(dist.shape[0], -1).view(dist.shape[0], 1, -1, 1)
     return torch.cat([near.mean(2), (near * prio).mean(2), density.mean(2), (density * prio).mean(2)], -1)
 
 
@@ -80,13 +90,13 @@ class DeploymentHead(nn.Module):
         """(each distinct layout's waypoint embeddings ``[U, M, H]`` with their queries, keys and
         values for the picks, the layout of every row ``[R]``), from ``users`` [R, K, 3]."""
         distinct, layout = distinct_rows(users)
-        features = waypoint_features(distinct[..., :2], distinct[..., 2], self.waypoints)
+        dist = waypoint_distances(distinct[..., :2], self.waypoints)  # [U, M, K]
+        features = features_at_distances(dist, distinct[..., 2])
         xy = self.waypoints.expand(distinct.shape[0], -1, -1)
         # the features are shares of at most 1: x10 brings the small radii's to order one
         x = self.encoder(self.inputs(torch.cat([xy, 10 * features], -1)))
         users_at = None
         if self.marginal is not None:  # each layout's users' distances to the waypoints, the radius bin of each, and their tiers
-            dist = torch.cdist(self.waypoints.expand(distinct.shape[0], -1, -1), distinct[..., :2])
             bins = torch.bucketize(dist, dist.new_tensor(RADII), right=True)  # i: within RADII[i:] (strictly), 8: none
             users_at = (dist, bins, distinct[..., 2])
         return (x, self.chosen_q(x), self.chosen_k(x), self.chosen_v(x), users_at), layout
