@@ -82,17 +82,18 @@ def test_scale_presets_compose_beyond_the_paper(preset, interference, size):
 
 
 def experiment_script(name: str):
-    """``experiments/<name>.py`` loaded as a module (the scripts are not a package)."""
+    """``experiments/<purpose>/<name>.py`` loaded as a module (the scripts are not a package)."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location(name, ROOT / "experiments" / f"{name}.py")
+    (path,) = (ROOT / "experiments").glob(f"*/{name}.py")  # reproduce/, bench/ or studies/
+    spec = importlib.util.spec_from_file_location(name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
 def paper_comparison_parts(seeds: int, scenario_seeds: int, **counts):
-    """``experiments/paper_comparison.py`` loaded as a module, and its parts for these seed counts
+    """``experiments/reproduce/paper_comparison.py`` loaded as a module, and its parts for these seed counts
     (``seeds`` and ``scenario_seeds`` for every part unless ``counts`` names one)."""
     import argparse
 

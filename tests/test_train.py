@@ -195,7 +195,7 @@ def test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted(tmp_path, r
 
 
 def test_the_tier_ablation_scores_the_run_as_it_was_and_hides_only_the_tier_from_the_policy(tmp_path, run, monkeypatch):
-    """``experiments/ablate_tier.py``: with the observation as it is, the trained policy scores
+    """``experiments/studies/ablate_tier.py``: with the observation as it is, the trained policy scores
     what the run's own zero-shot evaluation wrote; the hidden-tier wrapper changes only the
     tier column of what the policy sees (zeroed, or permuted among the users), never the
     environment's observation; a learner that does not observe the users is refused in one line."""
@@ -205,7 +205,7 @@ def test_the_tier_ablation_scores_the_run_as_it_was_and_hides_only_the_tier_from
     from tensordict import TensorDict
     from tensordict.nn import TensorDictModuleBase
 
-    spec = importlib.util.spec_from_file_location("ablate_tier", Path(__file__).resolve().parents[1] / "experiments" / "ablate_tier.py")
+    spec = importlib.util.spec_from_file_location("ablate_tier", Path(__file__).resolve().parents[1] / "experiments" / "studies" / "ablate_tier.py")
     ablate_tier = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(ablate_tier)
     monkeypatch.chdir(tmp_path)  # (the graph cache of the in-process evaluation goes here)
@@ -279,8 +279,8 @@ def test_a_finished_run_is_scored_again_with_its_behaviour_policy_without_traini
     again = run("rl_uav.train", *args, "eval.policy=behaviour", f"train.resume={tmp_path / 'greedy'}", f"hydra.run.dir={tmp_path / 'b1'}",
                 cwd=tmp_path)
     assert again.returncode == 0, again.stderr[-3000:]
-    # the same through experiments/rescore.py, which reruns a folder of runs with their own overrides
-    rescore = [sys.executable, str(Path(__file__).resolve().parents[1] / "experiments" / "rescore.py"), str(tmp_path / "greedy"), str(tmp_path / "b2")]
+    # the same through experiments/reproduce/rescore.py, which reruns a folder of runs with their own overrides
+    rescore = [sys.executable, str(Path(__file__).resolve().parents[1] / "experiments" / "reproduce" / "rescore.py"), str(tmp_path / "greedy"), str(tmp_path / "b2")]
     r = subprocess.run([*rescore, "eval.policy=behaviour"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     refused = subprocess.run([*rescore, "seed=3"], cwd=tmp_path, capture_output=True, text=True, timeout=300)
@@ -445,13 +445,13 @@ def test_deep_learner_nonsense_is_one_line(args, message, run, tmp_path):
 
 
 def test_gnn_ac_diagnosis_reads_a_finished_job(tmp_path):
-    # experiments/diagnose_gnn_ac.py rebuilds the job from its overrides and reloads its checkpoint
+    # experiments/studies/diagnose_gnn_ac.py rebuilds the job from its overrides and reloads its checkpoint
     tiny = [t for t in TINY if not t.startswith("algo.eps")]
     args = [*ALGO["gnn_ac"], *tiny, "train.episodes=40"]
     train = subprocess.run([sys.executable, "-m", "rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'job'}"], cwd=tmp_path,
                            capture_output=True, text=True, timeout=300)
     assert train.returncode == 0, train.stderr[-3000:]
-    script = Path(__file__).resolve().parents[1] / "experiments" / "diagnose_gnn_ac.py"
+    script = Path(__file__).resolve().parents[1] / "experiments" / "studies" / "diagnose_gnn_ac.py"
     r = subprocess.run([sys.executable, str(script), str(tmp_path / "job")], cwd=tmp_path, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     rows = [line.split("|")[1:-1] for line in r.stdout.splitlines()[2:]]
@@ -480,14 +480,14 @@ def test_a_checkpoint_from_before_a_field_existed_matches_only_that_fields_old_v
 
 
 def test_the_cloning_probe_lowers_the_teachers_cross_entropy_on_its_training_states(tmp_path, monkeypatch, capsys):
-    """``experiments/imitate_teacher.py`` reads only a job's configuration: it clones the teacher's
+    """``experiments/studies/imitate_teacher.py`` reads only a job's configuration: it clones the teacher's
     moves into a fresh actor (the cross-entropy on its training states falls), scores the clone
     on the job's evaluation layouts, and refuses a job without a teacher in one line."""
     import importlib.util
 
     import yaml
 
-    spec = importlib.util.spec_from_file_location("imitate_teacher", Path(__file__).resolve().parents[1] / "experiments" / "imitate_teacher.py")
+    spec = importlib.util.spec_from_file_location("imitate_teacher", Path(__file__).resolve().parents[1] / "experiments" / "studies" / "imitate_teacher.py")
     probe = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(probe)
     monkeypatch.chdir(tmp_path)  # (the graph cache goes here)
@@ -507,13 +507,13 @@ def test_the_cloning_probe_lowers_the_teachers_cross_entropy_on_its_training_sta
 
 
 def test_the_deployment_probe_learns_the_teachers_deployments_and_flies_them(tmp_path, monkeypatch, capsys):
-    """``experiments/predict_deployment.py``: the teacher forcing marks a prefix of the teacher's
+    """``experiments/studies/predict_deployment.py``: the teacher forcing marks a prefix of the teacher's
     waypoints and labels the rest; training lowers the cross-entropy and raises the predicted
     deployments' utility on unseen layouts; decoded deployments are N distinct waypoints; both
     deployments are flown on the evaluation layouts; moving users are refused in one line."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location("predict_deployment", Path(__file__).resolve().parents[1] / "experiments" / "predict_deployment.py")
+    spec = importlib.util.spec_from_file_location("predict_deployment", Path(__file__).resolve().parents[1] / "experiments" / "studies" / "predict_deployment.py")
     probe = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(probe)
     gen = torch.Generator().manual_seed(0)

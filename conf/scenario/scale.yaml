@@ -1,5 +1,5 @@
 # Beyond the paper: 10 UAVs and 1000 users over 3 km x 3 km (hotspots), for the scale
-# presets (+preset=scale, +preset=scale_inter_cell) and experiments/bench_scale.py
+# presets (+preset=scale, +preset=scale_inter_cell) and experiments/bench/bench_scale.py
 defaults:
   - paper
   - _self_

@@ -1,6 +1,6 @@
 """Can a ``gnn_ac`` actor learn the teacher's moves at all? Behaviour cloning, no reward.
 
-    python experiments/imitate_teacher.py JOB_DIR [JOB_DIR ...] [--layouts 200] [--steps 600]
+    python experiments/studies/imitate_teacher.py JOB_DIR [JOB_DIR ...] [--layouts 200] [--steps 600]
 
 For each job folder (a run of ``gnn_ac`` with ``algo.teacher=static_best`` and
 ``scenario.resample=episode``, e.g. ``+experiment=igcvis_generalist_teacher``; only its
@@ -25,7 +25,6 @@ training agreement rises), or the reinforcement-learning loop keeps it from them
 from __future__ import annotations
 
 import argparse
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -46,8 +45,7 @@ def collect(task, learner, layouts: int, seed: int, envs: int = 20):
 
 
 def clone(job: Path, layouts: int, steps: int) -> None:
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from diagnose_gnn_ac import rebuild_run
+    from rl_uav.experiment.rebuild import rebuild_run
     from rl_uav.experiment.cli import typed
     from rl_uav.experiment.evaluation import policy_evaluation
     from rl_uav.experiment.training import Task

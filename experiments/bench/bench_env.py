@@ -1,6 +1,6 @@
 """Environment steps per second of GraphEnv on the paper scenario, and where a step's time goes.
 
-    python experiments/bench_env.py [--steps 2000]
+    python experiments/bench/bench_env.py [--steps 2000]
 
 N=3, K=100, Rayleigh fading on, the RA-QAGC graph of the paper scenario.
 Goals on a 2-core machine: >= 2,000 env-steps/s at B=1 and >= 1e5 at B=1024.

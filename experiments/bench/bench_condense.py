@@ -1,6 +1,6 @@
 """Wall time of stage 1: RA-QAGC and the exhaustive optimum, and how each grows.
 
-    python experiments/bench_condense.py
+    python experiments/bench/bench_condense.py
 
 Paper numbers: N0=1000, N_cand=200, M=100, N=3, K=100, 32 chains x 3000 steps.
 Goals on a 2-core machine: RA-QAGC under 2 s, exhaustive (1,313,400 deployments) under 10 s.

@@ -1,6 +1,6 @@
 """Why a ``gnn_ac`` run did (not) learn: how much its actor's logits tell the moves apart.
 
-    python experiments/diagnose_gnn_ac.py JOB_DIR [JOB_DIR ...]
+    python experiments/studies/diagnose_gnn_ac.py JOB_DIR [JOB_DIR ...]
 
 For each finished job (a folder with ``.hydra/overrides.yaml`` and ``checkpoints/last.pt``)
 it rebuilds the job's scenario, graph and learner, then on 10 slots of 16 environments
@@ -19,27 +19,9 @@ import sys
 from pathlib import Path
 
 import torch
-import yaml
-from hydra import compose, initialize_config_module
 
-from rl_uav.experiment.cli import typed
-from rl_uav.experiment.configs import register
-from rl_uav.experiment.stage1 import graph_for
+from rl_uav.experiment.rebuild import rebuild_run
 from rl_uav.experiment.training import Task
-from rl_uav.learners import LEARNERS
-from rl_uav.physics import make_scenario
-
-
-def rebuild_run(job: Path):
-    """(config, task, fresh learner) of a job folder, composed from its ``.hydra/overrides.yaml``: any learner."""
-    register()  # the config schemas (idempotent)
-    with initialize_config_module("rl_uav.conf", version_base="1.3"):
-        cfg = compose("train", overrides=yaml.safe_load((job / ".hydra" / "overrides.yaml").read_text()))
-    scenario = make_scenario(typed(cfg.scenario, "scenario"))
-    channel = typed(cfg.channel, "channel")
-    graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *a: None)
-    task = Task(scenario, channel, graph)
-    return cfg, task, LEARNERS[cfg.algo.name](typed(cfg.algo, "algo"), task.env_info(), int(cfg.seed))
 
 
 def rebuild(job: Path):
@@ -73,7 +55,6 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("jobs", nargs="+", type=Path)
     args = p.parse_args(argv)
-    register()
     torch.set_num_threads(1)
     print("| job | weights | logit spread over legal moves | score-head units not saturated |")
     print("|---|---|---|---|")

@@ -1,8 +1,8 @@
 """How much movement can gain: the yardsticks on mobility settings, side by side.
 
-    python experiments/mobility_table.py                        # the README's table
-    python experiments/mobility_table.py --seeds 0 1 2 --horizons 1 10 50 --graph ra_qagc
-    python experiments/mobility_table.py --only migration_500
+    python experiments/studies/mobility_table.py                        # the README's table
+    python experiments/studies/mobility_table.py --seeds 0 1 2 --horizons 1 10 50 --graph ra_qagc
+    python experiments/studies/mobility_table.py --only migration_500
 
 For every setting and scenario seed: ``static_best`` (flown to from the fixed starts),
 the ``tracker`` at each horizon, and the ``oracle``, scored exactly as ``python -m

@@ -1,6 +1,6 @@
 """Deployment evaluations per second of the uplink model.
 
-    python experiments/bench_channel.py [--repeat 5]
+    python experiments/bench/bench_channel.py [--repeat 5]
 
 Free positions: uplink_rates on [B, N, 2] UAV positions (path loss computed).
 Candidate table: CandidateGainTable.uplink on [B, N] indices (path loss precomputed).

@@ -1,6 +1,6 @@
 """How well can a network predict ``static_best``'s deployment of a layout it has not seen?
 
-    python experiments/predict_deployment.py [OVERRIDE ...] [--layouts 5000] [--steps 6000]
+    python experiments/studies/predict_deployment.py [OVERRIDE ...] [--layouts 5000] [--steps 6000]
 
 The generalist (``scenario.resample=episode``) must decide, from the users it observes,
 where on an unseen layout the fleet belongs. This probe asks that question without
@@ -213,13 +213,11 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
 def score_jobs(jobs, scenario, graph, labelled, held, unseen: int) -> dict:
     """The held ratios of each job's greedy deployments (its actor's picks, best first, as its
     evaluation flies them) on the probe's unseen layouts, to the teacher's."""
-    import sys
     from pathlib import Path
 
     from rl_uav.physics.scenario import draw_layouts
 
-    sys.path.insert(0, str(Path(__file__).parent))
-    from diagnose_gnn_ac import rebuild_run
+    from rl_uav.experiment.rebuild import rebuild_run
 
     seeds = list(range(2 * 10**5, 2 * 10**5 + unseen))
     _, table, teacher_d = labelled(seeds)

@@ -1,9 +1,9 @@
 """Held-out tuning of the deep learners: scenario seeds the report never shows.
 
-    python experiments/tune_deep.py --out /tmp/tune [--jobs 2] [--schemes igcvis,jutap,vdn]
-    python experiments/tune_deep.py --out /tmp/tune --cells jutap_n3,vdn_n3     # only these cells
-    python experiments/tune_deep.py --out /tmp/tune --table-only     # the table of what has finished
-    python experiments/tune_deep.py --out /tmp/tune --cells vdn,vdn_id --grid   # 9 runs per cell, to settle a near tie
+    python experiments/studies/tune_deep.py --out /tmp/tune [--jobs 2] [--schemes igcvis,jutap,vdn]
+    python experiments/studies/tune_deep.py --out /tmp/tune --cells jutap_n3,vdn_n3     # only these cells
+    python experiments/studies/tune_deep.py --out /tmp/tune --table-only     # the table of what has finished
+    python experiments/studies/tune_deep.py --out /tmp/tune --cells vdn,vdn_id --grid   # 9 runs per cell, to settle a near tie
 
 Every cell (a scheme and one setting of its hyperparameters, ``CELLS``) is trained on
 the held-out scenario seeds 100, 101, 102, each with its own learning seed (0, 1, 2):

@@ -1,7 +1,7 @@
 """How the cost grows with the users K, the UAVs N and the waypoints M, and what densification buys.
 
-    python experiments/bench_scale.py                 # both tables (a few minutes on 2 cores)
-    python experiments/bench_scale.py --only cost     # or: --only densification
+    python experiments/bench/bench_scale.py                 # both tables (a few minutes on 2 cores)
+    python experiments/bench/bench_scale.py --only cost     # or: --only densification
 
 Table 1 (log-log): seconds per channel evaluation (one deployment, all K users, Rayleigh),
 per env step (B = 64 parallel envs), per stage 1 (RA-QAGC with 4 chains x 500 iterations,

@@ -1,7 +1,7 @@
 """What each scheme costs as the fleet grows: N = 3, 5, 10, 20 UAVs, users and waypoints scaled with N.
 
-    python experiments/bench_fleet.py                      # every scheme, every size (about 15 minutes on 2 cores)
-    python experiments/bench_fleet.py --schemes ra_qagc,vdn --sizes 3,10
+    python experiments/bench/bench_fleet.py                      # every scheme, every size (about 15 minutes on 2 cores)
+    python experiments/bench/bench_fleet.py --schemes ra_qagc,vdn --sizes 3,10
 
 Sizes (users per km^2 about constant beyond the paper's): N = 3 the paper scenario
 (K = 100, M = 100, 1 km^2); N = 5 K = 500, M = 250 on 2 km x 2 km; N = 10 ``+preset=scale``

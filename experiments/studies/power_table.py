@@ -1,7 +1,7 @@
 """How many scenario seeds and learning seeds a comparison needs: the report's verdict rule, simulated.
 
-    python experiments/power_table.py experiments/results/paper/main
-    python experiments/power_table.py DIR --schemes ra_qagc gc_kmeans --sims 300
+    python experiments/studies/power_table.py experiments/results/paper/main
+    python experiments/studies/power_table.py DIR --schemes ra_qagc gc_kmeans --sims 300
 
 From the finished jobs under DIR it measures, on the time-averaged total, the two spreads
 that decide a verdict of the report (P(a > b) with its two-level bootstrap interval):

@@ -1,6 +1,6 @@
 """Does the IQM's definition change a conclusion? Whole runs trimmed against fractional weights.
 
-    python experiments/iqm_definitions.py experiments/results/paper10/main [more dirs]
+    python experiments/studies/iqm_definitions.py experiments/results/paper10/main [more dirs]
 
 The report's IQM trims whole runs (``int(n / 4)`` from each end, scipy's ``trim_mean``,
 as rliable's implementation computes it). The published definition (Agarwal et al.,

@@ -1,10 +1,10 @@
 """Moving users: every learner's utility beside the yardsticks of both graphs, as one table per preset.
 
-    python experiments/mobility_utility_table.py MOB MOB_behaviour MOBSEEDS ... MOBYARD MOBYARDGRID IQLDIRS
+    python experiments/studies/mobility_utility_table.py MOB MOB_behaviour MOBSEEDS ... MOBYARD MOBYARDGRID IQLDIRS
 
 Reads the results.json of ``python -m rl_uav.train`` runs on the moving-user presets (any folders;
 a folder whose name ends in ``_behaviour`` or ``_b`` holds runs rescored with
-``experiments/rescore.py ... eval.policy=behaviour``). Per preset and scheme it prints the IQM of
+``experiments/reproduce/rescore.py ... eval.policy=behaviour``). Per preset and scheme it prints the IQM of
 the time-averaged and final total throughput, the total as a fraction of ``static_best``'s on
 the RA-QAGC graph, the IQM of the time-averaged utility U (what every learner trains on and every
 planner maximises), U as a fraction of ``static_best``'s on the 100 m grid (``graph=grid_coarse``,

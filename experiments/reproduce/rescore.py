@@ -1,9 +1,9 @@
 """Score finished runs again under other evaluation settings, without training them again.
 
-    python experiments/rescore.py SRC OUT eval.policy=behaviour [more eval.* overrides]
+    python experiments/reproduce/rescore.py SRC OUT eval.policy=behaviour [more eval.* overrides]
 
 For every run under SRC (a folder of ``python -m rl_uav.train`` runs, e.g. a multirun or a
-part of ``experiments/paper_comparison.py``) that holds a results.json and its checkpoint,
+part of ``experiments/reproduce/paper_comparison.py``) that holds a results.json and its checkpoint,
 reruns the same command (``.hydra/overrides.yaml``) with the given overrides and
 ``train.resume=<its checkpoint>`` into OUT, under the same relative path. The evaluation
 settings are not part of a run's identity, so the trained learner is loaded as it ended,

@@ -1,6 +1,6 @@
 """Gap in J to the exhaustive optimum over scenario seeds: ra_qagc, snr, kmeans_static.
 
-    python experiments/gap_condense.py --seeds 10
+    python experiments/studies/gap_condense.py --seeds 10
 
 Paper scenario (Table 1); the optimum is over all C(200, 3) pre-screened deployments.
 Prints one row per seed and the median / worst gap of each scheme.

@@ -1,9 +1,9 @@
 """The comparison at scale as one table: every scheme at N = 10 and N = 20, co_channel and inter_cell.
 
-    python experiments/scale_table.py OUT/scale_static OUT/scale_iql ... [--out scale.md]
-    python experiments/scale_table.py OUT            # every results.json below OUT
+    python experiments/reproduce/scale_table.py OUT/scale_static OUT/scale_iql ... [--out scale.md]
+    python experiments/reproduce/scale_table.py OUT            # every results.json below OUT
 
-Reads the runs of ``experiments/paper_comparison.py --parts scale_* scale20_*`` (any folders of
+Reads the runs of ``experiments/reproduce/paper_comparison.py --parts scale_* scale20_*`` (any folders of
 ``python -m rl_uav.train`` runs under ``+preset=scale*``), groups them by fleet size N, interference
 and scheme (and, for a learner, the episodes it trained: one row per budget), and prints per group the interquartile mean of the time-averaged total throughput
 with the report's 95 % interval (two-level bootstrap over scenario seeds, then runs), the final
@@ -97,7 +97,7 @@ def main(argv=None) -> int:
             others = " | ".join(f"{float(stats.iqm(np.array([metric(r, m) for r in pooled]))):.3g}" for m, _ in METRICS)
             lines.append(f"| {n} | {interference} | {name_of(scheme, pooled[0])} | {episodes or '-'} | {ci} | {point / best_iqm:.2f} | {point / held_iqm:.2f} | "
                          f"{others} | {len(pooled)} ({len(runs)} scenarios) |")
-        for scheme in ORDER:  # a scheme with no runs at this size says so (its cost: experiments/bench_fleet.py)
+        for scheme in ORDER:  # a scheme with no runs at this size says so (its cost: experiments/bench/bench_fleet.py)
             if not any(s == scheme for s, _ in here):
                 lines.append(f"| {n} | {interference} | {paper_name(scheme)} | | not run | | | {blank} |")
         if not args.no_refusals:

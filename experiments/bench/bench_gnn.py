@@ -1,6 +1,6 @@
 """What one full training batch of each deep scheme costs, beside RA-QAGC's IQL, in one run.
 
-    python experiments/bench_gnn.py [--schemes igcvis,jutap,vdn,ra_qagc] [--batches 3] [--threads 1] [jutap:algo.hidden=128 ...]
+    python experiments/bench/bench_gnn.py [--schemes igcvis,jutap,vdn,ra_qagc] [--batches 3] [--threads 1] [jutap:algo.hidden=128 ...]
 
 Each scheme is composed exactly as ``python -m rl_uav.train +experiment=<scheme>`` would
 compose it (its algo, graph and hyperparameters) on the paper scenario, and trained by

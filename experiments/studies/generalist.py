@@ -1,6 +1,6 @@
 """One policy for any user layout against one policy per layout, on layouts the first never saw.
 
-    python experiments/generalist.py GENERALIST_DIR PER_LAYOUT_DIR [PER_LAYOUT_DIR ...]
+    python experiments/studies/generalist.py GENERALIST_DIR PER_LAYOUT_DIR [PER_LAYOUT_DIR ...]
         [--scheme igcvis] [--metric time_avg.total_mbps] [--yardsticks DIR [DIR ...]]
 
 ``GENERALIST_DIR`` holds runs of ``+experiment=igcvis_generalist`` (a fresh layout every

@@ -1,8 +1,8 @@
 """The paper's comparison end to end: every scheme over seeds, the robustness sweeps, the report.
 
-    python experiments/paper_comparison.py --out experiments/results/paper
-    python experiments/paper_comparison.py --out /tmp/smoke --smoke           # minutes: tiny budgets
-    python experiments/paper_comparison.py --out D --parts main deep --launcher submitit_slurm
+    python experiments/reproduce/paper_comparison.py --out experiments/results/paper
+    python experiments/reproduce/paper_comparison.py --out /tmp/smoke --smoke           # minutes: tiny budgets
+    python experiments/reproduce/paper_comparison.py --out D --parts main deep --launcher submitit_slurm
 
 Each part is one Hydra multirun (``python -m rl_uav.train -m ...``) into ``OUT/<part>``
 with ``train.resume=auto``: rerunning the same command skips finished jobs and resumes
@@ -23,7 +23,7 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   (``scenario.resample=episode``) and scored zero-shot on the deep part's scenarios;
 - ``deep_coverage``, ``generalist_coverage``: per-layout ``igcvis_coverage`` and the generalist
   with the same coverage link feature, for that comparison on one network
-  (``experiments/generalist.py GEN PER --scheme igcvis_coverage``);
+  (``experiments/studies/generalist.py GEN PER --scheme igcvis_coverage``);
 - ``generalist_teacher``: that generalist kickstarted from the ``static_best`` planner's moves in
   training (``algo.teacher=static_best``), against the same per-layout runs;
 - ``deep_ra_qagc``: the ablation ``igcvis_ra_qagc`` (the GNN on the RA-QAGC graph, whose
@@ -45,7 +45,7 @@ Parts (the schemes are ``conf/experiment/<scheme>.yaml``):
   ``_static`` (random, K-means, the annealed deployment, static_best and its hold), ``_tracker``
   (the tracker one slot ahead), ``_iql``
   (RA-QAGC and GC-K-means over ``--scale-seeds``), ``_vdn`` and ``_gnn_ac`` (each with and without
-  agent ids, over ``--scale-deep-seeds``); ``experiments/scale_table.py`` tabulates them. ``--scale-budget E``
+  agent ids, over ``--scale-deep-seeds``); ``experiments/reproduce/scale_table.py`` tabulates them. ``--scale-budget E``
   gives every learner of the N = 10 parts E episodes (and its exploration schedule E), as the
   N = 20 parts give 1000: the same budget for the deep learners and IQL where 5000 episodes of
   the deep ones do not fit; ``--scale-interference`` runs one setting of the two.
@@ -106,7 +106,7 @@ SCALE_STATIC = ["random", "kmeans", "static_ra_qagc", "static_best", "static_bes
 SCALE_TRACKER = ["+experiment=tracker", "++algo.horizon=1"]
 # the shared-network learners with and without agent ids (at scale their greedy UAVs stack up without)
 SCALE_LEARNERS = {"iql": ["ra_qagc", "gc_kmeans"], "vdn": ["vdn", "vdn_id"], "gnn_ac": ["igcvis", "igcvis_id"]}
-SCALE_REFUSED = ["jutap"]  # the joint DQN: D^N actions (experiments/scale_table.py prints its one-line refusal)
+SCALE_REFUSED = ["jutap"]  # the joint DQN: D^N actions (experiments/reproduce/scale_table.py prints its one-line refusal)
 SMOKE = ["train.episodes=40", "train.num_envs=20", "graph.i_max=200", "eval.fading_draws=8", "logger.figures=false"]
 
 
@@ -131,7 +131,7 @@ def parts(args) -> dict[str, list[str]]:
         "deep": [f"+experiment={args.deep_schemes}", f"seed={seeds(args.deep_seeds)}", f"scenario.seed={seeds(args.deep_scenario_seeds)}"],
         "deep_ra_qagc": ["+experiment=igcvis_ra_qagc", f"seed={seeds(args.ablation_seeds)}", "scenario.seed=0"],
         # one policy for any layout: trained on a fresh layout every episode, scored zero-shot on the
-        # deep part's scenarios (experiments/generalist.py compares it with per-layout training)
+        # deep part's scenarios (experiments/studies/generalist.py compares it with per-layout training)
         "generalist": ["+experiment=igcvis_generalist", f"seed={seeds(args.deep_seeds)}", f"eval.scenario_seeds=[{seeds(args.deep_scenario_seeds)}]"],
         # the same two with the coverage link feature (which users the other UAVs serve), each
         # against the other: per-layout igcvis on the deep part's scenarios, and the generalist
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
         ["main", "yardsticks", "deep", "generalist", "deep_coverage", "generalist_coverage", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, *ROBUST_YARDSTICKS, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
          *(f"{size}_{kind}" for size in SCALE for kind in ["static", "tracker", *SCALE_LEARNERS])]))
-    # the defaults follow the README's power table (experiments/power_table.py): with the measured
+    # the defaults follow the README's power table (experiments/studies/power_table.py): with the measured
     # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5
     # learning seeds find a 10 % difference in 85 % of simulated comparisons (10 x 3: 32 %)
     p.add_argument("--seeds", type=count, default=5, help="learning seeds of the main part")

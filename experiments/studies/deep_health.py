@@ -1,6 +1,6 @@
 """Did any deep run collapse? Each run's training throughput against its first batch's.
 
-    python experiments/deep_health.py DIR [DIR ...]
+    python experiments/studies/deep_health.py DIR [DIR ...]
 
 For every job under the dirs (a folder with ``results.json`` and ``tb/``), reads the
 TensorBoard scalar ``train/total_mbps`` (the mean total throughput of each training

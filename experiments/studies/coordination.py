@@ -1,8 +1,8 @@
 """How well tabular learners coordinate: greedy utility against the exhaustive best static deployment.
 
-    python experiments/coordination.py --scenario small            # K=30, M=20, 300 episodes, mean channel
-    python experiments/coordination.py --scenario paper            # Table 1, RA-QAGC graph, 5000 episodes, fading
-    python experiments/coordination.py --scenario small --variants iql,iql_difference --seeds 5 --scenario-seeds 8
+    python experiments/studies/coordination.py --scenario small            # K=30, M=20, 300 episodes, mean channel
+    python experiments/studies/coordination.py --scenario paper            # Table 1, RA-QAGC graph, 5000 episodes, fading
+    python experiments/studies/coordination.py --scenario small --variants iql,iql_difference --seeds 5 --scenario-seeds 8
 
 For every scenario seed the exhaustive best static deployment over all waypoint
 N-subsets of the graph is the yardstick (mean channel). Each variant is trained with

@@ -1,7 +1,7 @@
 """Single-process against multi-process collection for the deep learners, on this machine's cores.
 
-    python experiments/bench_collector.py                  # igcvis on the paper scenario, 2 workers
-    python experiments/bench_collector.py --workers 4 --preset scale
+    python experiments/bench/bench_collector.py                  # igcvis on the paper scenario, 2 workers
+    python experiments/bench/bench_collector.py --workers 4 --preset scale
 
 Collects ``--batches`` full training batches (B = 20 episodes x 50 slots, what one ``gnn_ac``
 update learns from) with the exploring policy, through TorchRL's ``Collector`` (one process,

@@ -1,6 +1,6 @@
 """Does a trained policy read the users' priority tier? Score it again with the tier hidden.
 
-    python experiments/ablate_tier.py RUN_DIR [RUN_DIR ...] [--scenario-seeds 0,1,2,3,4]
+    python experiments/studies/ablate_tier.py RUN_DIR [RUN_DIR ...] [--scenario-seeds 0,1,2,3,4]
 
 For every finished run (a folder of ``python -m rl_uav.train`` with its checkpoint) of a
 learner that observes the users (``gnn_ac``; the ``"users"`` observation holds x / area,
@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -52,8 +51,7 @@ class HiddenTiers(TensorDictModuleBase):
 
 def load_run(run: Path):
     """(task, learner, eval config, seed) of a finished run, its learner loaded from the checkpoint."""
-    sys.path.insert(0, str(Path(__file__).resolve().parent))  # the sibling script, also when loaded by path
-    from diagnose_gnn_ac import rebuild_run
+    from rl_uav.experiment.rebuild import rebuild_run
     from rl_uav.experiment.checkpoints import load_checkpoint
     from rl_uav.experiment.cli import typed
 
