@@ -1,0 +1,49 @@
+site_name: rl_uav
+site_description: Trajectory learning for multi-UAV aerial base stations in interference-limited uplink networks (RA-QAGC and its baselines), in PyTorch and TorchRL
+repo_name: rl_uav
+docs_dir: docs
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.indexes
+    - content.code.copy
+    - search.highlight
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.details
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    unrecognized_links: warn
+nav:
+  - Home: index.md
+  - Getting started: getting_started.md
+  - Concepts:
+      - concepts/index.md
+      - The model: concepts/model.md
+      - Condensation (stage 1): concepts/condensation.md
+      - The environment: concepts/environment.md
+      - Learners: concepts/learners.md
+      - Planners and yardsticks: concepts/planners.md
+      - Comparing runs: concepts/reporting.md
+  - Reference:
+      - Configuration: reference/configuration.md
+      - Experiments and results: reference/experiments.md
+      - Generated tables: reference/generated.md
+  - Findings:
+      - findings/index.md
+      - The paper comparison: findings/paper_comparison.md
+      - Moving users: findings/mobility.md
+      - Deep learners: findings/deep_learners.md
+      - One policy for any layout: findings/generalist.md
+      - At scale: findings/scale.md
