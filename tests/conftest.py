@@ -12,6 +12,43 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
+# The slow tier (`python -m pytest -m slow`; the default run deselects it): long end-to-end
+# runs, the learning and probe studies, and the repeats of a check the default tier already
+# makes once (another seed, algorithm or launcher). Each entry is a test's name, or its name
+# with one parametrisation's id; the default tier keeps at least one case of every test
+# family, so it still covers every module. One list, so the tiers are read in one place.
+SLOW = (
+    "test_wheel_in_a_fresh_venv_runs_from_an_empty_folder",  # builds a wheel and a venv
+    "test_dqn_learns_beyond_a_random_policy_on_a_tiny_scenario[1]",
+    "test_dqn_learns_beyond_a_random_policy_on_a_tiny_scenario[2]",
+    "test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario[1]",
+    "test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario[2]",
+    "test_single_uav_iql_ends_on_the_best_waypoint[1]",
+    "test_single_uav_iql_ends_on_the_best_waypoint[2]",
+    "test_the_target_actor_learns_the_teachers_targets",
+    "test_the_deployment_actor_learns_the_teachers_deployment",
+    "test_resume_after_a_stop_equals_an_uninterrupted_run[vdn_resample]",
+    "test_resume_after_a_stop_equals_an_uninterrupted_run[gnn_ac_teacher]",
+    "test_resume_after_a_stop_equals_an_uninterrupted_run[gnn_ac_target]",
+    "test_resume_after_a_stop_equals_an_uninterrupted_run[gnn_ac_map]",
+    "test_resume_after_a_stop_equals_an_uninterrupted_run[gnn_ac_deployment]",
+    "test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted[iql_moving]",
+    "test_sigkill_after_a_checkpoint_then_resume_equals_uninterrupted[vdn]",
+    "test_signal_stops_at_an_episode_boundary_and_resume_equals_uninterrupted[15-143]",
+    "test_two_schemes_by_two_seeds_under_a_launcher_end_with_a_report[slurm_local]",
+    "test_a_part_that_sets_algo_keys_over_several_schemes_runs[scale20_iql]",
+    "test_yardsticks_run_as_named_schemes_and_report_beside_the_learners",
+    "test_the_cloning_probe_lowers_the_teachers_cross_entropy_on_its_training_states",
+    "test_the_deployment_probe_learns_the_teachers_deployments_and_flies_them",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    slow = set(SLOW)
+    for item in items:
+        if item.name in slow or item.originalname in slow:
+            item.add_marker(pytest.mark.slow)
+
 
 def cli_env() -> dict[str, str]:
     """The environment of a CLI run in the tests: Hydra's one-line errors, no warnings."""

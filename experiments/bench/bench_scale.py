@@ -32,7 +32,7 @@ from rl_uav.experiment.training import Task
 from rl_uav.learners import LEARNERS
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario, rayleigh_fading, uplink_rates
 
-from bench_channel import rate_per_s  # run as a script: experiments/ is on sys.path
+from bench_channel import rate_per_s  # a sibling script: run as a script, its own folder is importable
 
 BASE = {"K": 100, "N": 3, "M": 100}
 SIZES = {"K": [100, 1000, 10000], "N": [3, 10, 30], "M": [100, 500, 2000]}  # the scale preset and beyond

@@ -1,0 +1,178 @@
+"""The documentation: generated tables current, the reference complete, the README a front door."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from rl_uav.reporting import docs
+from tests.conftest import ROOT
+
+RESULTS = ROOT / "experiments" / "results"
+
+
+def test_every_generated_region_of_the_readme_and_the_docs_is_current():
+    # the regeneration test: every table is rewritten from its committed record, and none may differ
+    used = docs.regions(ROOT)
+    assert {"paper10-headline", "config-reference", "leaderboard"} <= set(used)
+    assert ROOT / "README.md" in used["paper10-headline"]
+    stale = docs.stale_regions(ROOT)
+    assert not stale, f"out of date (run python -m rl_uav.reporting.docs tables): {sorted(str(p.relative_to(ROOT)) for p in stale)}"
+
+
+def test_every_generator_is_used_and_reads_a_record_that_is_committed():
+    used = docs.regions(ROOT)
+    assert set(docs.GENERATORS) == set(used), "a generator no page uses, or a region with no generator"
+    for name, gen in docs.GENERATORS.items():
+        source = getattr(gen, "source", lambda: "")()
+        if source.startswith("experiments/"):
+            assert (ROOT / source).is_file(), f"{name}: {source} is not committed"
+
+
+def copy_tree(tmp_path, folders=("paper10",)):
+    """A project root in tmp_path: the given committed reports, and a page of one region each."""
+    for folder in folders:
+        shutil.copytree(RESULTS / folder, tmp_path / "experiments" / "results" / folder)
+    (tmp_path / "docs").mkdir()
+    page = tmp_path / "docs" / "page.md"
+    page.write_text("# A page\n\n<!-- generated:paper10-headline -->\nstale text\n<!-- /generated -->\n\nafter\n")
+    return page
+
+
+def test_a_changed_record_changes_its_table_and_the_check_finds_the_stale_page(tmp_path, capsys):
+    page = copy_tree(tmp_path)
+    assert docs.main(["--root", str(tmp_path), "tables", "--check"]) == 1  # "stale text" is not the table
+    assert "out of date: docs/page.md" in capsys.readouterr().out
+    assert docs.main(["--root", str(tmp_path), "tables"]) == 0
+    text = page.read_text()
+    assert "stale text" not in text and text.endswith("<!-- /generated -->\n\nafter\n")
+    row = next(line for line in text.splitlines() if line.startswith("| RA-QAGC |"))
+    assert docs.main(["--root", str(tmp_path), "tables", "--check"]) == 0  # now current
+    # the IQM of RA-QAGC's time-averaged total, edited in the record, reaches the page
+    csv = tmp_path / "experiments" / "results" / "paper10" / "results.csv"
+    lines = csv.read_text().splitlines()
+    i = next(k for k, line in enumerate(lines) if line.startswith("ra_qagc,RA-QAGC,,time_avg.total_mbps,"))
+    cells = lines[i].split(",")
+    cells[6] = "12.3456"
+    lines[i] = ",".join(cells)
+    csv.write_text("\n".join(lines) + "\n")
+    assert docs.main(["--root", str(tmp_path), "tables", "--check"]) == 1
+    docs.main(["--root", str(tmp_path), "tables"])
+    new_row = next(line for line in page.read_text().splitlines() if line.startswith("| RA-QAGC |"))
+    assert new_row != row and "| 12.35 [" in new_row
+
+
+def test_a_region_without_a_generator_or_a_record_is_one_line_and_exit_2(tmp_path, capsys):
+    page = copy_tree(tmp_path)
+    page.write_text("<!-- generated:no_such_table -->\n<!-- /generated -->\n")
+    assert docs.main(["--root", str(tmp_path), "tables"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: docs/page.md: generated region 'no_such_table' has no generator") and err.count("\n") == 1
+    page.write_text("<!-- generated:deep-alpha -->\n<!-- /generated -->\n")  # its report is not in this root
+    assert docs.main(["--root", str(tmp_path), "tables"]) == 2
+    assert "experiments/results/deep_alpha/results.md: no such committed report" in capsys.readouterr().err
+
+
+def test_a_region_inside_a_code_block_is_an_example_and_left_alone(tmp_path):
+    page = copy_tree(tmp_path)
+    example = "```markdown\n<!-- generated:NAME -->\nwritten by NAME\n<!-- /generated -->\n```\n"
+    page.write_text(example)
+    assert docs.fill(example, tmp_path) == example and docs.stale_regions(tmp_path) == {}
+
+
+def test_the_configuration_reference_has_every_field_of_every_schema_with_its_comment():
+    from rl_uav.experiment.configs import SCHEMAS, EvalConfig
+    from rl_uav.learners import LEARNERS
+    from rl_uav.planners import PLANNERS
+
+    text = docs.config_reference(ROOT)
+    for group, cls in SCHEMAS.items():
+        section = text.split(f"### `{group}`", 1)[1].split("\n### ", 1)[0]
+        for f in dataclasses.fields(cls):
+            assert f"| `{f.name}` |" in section, f"{group}.{f.name} missing"
+    for name, algo in {**LEARNERS, **PLANNERS}.items():
+        section = text.split(f"#### `algo={name}`", 1)[1].split("\n#### ", 1)[0]
+        assert all(f"| `{f.name}` |" in section for f in dataclasses.fields(algo.config_class)), name
+    # a default and the code's own comments, the one at the end of the line and the block above
+    assert "| `fading_draws` | `int` | `32` | greedy rollouts (one fading draw each) |" in text
+    starts = docs.field_comments(EvalConfig)["starts"]
+    assert starts.startswith("distinct start deployments, drawn from start_seed") and "averages over 8" in starts
+    assert "`paper_mobile`" in text.split("### `scenario`", 1)[1].split("\n### ", 1)[0]  # the group's options in conf/
+
+
+def test_the_readme_is_a_front_door():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 250
+    assert "python3 -m venv .venv && . .venv/bin/activate && pip install torch==2.13.0 && pip install -e . && python -m rl_uav.train +algo=iql" in readme
+    assert "bash .ci/run" in readme and "python -m rl_uav.benchmark" in readme
+    for link in re.findall(r"\]\(((?:docs|experiments)/[^)#]+)", readme):
+        assert (ROOT / link).is_file(), f"README links to {link}, which does not exist"
+
+
+def pages():
+    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+def prose(text: str) -> str:
+    """A page without its generated regions and code blocks: what a person typed."""
+    text = docs.REGION.sub("", text)
+    return "".join(docs.FENCE.split(text)[::2])
+
+
+def test_no_page_points_to_tmp_or_to_the_shared_folder():
+    for page in pages():
+        text = page.read_text()
+        assert "/tmp/" not in text and "/work/shared" not in text and "../shared" not in text, page
+
+
+@pytest.mark.parametrize("page", ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs" / "findings").glob("*.md"))])
+def test_no_typed_table_of_result_figures(page):
+    # a table row a person typed holds no decimal figure: results come from the generators
+    typed = [line for line in prose((ROOT / page).read_text()).splitlines()
+             if line.startswith("|") and re.search(r"(?<![\w.])\d+\.\d+(?![\w.])", line)]
+    assert not typed, typed
+
+
+def test_every_committed_result_folder_has_its_reproduce_script_and_a_findings_page():
+    findings = "".join(p.read_text() for p in (ROOT / "docs").rglob("*.md"))
+    folders = sorted(p.name for p in RESULTS.iterdir() if p.is_dir())
+    assert folders
+    for name in folders:
+        script = ROOT / "experiments" / "reproduce" / f"{name}.sh"
+        assert script.is_file(), f"experiments/results/{name}/ has no experiments/reproduce/{name}.sh"
+        assert f"experiments/results/{name}" in script.read_text()
+        assert subprocess.run(["bash", "-n", str(script)]).returncode == 0
+        assert f"experiments/results/{name}/" in findings or f"{name}.sh" in findings, f"no page reads experiments/results/{name}/"
+
+
+def test_experiment_scripts_share_code_through_the_package_not_sys_path():
+    scripts = sorted((ROOT / "experiments").rglob("*.py"))
+    assert {p.parent.name for p in scripts} == {"reproduce", "bench", "studies"}
+    for script in scripts:
+        assert "sys.path" not in script.read_text(), script
+
+
+def test_rebuild_run_composes_a_job_from_its_overrides(tmp_path):
+    from rl_uav.experiment.rebuild import rebuild_run
+    from rl_uav.learners import IQL
+
+    (tmp_path / ".hydra").mkdir()
+    (tmp_path / ".hydra" / "overrides.yaml").write_text(
+        "- +algo=iql\n- scenario.num_users=20\n- scenario.horizon=4\n- graph=grid\n- graph.cache_dir=null\n- seed=3\n")
+    cfg, task, learner = rebuild_run(tmp_path)
+    assert isinstance(learner, IQL) and int(cfg.seed) == 3
+    assert task.scenario.cfg.num_users == 20 and task.scenario.cfg.horizon == 4
+
+
+def test_the_site_builds_strict(tmp_path):
+    pytest.importorskip("mkdocs")
+    pytest.importorskip("material")
+    out = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                         cwd=ROOT, capture_output=True, text=True, env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin"})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert (tmp_path / "site" / "reference" / "configuration" / "index.html").is_file()
