@@ -341,8 +341,9 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "paper10-yardsticks": ReportSection("paper10", "Against the yardsticks", columns=("scheme", "runs", "of static_best", "of tracker")),
     "paper10-robustness": ResultsTable("paper10", THROUGHPUT, settings=ROBUST, schemes=PAPER_SCHEMES),
     "paper10-cost": ResultsTable("paper10", COST, interval=False,
-                                 note="Wall time of the training loop with two jobs on a 2-core CPU (torch 2.13.0), the "
-                                      "machine of `experiments/reproduce/paper10.sh`."),
+                                 note="The training loop's wall time, measured in the comparison's own jobs "
+                                      "(`experiments/reproduce/paper10.sh`, two jobs at a time) on the project's 2-core CPU "
+                                      "machine, torch 2.13.0: a measure of cost under that load, not of speed alone."),
     "paper-first": ResultsTable("paper", THROUGHPUT, schemes=None,
                                 note="The first comparison: 3 scenario seeds x 5 learning seeds, intervals resampling runs "
                                      "within fixed scenario seeds."),
