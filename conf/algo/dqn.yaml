@@ -9,7 +9,7 @@ name: dqn
 hidden: 256
 layers: 2
 dueling: true   # V(s) + A(s, a) - mean legal A
-lr: 2.5e-4    # swept: 2.5e-4, 5e-4, 1e-3 (README)
+lr: 2.5e-4    # swept: 2.5e-4, 5e-4, 1e-3 (docs/findings/deep_learners.md)
 gamma: 0.95
 n_step: 1                # rewards summed before bootstrapping with gamma^n (swept: 1, 3)
 batch_size: 512

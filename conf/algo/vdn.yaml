@@ -9,7 +9,7 @@ defaults:
 name: vdn
 hidden: 128
 layers: 2
-lr: 1.0e-3                # tuned: 1e-3 over 5e-4 on the held-out scenarios (README)
+lr: 1.0e-3                # tuned: 1e-3 over 5e-4 on the held-out scenarios (docs/findings/deep_learners.md)
 gamma: 0.95
 n_step: 1                # rewards summed before bootstrapping with gamma^n (swept: 1, 3)
 batch_size: 256

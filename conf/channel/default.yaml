@@ -1,4 +1,4 @@
-# Paper Table 1 channel; alpha_ol, the LoS pair and the weights are our defaults (README: Interpretations).
+# Paper Table 1 channel; alpha_ol, the LoS pair and the weights are our defaults (docs/concepts/model.md: Interpretations).
 defaults:
   - schema
   - _self_

@@ -1,7 +1,7 @@
 # Crowds that migrate between venues (a match day): each of Table 1's three hotspot crowds dwells at
 # its venue, walks at 1.4 m/s to a second venue venue_distance_m away (a stadium, a transit hub), dwells,
 # and walks back, once per cycle of 50 slots x 30 s (25 min). UAVs cruise at 5 m/s: one hop is still
-# 150 m. Users outside hotspots stay put. The distance was chosen from the measured table in the README.
+# 150 m. Users outside hotspots stay put. The distance was chosen from the yardsticks' table of experiments/studies/mobility_table.py.
 defaults:
   - paper
   - _self_

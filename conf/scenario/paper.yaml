@@ -1,5 +1,5 @@
 # Paper Table 1 (RA-QAGC): 1 km^2, 3 UAVs at 100 m, 100 users, 30 % priority,
-# high-density hotspots. v_max, dt and T are not in the paper: our defaults (README: Interpretations).
+# high-density hotspots. v_max, dt and T are not in the paper: our defaults (docs/concepts/model.md: Interpretations).
 defaults:
   - schema
   - _self_

@@ -85,7 +85,7 @@ TABULAR = ["ra_qagc", "gc_kmeans", "gc_snrp", "iql_grid"]
 STATIC = ["kmeans", "random", "static_ra_qagc"]
 # the fleet at scale (conf/preset/): N = 10 (K = 1000) and N = 20 (K = 2000), each under co_channel
 # and inter_cell. N = 20 trains 1000 episodes (every learner's exploration schedule shortened to
-# match): 5000 would cost every learner about five times its N = 10 run (README: at scale)
+# match): 5000 would cost every learner about five times its N = 10 run (docs/findings/scale.md)
 SCALE = {"scale": {"co_channel": "scale", "inter_cell": "scale_inter_cell"},
          "scale20": {"co_channel": "scale20", "inter_cell": "scale20_inter_cell"}}
 SCALE_BUDGET = {"scale": [], "scale20": ["train.episodes=1000"]}
@@ -197,7 +197,7 @@ def main(argv=None) -> int:
     p.add_argument("--parts", nargs="*", default=None, help="default: all of " + ", ".join(
         ["main", "yardsticks", "deep", "generalist", "deep_coverage", "generalist_coverage", "deep_ra_qagc", *ROBUST, *ROBUST_DEEP, *ROBUST_YARDSTICKS, "mobility_yardsticks", "mobility_static", "mobility_tabular", "mobility_deep",
          *(f"{size}_{kind}" for size in SCALE for kind in ["static", "tracker", *SCALE_LEARNERS])]))
-    # the defaults follow the README's power table (experiments/studies/power_table.py): with the measured
+    # the defaults follow the power table (experiments/studies/power_table.py; docs/findings/paper_comparison.md): with the measured
     # run-to-run and scheme-by-scenario spreads of the paper's learners, 20 scenario seeds x 5
     # learning seeds find a 10 % difference in 85 % of simulated comparisons (10 x 3: 32 %)
     p.add_argument("--seeds", type=count, default=5, help="learning seeds of the main part")

@@ -1,6 +1,6 @@
 """How much movement can gain: the yardsticks on mobility settings, side by side.
 
-    python experiments/studies/mobility_table.py                        # the README's table
+    python experiments/studies/mobility_table.py                        # the yardsticks' table
     python experiments/studies/mobility_table.py --seeds 0 1 2 --horizons 1 10 50 --graph ra_qagc
     python experiments/studies/mobility_table.py --only migration_500
 

@@ -29,7 +29,7 @@ CONDENSER_VERSION = 3
 
 @dataclass
 class GraphConfig:
-    """Stage-1 settings; defaults are the paper's Algorithm 1 (README: Interpretations)."""
+    """Stage-1 settings; defaults are the paper's Algorithm 1 (docs/concepts/model.md: Interpretations)."""
 
     name: str = "ra_qagc"
     n0: int = 1000

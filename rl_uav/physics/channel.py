@@ -37,7 +37,7 @@ LOS_PRESETS: dict[str, tuple[float, float]] = {
 
 @dataclass
 class ChannelConfig:
-    """Channel and utility parameters (paper Table 1; the defaults where it is silent: README, Interpretations)."""
+    """Channel and utility parameters (paper Table 1; the defaults where it is silent: docs/concepts/model.md, Interpretations)."""
 
     carrier_ghz: float = 2.0
     bandwidth_mhz: float = 20.0
