@@ -264,13 +264,40 @@ def options(root: Path, group: str) -> list[str]:
     return sorted(p.stem for p in folder.glob("*.yaml")) if folder.is_dir() else []
 
 
-def schema_table(cls: type) -> list[str]:
+def schema_table(cls: type, composed: dict | None = None) -> list[str]:
+    """A schema's fields; ``composed``: the values a run gets from the YAML that extends it, shown
+    where they differ from the schema's default (the YAML sets them)."""
     comments = field_comments(cls)
-    out = ["| field | type | default | meaning |", "|---|---|---|---|"]
+    out = ["| field | type | default | in a run | meaning |", "|---|---|---|---|---|"]
     for f in dataclasses.fields(cls):
         text = comments.get(f.name, "").replace("|", "\\|")
-        out.append(f"| `{f.name}` | {type_text(f)} | {default_text(f)} | {text} |")
+        default = default_text(f)
+        run = ""
+        if composed is not None and f.name in composed:
+            value = composed[f.name]
+            shown = "`null`" if value is None else f"`{json.dumps(value) if isinstance(value, (list, dict, str)) else value}`"
+            run = shown if shown != default else ""
+        out.append(f"| `{f.name}` | {type_text(f)} | {default} | {run} | {text} |")
     return out
+
+
+def composed_configs() -> tuple[dict, dict]:
+    """(group -> its values in ``python -m rl_uav.train``'s default composition, algo -> its values
+    under ``+algo=NAME``), as plain containers."""
+    from hydra import compose, initialize_config_module
+    from omegaconf import OmegaConf
+
+    from rl_uav.experiment.configs import SCHEMAS, register
+    from rl_uav.learners import LEARNERS
+    from rl_uav.planners import PLANNERS
+
+    register()
+    with initialize_config_module("rl_uav.conf", version_base="1.3"):
+        base = compose("train")
+        groups = {g: OmegaConf.to_container(base[g], resolve=False) for g in SCHEMAS if g in base}
+        algos = {name: OmegaConf.to_container(compose("train", [f"+algo={name}"]).algo, resolve=False)
+                 for name in {**LEARNERS, **PLANNERS}}
+    return groups, algos
 
 
 def config_reference(root: Path = ROOT) -> str:
@@ -281,20 +308,22 @@ def config_reference(root: Path = ROOT) -> str:
     from rl_uav.learners import LEARNERS
     from rl_uav.planners import PLANNERS
 
-    out = []
+    groups, algos = composed_configs()
+    out = ["*default* is the schema's; *in a run* is the value `python -m rl_uav.train` composes "
+           "(`conf/train.yaml`'s default options, or `+algo=NAME`'s YAML) where it differs.", ""]
     for group, cls in SCHEMAS.items():
         out += [f"### `{group}`", "", _doc(cls), ""]
         names = options(root, group)
         if names:
             out += ["Options (`conf/" + group + "/`): " + ", ".join(f"`{n}`" for n in names) + ".", ""]
-        out += schema_table(cls) + [""]
+        out += schema_table(cls, groups.get(group)) + [""]
     out += ["### `algo`", "",
             "Chosen with `+algo=NAME` (or through `+experiment=`); each algorithm has a schema of its own, "
             "stored as `algo/NAME_schema`.", ""]
     for name, algo in {**LEARNERS, **PLANNERS}.items():
         kind = "learner" if name in LEARNERS else "planner (a yardstick: it reads the model)"
         out += [f"#### `algo={name}`", "", f"A {kind}: `{algo.__module__}.{algo.__name__}`. {_doc(algo.config_class)}", ""]
-        out += schema_table(algo.config_class) + [""]
+        out += schema_table(algo.config_class, algos.get(name)) + [""]
     experiments = options(root, "experiment")
     presets = options(root, "preset")
     out += ["### `experiment` and `preset`", "",
