@@ -99,7 +99,18 @@ def test_the_configuration_reference_has_every_field_of_every_schema_with_its_co
         section = text.split(f"#### `algo={name}`", 1)[1].split("\n#### ", 1)[0]
         assert all(f"| `{f.name}` |" in section for f in dataclasses.fields(algo.config_class)), name
     # a default and the code's own comments, the one at the end of the line and the block above
-    assert "| `fading_draws` | `int` | `32` | greedy rollouts (one fading draw each) |" in text
+    assert "| `fading_draws` | `int` | `32` |  | greedy rollouts (one fading draw each) |" in text
+    # where an algorithm's YAML sets another value than its schema, the reference shows what a run gets
+    import yaml
+    from rl_uav.learners import DQNConfig
+
+    dqn_yaml = yaml.safe_load((ROOT / "conf" / "algo" / "dqn.yaml").read_text())
+    differs = [k for k, v in dqn_yaml.items() if k in {f.name for f in dataclasses.fields(DQNConfig)} and v != getattr(DQNConfig(), k)]
+    assert differs, "conf/algo/dqn.yaml sets no value of its own"
+    dqn = text.split("#### `algo=dqn`", 1)[1].split("\n#### ", 1)[0]
+    for key in differs:
+        row = next(line for line in dqn.splitlines() if line.startswith(f"| `{key}` |"))
+        assert row.split("|")[4].strip() == f"`{dqn_yaml[key]}`", row
     starts = docs.field_comments(EvalConfig)["starts"]
     assert starts.startswith("distinct start deployments, drawn from start_seed") and "averages over 8" in starts
     assert "`paper_mobile`" in text.split("### `scenario`", 1)[1].split("\n### ", 1)[0]  # the group's options in conf/

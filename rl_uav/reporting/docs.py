@@ -23,6 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import functools
 import inspect
 import json
 import math
@@ -281,6 +282,7 @@ def schema_table(cls: type, composed: dict | None = None) -> list[str]:
     return out
 
 
+@functools.lru_cache(maxsize=1)  # one composition per process: the regeneration and the reference share it
 def composed_configs() -> tuple[dict, dict]:
     """(group -> its values in ``python -m rl_uav.train``'s default composition, algo -> its values
     under ``+algo=NAME``), as plain containers."""
