@@ -8,4 +8,5 @@ W="${1:-runs/paper}"
 export OMP_NUM_THREADS=1
 python experiments/reproduce/paper_comparison.py --out "$W" --parts main deep deep_ra_qagc robust_co_channel robust_alpha_0.8 robust_alpha_1.0 robust_prescreen_global \
     robust_chains_1 --seeds 5 --scenario-seeds 3 --deep-seeds 5 --deep-scenario-seeds 3 --robust-seeds 2 --robust-scenario-seeds 3 --jobs 2 --no-report
+# (the committed report also holds one RA-QAGC run on hotspot_cycle from a part that no longer exists)
 python -m rl_uav.report experiments/results/paper "$W"/main "$W"/deep "$W"/deep_ra_qagc "$W"/robust_*
