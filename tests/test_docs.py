@@ -187,3 +187,15 @@ def test_the_site_builds_strict(tmp_path):
                          cwd=ROOT, capture_output=True, text=True, env={"NO_MKDOCS_2_WARNING": "1", "PATH": "/usr/bin:/bin"})
     assert out.returncode == 0, out.stderr[-2000:]
     assert (tmp_path / "site" / "reference" / "configuration" / "index.html").is_file()
+
+
+def test_every_slow_entry_names_a_test_that_exists():
+    # the slow tier is one list (tests/conftest.py); a renamed or deleted test must leave it too
+    import ast
+
+    from tests.conftest import SLOW
+
+    defined = {node.name for path in (ROOT / "tests").glob("test_*.py") for node in ast.walk(ast.parse(path.read_text()))
+               if isinstance(node, ast.FunctionDef) and node.name.startswith("test_")}
+    assert not [s for s in SLOW if s.split("[")[0] not in defined]
+    assert len(set(SLOW)) == len(SLOW)
