@@ -199,3 +199,29 @@ def test_every_slow_entry_names_a_test_that_exists():
                if isinstance(node, ast.FunctionDef) and node.name.startswith("test_")}
     assert not [s for s in SLOW if s.split("[")[0] not in defined]
     assert len(set(SLOW)) == len(SLOW)
+
+
+def test_every_reproduce_script_asks_the_comparison_for_parts_it_has(monkeypatch, tmp_path):
+    # the scripts' paper_comparison.py calls parse and name real parts (run_part is stubbed: nothing trains)
+    import importlib.util
+    import shlex
+
+    spec = importlib.util.spec_from_file_location("paper_comparison", ROOT / "experiments" / "reproduce" / "paper_comparison.py")
+    pc = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(pc)
+    asked = []
+    monkeypatch.setattr(pc, "run_part", lambda name, overrides, args: asked.append(name) or 0)
+    monkeypatch.chdir(tmp_path)  # the scripts' scratch folders are relative: none lands in the checkout
+    calls = 0
+    for script in sorted((ROOT / "experiments" / "reproduce").glob("*.sh")):
+        for line in script.read_text().replace("\\\n", " ").splitlines():
+            if "paper_comparison.py" not in line or line.lstrip().startswith("#"):
+                continue
+            argv = shlex.split(line.split("paper_comparison.py", 1)[1].replace("$scheme", "igcvis"))
+            asked.clear()
+            assert pc.main([*argv, "--no-report"]) == 0, (script.name, argv)
+            parts = argv[argv.index("--parts") + 1:]
+            parts = parts[:next((i for i, a in enumerate(parts) if a.startswith("--")), len(parts))]
+            assert sorted(asked) == sorted(parts), (script.name, parts, asked)
+            calls += 1
+    assert calls >= 10
