@@ -225,3 +225,10 @@ def test_every_reproduce_script_asks_the_comparison_for_parts_it_has(monkeypatch
             assert sorted(asked) == sorted(parts), (script.name, parts, asked)
             calls += 1
     assert calls >= 10
+
+
+@pytest.mark.parametrize("page", sorted(p.name for p in (ROOT / "docs" / "findings").glob("*.md") if p.name != "index.md"))
+def test_a_findings_page_states_its_question_protocol_answer_and_limits(page):
+    headings = [line for line in (ROOT / "docs" / "findings" / page).read_text().splitlines() if line.startswith("## ")]
+    assert [h for h in headings if h in ("## Question", "## Protocol", "## Answer", "## Limits")] == \
+        ["## Question", "## Protocol", "## Answer", "## Limits"], headings
