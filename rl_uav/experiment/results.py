@@ -17,10 +17,47 @@ def write_json_atomic(path: Path, obj) -> None:
     atomic_write(path, lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2, allow_nan=False)))
 
 
+#: the format of results.json (and of a report's archive records): 1 had no ``setting_sha256``
+#: and no ``record_version``; 2 adds both (every key of 1 kept)
+RECORD_VERSION = 2
+
+#: bookkeeping that changes no result: how a run is resumed and shown, where it logs and caches
+BOOKKEEPING = ("train.resume", "train.progress", "logger", "graph.cache_dir", "hydra")
+#: the seeds a setting is run over: a job is its setting plus these
+SEED_KEYS = ("seed", "scenario.seed")
+
+
 def config_sha256(cfg: DictConfig) -> str:
     """The whole resolved configuration but its bookkeeping (resume, progress bar): same hash, same job."""
     resolved = OmegaConf.to_container(cfg, resolve=True)
     resolved["train"] = {k: v for k, v in resolved["train"].items() if k not in ("resume", "progress")}
+    return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def _drop(tree: dict, dotted: str) -> None:
+    *parents, leaf = dotted.split(".")
+    for p in parents:
+        tree = tree.get(p)
+        if not isinstance(tree, dict):
+            return
+    tree.pop(leaf, None)
+
+
+def setting_sha256(cfg) -> str:
+    """The hash of a job's *setting*: its resolved configuration without the seeds
+    (``SEED_KEYS``) and the bookkeeping (``BOOKKEEPING``), so the jobs of one setting over
+    any seeds share it. ``cfg`` is a DictConfig or the dict of a ``.hydra/config.yaml``
+    (unresolved: interpolations kept); a value that only follows a seed (``graph.seed:
+    ${seed}``) is set from a placeholder, the same for every seed, so it splits nothing."""
+    tree = OmegaConf.to_container(cfg, resolve=False) if isinstance(cfg, DictConfig) else json.loads(json.dumps(cfg))
+    tree.pop("hydra", None)
+    if "seed" in tree:
+        tree["seed"] = "<seed>"
+    if isinstance(tree.get("scenario"), dict) and "seed" in tree["scenario"]:
+        tree["scenario"]["seed"] = "<scenario.seed>"
+    resolved = OmegaConf.to_container(OmegaConf.create(tree), resolve=True)
+    for key in (*SEED_KEYS, *BOOKKEEPING):
+        _drop(resolved, key)
     return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()
 
 

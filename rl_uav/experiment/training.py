@@ -24,7 +24,7 @@ from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, load_checkpoi
 from rl_uav.experiment.configs import EvalConfig, LoggerConfig, TrainConfig
 from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.loop import train
-from rl_uav.experiment.results import check_finite_results, config_sha256, log_final, write_json_atomic
+from rl_uav.experiment.results import RECORD_VERSION, check_finite_results, config_sha256, log_final, setting_sha256, write_json_atomic
 from rl_uav.learners import EnvInfo, Learner
 from rl_uav.physics import ChannelConfig, Scenario, make_scenario
 
@@ -112,6 +112,8 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     results = {
         "scheme": scheme_of(cfg),
         "config_sha256": config_sha256(cfg),
+        "setting_sha256": setting_sha256(cfg),  # the job is this setting plus seed and scenario_seed
+        "record_version": RECORD_VERSION,
         "algo": cfg.algo.name,
         "graph": cfg.graph.name,
         "seed": seed,
