@@ -13,6 +13,14 @@ gets an interval spanning both outcomes, where resampling runs within fixed scen
 (rliable's stratified bootstrap) would report certainty. With one scenario the
 bootstrap resamples runs only; with one run in all there is no interval (NaN).
 
+The bounds are quantiles of the bootstrap replicates at a small tail (about 0.9 % at ten
+scenarios, see ``tail``), so their Monte Carlo error is large at a few thousand
+replicates. With a ``tolerance`` (the report gives 0.1 Mbps, 0.005 for fractions)
+replicates are added in vectorised chunks until the estimated Monte Carlo standard
+error of each bound, sqrt(a (1 - a) / R) / f(q_a) with the density f read off the
+replicates' own quantiles, is a quarter of the tolerance; the count used is returned
+(``interval_with_replicates``) and printed by the report.
+
 The probability of improvement P(X > Y) is the Mann-Whitney statistic on each task
 (ties count one half), averaged over the tasks both schemes ran on.
 """
@@ -24,7 +32,8 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.stats import norm, t, trim_mean
 
-REPS = 2000
+REPS = 50_000  # replicates of a fixed-size bootstrap, and the first chunk of an adaptive one
+MAX_REPS = 2_000_000  # an adaptive bootstrap stops here whatever its error
 SEED = 0  # the bootstrap is seeded: one set of runs always gives one report
 CUT = 0.25
 
@@ -65,12 +74,55 @@ def two_level_samples(strata: Sequence[np.ndarray], reps: int, rng: np.random.Ge
     return values.reshape(reps, len(strata) * n_max, *values.shape[3:])
 
 
-def iqm_interval(strata: Sequence[np.ndarray], reps: int = REPS, seed: int = SEED, level: float = 0.95) -> tuple:
-    """(IQM, low, high) of the runs in ``strata`` (a list of arrays ``[n_s, ...]``, one per
-    scenario seed); the interval is the two-level bootstrap's, NaN with a single run.
+def _equal_size_samples(strata: np.ndarray, reps: int, rng: np.random.Generator) -> np.ndarray:
+    """``two_level_samples`` for strata of one size ``[S, n, ...]``: no padding, no NaN."""
+    S, n = strata.shape[:2]
+    picked = rng.integers(0, S, size=(reps, S)) if S > 1 else np.zeros((reps, 1), int)
+    flat = picked[..., None] * n + rng.integers(0, n, size=(reps, S, n))
+    return strata.reshape(S * n, *strata.shape[2:])[flat.reshape(reps, S * n)]
 
-    Trailing dimensions (e.g. slots of a curve) are estimated independently, vectorised.
-    """
+
+def _iqm_replicates(strata: list[np.ndarray], reps: int, rng: np.random.Generator) -> np.ndarray:
+    """``[reps, ...]``: the IQM of each two-level bootstrap replicate."""
+    if len({len(s) for s in strata}) == 1:
+        x = np.sort(_equal_size_samples(np.stack(strata), reps, rng), axis=1)
+        n = x.shape[1]
+        cut = int(np.floor(CUT * n))
+        return x[:, cut:n - cut].mean(axis=1)
+    return _nan_iqm(two_level_samples(strata, reps, rng))
+
+
+def monte_carlo_error(boot: np.ndarray, a: float) -> np.ndarray:
+    """The standard error of the ``a`` and ``1 - a`` quantiles of ``boot`` (axis 0) as estimates
+    of the bootstrap distribution's: sqrt(a (1 - a) / R) / f(q), where 1 / f(q) is read as
+    (q(a + h) - q(a - h)) / 2h from the replicates themselves (h = a / 2). ``[2, ...]``."""
+    h = a / 2
+    q = np.quantile(boot, [a - h, a + h, 1 - a - h, 1 - a + h], axis=0)
+    spread = np.stack([q[1] - q[0], q[3] - q[2]]) / (2 * h)
+    return np.sqrt(a * (1 - a) / len(boot)) * spread
+
+
+def _adaptive(draw, reps: int, a: float, tolerance: float | None, max_reps: int, chunk: int) -> np.ndarray:
+    """Replicates from ``draw(n)`` in chunks: ``reps`` of them, then, with a ``tolerance``, as
+    many more as the Monte Carlo error of the bounds asks (a quarter of the tolerance), up to
+    ``max_reps``."""
+    parts = [draw(min(chunk, reps - done)) for done in range(0, reps, chunk)]
+    boot = np.concatenate(parts)
+    while tolerance is not None and len(boot) < max_reps:
+        err = float(np.nanmax(monte_carlo_error(boot, a)))
+        if not err > tolerance / 4:
+            break
+        want = min(max_reps, int(np.ceil(len(boot) * (err / (tolerance / 4)) ** 2 * 1.1)))
+        more = [draw(min(chunk, want - done)) for done in range(len(boot), want, chunk)]
+        boot = np.concatenate([boot, *more])
+    return boot
+
+
+def interval_with_replicates(strata: Sequence[np.ndarray], reps: int = REPS, seed: int = SEED, level: float = 0.95,
+                             tolerance: float | None = None, max_reps: int = MAX_REPS) -> tuple:
+    """(IQM, low, high, replicates): ``iqm_interval`` with the number of bootstrap replicates it
+    used (0 without an interval); with ``tolerance`` the bounds' Monte Carlo error is held to
+    a quarter of it (see the module's docstring)."""
     strata = [np.asarray(s, dtype=float) for s in strata if len(s)]
     if not strata:
         raise ValueError("iqm_interval: no runs")
@@ -78,11 +130,24 @@ def iqm_interval(strata: Sequence[np.ndarray], reps: int = REPS, seed: int = SEE
     point = iqm(pooled, axis=0)
     if len(pooled) == 1:
         nan = np.full_like(point, np.nan)
-        return point, nan, nan
-    boot = _nan_iqm(two_level_samples(strata, reps, np.random.default_rng(seed)))
+        return point, nan, nan, 0
+    rng = np.random.default_rng(seed)
+    per_rep = pooled.size * len(strata)  # values drawn per replicate (sizes unequal: padded to the largest)
+    chunk = max(1000, 20_000_000 // max(per_rep, 1))
     a = tail(level, len(strata))
+    boot = _adaptive(lambda n: _iqm_replicates(strata, n, rng), reps, a, tolerance, max_reps, chunk)
     low, high = np.quantile(boot, [a, 1 - a], axis=0)
-    return point, low, high
+    return point, low, high, len(boot)
+
+
+def iqm_interval(strata: Sequence[np.ndarray], reps: int = REPS, seed: int = SEED, level: float = 0.95,
+                 tolerance: float | None = None) -> tuple:
+    """(IQM, low, high) of the runs in ``strata`` (a list of arrays ``[n_s, ...]``, one per
+    scenario seed); the interval is the two-level bootstrap's, NaN with a single run.
+
+    Trailing dimensions (e.g. slots of a curve) are estimated independently, vectorised.
+    """
+    return interval_with_replicates(strata, reps, seed, level, tolerance)[:3]
 
 
 def tail(level: float, strata: int) -> float:
@@ -109,24 +174,55 @@ def per_task_improvement(x_tasks: dict, y_tasks: dict) -> dict:
             for t in sorted(set(x_tasks) & set(y_tasks))}
 
 
+def _padded(tasks: list, runs: dict) -> tuple[np.ndarray, np.ndarray]:
+    """``[S, n_max]`` runs of each task, NaN-padded, and ``[S]`` their counts."""
+    sizes = np.array([len(runs[t]) for t in tasks])
+    out = np.full((len(tasks), int(sizes.max())), np.nan)
+    for i, t in enumerate(tasks):  # a loop over scenario seeds (a handful), not runs
+        out[i, : sizes[i]] = np.asarray(runs[t], dtype=float)
+    return out, sizes
+
+
+def _improvement_replicates(x: np.ndarray, nx: np.ndarray, y: np.ndarray, ny: np.ndarray, reps: int,
+                            rng: np.random.Generator) -> np.ndarray:
+    """``[reps]``: the mean over drawn tasks of P(X > Y) on the runs drawn within each."""
+    S = len(nx)
+    picked = rng.integers(0, S, size=(reps, S)) if S > 1 else np.zeros((reps, 1), int)
+
+    def draw(padded, sizes):
+        n = sizes[picked]
+        idx = np.floor(rng.random((reps, S, padded.shape[1])) * n[..., None]).astype(int)
+        v = padded[picked[..., None], idx]
+        v[np.arange(padded.shape[1]) >= n[..., None]] = np.nan  # a NaN compares neither > nor ==: counts 0
+        return v, n
+
+    (bx, mx), (by, my) = draw(x, nx), draw(y, ny)
+    diff = bx[..., :, None] - by[..., None, :]
+    p = ((diff > 0) + 0.5 * (diff == 0)).sum((-2, -1)) / (mx * my)
+    return p.mean(axis=1)
+
+
 def probability_of_improvement(
-    x_tasks: dict, y_tasks: dict, reps: int = REPS, seed: int = SEED, level: float = 0.95
+    x_tasks: dict, y_tasks: dict, reps: int = REPS, seed: int = SEED, level: float = 0.95, tolerance: float | None = None
 ) -> tuple[float, float, float, int]:
     """(P(X > Y), low, high, tasks) over the tasks that both ``x_tasks`` and ``y_tasks`` hold
     (dicts task -> runs). The interval is the two-level bootstrap's: the shared tasks are
-    drawn with replacement, then each scheme's runs within each drawn task."""
+    drawn with replacement, then each scheme's runs within each drawn task (vectorised over
+    replicates and tasks); ``tolerance`` as in ``interval_with_replicates``."""
+    return improvement_with_replicates(x_tasks, y_tasks, reps, seed, level, tolerance)[:4]
+
+
+def improvement_with_replicates(x_tasks: dict, y_tasks: dict, reps: int = REPS, seed: int = SEED, level: float = 0.95,
+                                tolerance: float | None = None, max_reps: int = MAX_REPS) -> tuple:
+    """``probability_of_improvement`` and the number of replicates it used."""
     tasks = sorted(set(x_tasks) & set(y_tasks))
     if not tasks:
-        return float("nan"), float("nan"), float("nan"), 0
+        return float("nan"), float("nan"), float("nan"), 0, 0
+    point = float(np.mean([_improvement(np.asarray(x_tasks[t], float), np.asarray(y_tasks[t], float)) for t in tasks]))
     rng = np.random.default_rng(seed)
-    picked = rng.integers(0, len(tasks), size=(reps, len(tasks))) if len(tasks) > 1 else np.zeros((reps, 1), int)
-    point, boot = [], np.zeros((reps, len(tasks)))
-    for i, t in enumerate(tasks):  # per scenario seed: its runs resampled for every slot that drew it
-        x, y = np.asarray(x_tasks[t], dtype=float), np.asarray(y_tasks[t], dtype=float)
-        point.append(_improvement(x, y))
-        bx = x[rng.integers(0, len(x), size=(reps, len(tasks), len(x)))]
-        by = y[rng.integers(0, len(y), size=(reps, len(tasks), len(y)))]
-        boot = np.where(picked == i, _improvement(bx, by), boot)
+    (x, nx), (y, ny) = _padded(tasks, x_tasks), _padded(tasks, y_tasks)
+    chunk = max(1000, 20_000_000 // (len(tasks) * x.shape[1] * y.shape[1]))
     a = tail(level, len(tasks))
-    low, high = np.quantile(boot.mean(axis=1), [a, 1 - a])
-    return float(np.mean(point)), float(low), float(high), len(tasks)
+    boot = _adaptive(lambda n: _improvement_replicates(x, nx, y, ny, n, rng), reps, a, tolerance, max_reps, chunk)
+    low, high = np.quantile(boot, [a, 1 - a])
+    return point, float(low), float(high), len(tasks), len(boot)
