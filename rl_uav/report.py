@@ -63,9 +63,12 @@ def curve_points(job_dir: Path) -> list | None:
     return None if curve is None else [[int(a), float(b)] for a, b in zip(*curve)]
 
 
+FIGURE_REPS = 2000  # a band is drawn, not printed: a fixed bootstrap, whose Monte Carlo error a line width hides
+
+
 def _band(runs_by_task: dict[int, list[np.ndarray]]):
     """IQM and 95 % two-level interval per index of equal-length curves (tasks, then runs)."""
-    return iqm_interval([np.stack(v) for v in runs_by_task.values()])
+    return iqm_interval([np.stack(v) for v in runs_by_task.values()], reps=FIGURE_REPS)
 
 
 def _primary_setting(groups) -> str:
@@ -173,8 +176,12 @@ def main(argv=None) -> int:
     if out.is_file():
         print(f"error: {out}: the first argument is the folder the report goes to, not a file", file=sys.stderr)
         return 2
-    rows = summary_rows(runs)
-    text = markdown(runs, rows)
+    try:
+        rows = summary_rows(runs)
+        text = markdown(runs, rows)
+    except ResultsError as e:  # a row that would mix setting hashes
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     table = to_csv(rows)
     atomic_write(out / "results.csv", lambda tmp: Path(tmp).write_text(table))
     atomic_write(out / "results.md", lambda tmp: Path(tmp).write_text(text + "\n"))
@@ -190,7 +197,8 @@ def main(argv=None) -> int:
             writer.add_figure(f"report/{name}", fig, close=False)
             figures.save(fig, out / "figures" / f"{name}.png")
     print(text)
-    print(f"\nwrote {out / 'results.csv'}, {out / 'results.md'} and {len(made)} figures under {out / 'figures'}")
+    print(f"\njobs: {runs.summary()}")
+    print(f"wrote {out / 'results.csv'}, {out / 'results.md'} and {len(made)} figures under {out / 'figures'}")
     return 0
 
 

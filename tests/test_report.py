@@ -32,6 +32,46 @@ def results_of(scheme, seed, scenario_seed, total, moving=False):
     return r
 
 
+PAPER_CONFIG = {
+    "scenario": {"name": "paper", "area_m": 1000.0, "num_uavs": 3, "num_users": 100, "priority_ratio": 0.3, "layout": "hotspots",
+                 "mobility": "static", "horizon": 50, "users_csv": None, "seed": 0},
+    "channel": {"alpha_ol": 0.9, "interference": "inter_cell", "fading": "rayleigh", "bandwidth_mhz": 20.0, "carrier_ghz": 2.0,
+                "path_loss_exponent": 2.5, "w_pr": 4.0, "w_nr": 1.0, "sinr_th_db": -15.0, "association": "average"},
+    "train": {"episodes": 40, "resume": "auto", "progress": False}, "eval": {"policy": "greedy"},
+}
+
+
+def config_of(overrides, results):
+    """A job's .hydra/config.yaml as training would leave it: the paper's setting, the record's
+    scheme, algo, graph and seeds, and every dotted override (``channel.alpha_ol=0.8``) applied."""
+    import copy
+
+    cfg = copy.deepcopy(PAPER_CONFIG)
+    cfg.update(scheme=results.get("scheme"), seed=results.get("seed"), algo={"name": results.get("algo")}, graph={"name": results.get("graph")})
+    cfg["scenario"]["seed"] = results.get("scenario_seed")
+    for o in overrides:
+        key, _, value = o.lstrip("+~").partition("=")
+        if "." in key and key not in ("scenario.seed",):
+            node = cfg
+            *parents, leaf = key.split(".")
+            for part in parents:
+                node = node.setdefault(part, {})
+            node[leaf] = yaml.safe_load(value)
+    return cfg
+
+
+def with_config(overrides, results, config=None):
+    """(config, results carrying the hashes training gives that config)."""
+    from omegaconf import OmegaConf
+
+    from rl_uav.experiment.results import RECORD_VERSION, config_sha256, setting_sha256
+
+    config = config_of(overrides, results) if config is None else config
+    results = dict(results, config_sha256=config_sha256(OmegaConf.create(config)), setting_sha256=setting_sha256(config),
+                   record_version=RECORD_VERSION)
+    return config, results
+
+
 def make_multirun(root, jobs, expected_sweep, failed=(), curves=True):
     """A Hydra-like multirun: multirun.yaml with the sweep, one folder per job (.hydra/overrides.yaml, results.json)."""
     root.mkdir(parents=True)
@@ -41,6 +81,8 @@ def make_multirun(root, jobs, expected_sweep, failed=(), curves=True):
         d = root / str(i)
         (d / ".hydra").mkdir(parents=True)
         (d / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
+        config, res = with_config(overrides, res)
+        (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config))
         (d / "results.json").write_text(json.dumps(res))
         if curves:
             from torch.utils.tensorboard import SummaryWriter
@@ -117,8 +159,9 @@ def test_report_gives_the_known_iqm_keeps_swept_settings_apart_and_lists_failed_
     rows = {(r["scheme"], r["setting"], r["metric"]): r for r in summary_rows(runs)}
     ra = rows["ra_qagc", "channel.interference=co_channel", "time_avg.total_mbps"]
     assert ra["runs"] == 4 and ra["tasks"] == 2 and ra["iqm"] == pytest.approx(115.0)  # middle half of 100..130
-    assert ra["paper"] == 59.4 and ra["ci_low"] <= 115.0 <= ra["ci_high"]
+    assert ra["paper"] == "" and ra["ci_low"] <= 115.0 <= ra["ci_high"]  # co_channel is not the paper's setting
     assert rows["ra_qagc", "channel.interference=inter_cell", "time_avg.total_mbps"]["iqm"] == pytest.approx(65.0)
+    assert rows["ra_qagc", "channel.interference=inter_cell", "time_avg.total_mbps"]["paper"] == 59.4  # inter_cell is
     assert rows["random", "channel.interference=inter_cell", "time_avg.median_rate_priority_mbps"]["iqm"] == pytest.approx(25.0 / K)
     poi = {(r["setting"], r["y"], r["metric"]): r for r in improvement_rows(runs)}
     assert poi["channel.interference=inter_cell", "random", "time_avg.total_mbps"]["p"] == pytest.approx(1.0)
@@ -245,12 +288,14 @@ def test_a_grid_graph_scheme_absent_under_a_graph_setting_is_compared_through_it
 
 
 def job_folder(root, name, overrides, results, config=None):
-    """One job folder as Hydra leaves it: .hydra/overrides.yaml, .hydra/config.yaml, results.json."""
+    """One job folder as Hydra leaves it: .hydra/overrides.yaml, .hydra/config.yaml (``config``,
+    else made from the overrides, with the results carrying its hashes), results.json."""
     d = root / name
     (d / ".hydra").mkdir(parents=True)
     (d / ".hydra" / "overrides.yaml").write_text(yaml.safe_dump(overrides))
-    if config is not None:
-        (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config))
+    if config is None:
+        config, results = with_config(overrides, results)
+    (d / ".hydra" / "config.yaml").write_text(yaml.safe_dump(config))
     (d / "results.json").write_text(json.dumps(results))
     return d
 
@@ -260,12 +305,12 @@ def test_a_results_json_of_another_configuration_is_stale_and_left_out(tmp_path)
 
     from rl_uav.experiment.results import config_sha256
 
-    now = {"train": {"episodes": 40, "resume": "auto"}, "scenario": {"seed": 0}, "seed": 0}
-    before = {"train": {"episodes": 20, "resume": "auto"}, "scenario": {"seed": 0}, "seed": 0}
-    fresh = dict(results_of("ra_qagc", 0, 0, 60.0), config_sha256=config_sha256(OmegaConf.create(now)))
+    now = [{"train": {"episodes": 40, "resume": "auto"}, "scenario": {"seed": 0}, "seed": s} for s in (0, 1)]
+    before = {"train": {"episodes": 20, "resume": "auto"}, "scenario": {"seed": 0}, "seed": 1}
+    fresh = dict(results_of("ra_qagc", 0, 0, 60.0), config_sha256=config_sha256(OmegaConf.create(now[0])))
     old = dict(results_of("ra_qagc", 1, 0, 90.0), config_sha256=config_sha256(OmegaConf.create(before)))
-    job_folder(tmp_path, "0", ["+experiment=ra_qagc", "seed=0"], fresh, now)
-    job_folder(tmp_path, "1", ["+experiment=ra_qagc", "seed=1"], old, now)  # the rerun with `now` failed
+    job_folder(tmp_path, "0", ["+experiment=ra_qagc", "seed=0"], fresh, now[0])
+    job_folder(tmp_path, "1", ["+experiment=ra_qagc", "seed=1"], old, now[1])  # the rerun with `now` failed
     runs = collect_runs(tmp_path)
     assert [j.path.name for j in runs.finished] == ["0"]
     assert [(j.path.name, j.status) for j in runs.unfinished] == [("1", "stale")]

@@ -42,6 +42,28 @@ PAPER = {
     "jutap": {"total_mbps": 28.2, "priority_mbps": 8.4},
 }
 
+# the paper's own setting (Section V; conf/scenario/paper.yaml and the channel defaults): its
+# values are shown beside a row only when the row's runs are on it
+PAPER_SETTING = {
+    "scenario.name": "paper", "scenario.area_m": 1000.0, "scenario.num_uavs": 3, "scenario.num_users": 100,
+    "scenario.priority_ratio": 0.3, "scenario.layout": "hotspots", "scenario.mobility": "static", "scenario.horizon": 50,
+    "scenario.users_csv": None, "channel.alpha_ol": 0.9, "channel.interference": "inter_cell", "channel.fading": "rayleigh",
+    "channel.bandwidth_mhz": 20.0, "channel.carrier_ghz": 2.0, "channel.path_loss_exponent": 2.5, "channel.w_pr": 4.0,
+    "channel.w_nr": 1.0, "channel.sinr_th_db": -15.0, "channel.association": "average", "eval.policy": "greedy",
+}
+
+
+def is_paper_setting(config: dict) -> bool:
+    """Whether a job's config (a ``.hydra/config.yaml``) is on the paper's own setting."""
+    for dotted, want in PAPER_SETTING.items():
+        node = config
+        for part in dotted.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node != want:
+            return False
+    return True
+
+
 # the paper's pairwise conclusions (Section V): scheme a beats scheme b
 PAPER_CLAIMS = [("ra_qagc", "gc_kmeans"), ("gc_kmeans", "kmeans"), ("kmeans", "gc_snrp"), ("gc_snrp", "random"),
                 ("ra_qagc", "igcvis"), ("ra_qagc", "jutap")]

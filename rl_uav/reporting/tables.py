@@ -14,9 +14,15 @@ from collections import defaultdict
 
 import numpy as np
 
-from rl_uav.reporting.runs import RunSet
-from rl_uav.reporting.schemes import BEHAVIOUR, PAPER, PAPER_CLAIMS, SCHEMES, scheme_rank
-from rl_uav.reporting.stats import iqm_interval, per_task_improvement, probability_of_improvement
+from rl_uav.reporting.power import detectable_gap
+from rl_uav.reporting.runs import Job, ResultsError, RunSet
+from rl_uav.reporting.schemes import BEHAVIOUR, PAPER, PAPER_CLAIMS, SCHEMES, is_paper_setting, scheme_rank
+from rl_uav.reporting.stats import MAX_REPS, improvement_with_replicates, interval_with_replicates, per_task_improvement
+
+# the Monte Carlo error allowed in a bound (a quarter of it is the standard error aimed at):
+# 0.1 Mbps for rates, 0.005 for fractions and probabilities, 0.1 % of the value otherwise
+MBPS_TOLERANCE, FRACTION_TOLERANCE, RELATIVE_TOLERANCE = 0.1, 0.005, 0.001
+FIRST_REPS = 20_000  # the first chunk of every table's bootstrap
 
 # results.json paths (and three derived from the per-user rates and tiers)
 METRICS = [
@@ -74,14 +80,31 @@ def metric(results: dict, path: str) -> float:
         tier = rates[prio] if key == "median_rate_priority_mbps" else rates[~prio]
         return float(np.median(tier)) if len(tier) else math.nan
     value = results
-    for p in path.split("."):
-        value = value[p]
-    return float(value)
+    try:
+        for p in path.split("."):
+            value = value[p]
+        return float(value)
+    except (KeyError, TypeError, ValueError):
+        return math.nan  # a record without that metric (read_job has refused null and non-numbers)
 
 
-def paper_value(scheme: str, path: str):
+def paper_value(scheme: str, path: str, config: dict | None = None):
+    """The paper's value of a metric, "" unless the runs (their ``config``) are on the paper's own setting."""
+    from rl_uav.reporting.runs import _resolved
+
+    if config is not None and not is_paper_setting(_resolved(config)):
+        return ""
     key = path.partition(".")[2] or path
     return PAPER.get(scheme, {}).get(key, "")
+
+
+def tolerance(path: str, value: float) -> float:
+    """The Monte Carlo error a bound of ``path`` may carry (see MBPS_TOLERANCE)."""
+    if path.endswith("_mbps"):
+        return MBPS_TOLERANCE
+    if path.endswith(("fraction", "jain")):
+        return FRACTION_TOLERANCE
+    return max(RELATIVE_TOLERANCE * abs(value), 1e-9)
 
 
 def _sort_key(group):
@@ -89,13 +112,51 @@ def _sort_key(group):
     return (setting, scheme_rank(scheme), scheme)
 
 
-def grouped(runs: RunSet) -> dict[tuple[str, str], list[dict]]:
-    """(scheme, setting) -> the finished jobs' results, in the report's order."""
+def grouped_jobs(runs: RunSet) -> dict[tuple[str, str], list[Job]]:
+    """(scheme, setting) -> the finished jobs, in the report's order. A row is one setting
+    hash: a row whose jobs' configurations differ (an override missing from a job's
+    overrides.yaml, configs that differ where no override says) is refused (ResultsError)."""
     swept = runs.swept_keys()
     groups = defaultdict(list)
     for job in runs.finished:
-        groups[runs.group_of(job, swept)].append(job.results)
+        groups[runs.group_of(job, swept)].append(job)
+    for (scheme, setting), jobs in groups.items():
+        hashes = sorted({j.setting for j in jobs}, key=lambda h: -sum(j.setting == h for j in jobs))
+        if len(hashes) > 1:
+            odd = next(j for j in jobs if j.setting == hashes[1])
+            like = next(j for j in jobs if j.setting == hashes[0])
+            raise ResultsError(
+                f"row {scheme} ({setting or 'default'}) mixes {len(hashes)} setting hashes: {odd.path} "
+                f"({hashes[1][:12]}) differs from {like.path} ({hashes[0][:12]}) in {_differing_keys(odd, like)}, "
+                "which their overrides.yaml do not tell apart; report them separately or rerun the odd job")
     return dict(sorted(groups.items(), key=lambda kv: _sort_key(kv[0])))
+
+
+def _flat(tree, prefix=""):
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield from _flat(v, f"{prefix}{k}.")
+    else:
+        yield prefix[:-1], tree
+
+
+def _differing_keys(a: Job, b: Job, most: int = 3) -> str:
+    """The config keys (seeds and bookkeeping aside) where two jobs differ, as ``key (x vs y)``."""
+    from rl_uav.experiment.results import BOOKKEEPING, SEED_KEYS
+    from rl_uav.reporting.runs import _resolved
+
+    fa, fb = (dict(_flat(_resolved(j.config))) if j.config else {} for j in (a, b))
+    skip = (*SEED_KEYS, *BOOKKEEPING)
+    keys = [k for k in sorted(set(fa) | set(fb)) if fa.get(k) != fb.get(k) and not any(k == s or k.startswith(s + ".") for s in skip)]
+    if not keys:
+        return "their records (setting_sha256)"
+    more = f" and {len(keys) - most} more" if len(keys) > most else ""
+    return ", ".join(f"{k} ({fa.get(k)} vs {fb.get(k)})" for k in keys[:most]) + more
+
+
+def grouped(runs: RunSet) -> dict[tuple[str, str], list[dict]]:
+    """(scheme, setting) -> the finished jobs' results, in the report's order (``grouped_jobs``)."""
+    return {g: [j.results for j in jobs] for g, jobs in grouped_jobs(runs).items()}
 
 
 def by_task(results: list[dict], path: str) -> dict[int, list[float]]:
@@ -109,20 +170,24 @@ def by_task(results: list[dict], path: str) -> dict[int, list[float]]:
 
 
 def summary_rows(runs: RunSet, metrics=METRICS) -> list[dict]:
-    """One row per group and metric: IQM and its 95 % two-level bootstrap interval (NaN for a single run)."""
+    """One row per group and metric: IQM and its 95 % two-level bootstrap interval (NaN for a
+    single run), with the replicates it took to hold the bounds' Monte Carlo error to the
+    metric's ``tolerance``."""
     rows = []
-    for (scheme, setting), results in grouped(runs).items():
+    for (scheme, setting), jobs in grouped_jobs(runs).items():
+        results = [j.results for j in jobs]
         for path in metrics:
             tasks = by_task(results, path)
             if not tasks:
                 continue
             values = np.concatenate([np.asarray(v) for v in tasks.values()])
-            point, low, high = iqm_interval(list(tasks.values()))
+            point, low, high, reps = interval_with_replicates(list(tasks.values()), reps=FIRST_REPS,
+                                                              tolerance=tolerance(path, float(np.mean(values))))
             rows.append({
                 "scheme": scheme, "name": paper_name(scheme), "setting": setting, "metric": path,
                 "runs": len(values), "tasks": len(tasks), "iqm": float(point), "ci_low": float(low), "ci_high": float(high),
                 "mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
-                "paper": paper_value(scheme, path),
+                "paper": paper_value(scheme, path, jobs[0].config), "replicates": reps,
             })
     return rows
 
@@ -174,15 +239,32 @@ def verdict(p: float, low: float, high: float, wins: int, losses: int, runs_per_
 
 def compare(x_results: list[dict], y_results: list[dict], path: str) -> dict:
     """P(x > y) on ``path`` with its two-level interval, the shared scenario seeds and the
-    seeds x won and lost, and the verdict."""
+    seeds x won and lost, the verdict, and the smallest gap this design detects (``power``)."""
     xa, xb = by_task(x_results, path), by_task(y_results, path)
-    p, low, high, tasks = probability_of_improvement(xa, xb)
+    p, low, high, tasks, reps = improvement_with_replicates(xa, xb, reps=FIRST_REPS, tolerance=FRACTION_TOLERANCE)
     per_task = per_task_improvement(xa, xb)
     wins, losses = sum(v > 0.5 for v in per_task.values()), sum(v < 0.5 for v in per_task.values())
     shared = set(per_task)
     fewest = min([len(xa[t]) for t in shared] + [len(xb[t]) for t in shared], default=0)
+    gap, relative = detectable_gap(xa, xb)
     return {"p": p, "ci_low": low, "ci_high": high, "tasks": tasks, "wins": wins, "losses": losses,
-            "runs_per_task": fewest, "verdict": verdict(p, low, high, wins, losses, fewest)}
+            "runs_per_task": fewest, "verdict": verdict(p, low, high, wins, losses, fewest), "replicates": reps,
+            "detectable": gap, "detectable_fraction": relative}
+
+
+def power_note(r: dict) -> str:
+    """The verdict as the design allows it to be read: a *split* or *unclear* one is no
+    verdict at this design, beside the smallest gap it would have found (80 % power)."""
+    text = r["verdict"]
+    if text.startswith(("split", "unclear")):
+        text += ": no verdict at this design"
+    return text
+
+
+def _detectable(r: dict) -> str:
+    if math.isnan(r.get("detectable", math.nan)):
+        return "—"
+    return f"{_fmt(r['detectable'])} ({r['detectable_fraction']:.0%})"
 
 
 def claim_rows(runs: RunSet, path: str = HEADLINE) -> list[dict]:
@@ -252,7 +334,7 @@ def _interval(r: dict) -> str:
 
 
 def to_csv(rows: list[dict]) -> str:
-    cols = ["scheme", "name", "setting", "metric", "runs", "tasks", "iqm", "ci_low", "ci_high", "mean", "std", "paper"]
+    cols = ["scheme", "name", "setting", "metric", "runs", "tasks", "iqm", "ci_low", "ci_high", "mean", "std", "paper", "replicates"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
     w.writeheader()
@@ -285,8 +367,9 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
            "IQM over runs (whole runs trimmed: int(n / 4) from each end, as rliable computes it) with its 95 % "
            "two-level bootstrap interval (scenario seeds drawn with replacement, then runs within each; Hesterberg's "
            "expanded percentile for few scenarios), so an interval speaks for the scenario distribution, not the seeds at "
-           f"hand; *paper* is the value the paper reports. {len(runs.finished)} finished jobs, "
-           f"{len(runs.unfinished)} not used (failed, missing, stale or invalid: listed at the end).", ""]
+           "hand; *paper* is the value the paper reports, shown only on the paper's own setting. "
+           f"{_replicates_note(rows)}", "", f"Jobs: {runs.summary()} (a job is its setting hash and its two seeds; "
+           "the jobs not used are listed at the end).", ""]
     settings = sorted({r["setting"] for r in rows})
     if len(settings) > 1:  # a sweep: every setting on one line per scheme first
         out += ["## Every setting at a glance", "", "| setting | scheme | runs | total, time-avg | priority, time-avg | total, final |", "|---|---|---|---|---|---|"]
@@ -331,11 +414,11 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
         out += ["## Probability of improvement of RA-QAGC", "",
                 "P(RA-QAGC > scheme) on a random pair of runs of one scenario seed, averaged over the scenario seeds both ran, "
                 "with its 95 % two-level bootstrap interval; *won* = the shared scenario seeds on which RA-QAGC's P > 0.5.", "",
-                "| setting | scheme | metric | P(RA-QAGC > scheme) | 95 % CI | won | verdict |", "|---|---|---|---|---|---|---|"]
+                "| setting | scheme | metric | P(RA-QAGC > scheme) | 95 % CI | won | verdict | detectable gap |", "|---|---|---|---|---|---|---|---|"]
         for r in poi:
             name = paper_name(r["y"]) + (" (default runs)" if r["borrowed"] else "")
             out.append(f"| {r['setting'] or 'default'} | {name} | {r['metric']} | {r['p']:.2f} | {_interval(r)} | "
-                       f"{r['wins']} of {r['tasks']} | {r['verdict']} |")
+                       f"{r['wins']} of {r['tasks']} | {power_note(r)} | {_detectable(r)} |")
         out.append("")
     claims = claim_rows(runs)
     if claims:
@@ -343,19 +426,44 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
                 f"On {HEADLINE}: *holds* when the two-level interval of P(a > b) lies above 0.5, *reversed* when below; "
                 "else *split* when a won some scenario seeds and lost others, *unclear* when it did neither; *n/a* when a side "
                 "has one run per scenario seed (no run-to-run spread, no interval). *a won* = the shared scenario seeds on "
-                "which a's P > 0.5, of all the seeds both ran.", "",
-                "| setting | claim | P(a > b) | 95 % CI | a won | verdict |", "|---|---|---|---|---|---|"]
+                "which a's P > 0.5, of all the seeds both ran. *detectable gap*: the smallest difference of means (and its share "
+                "of their mean) this design (its scenario seeds, runs and measured spread of the per-scenario gaps) finds with "
+                "80 % power (`rl_uav.reporting.power`); a *split* or *unclear* verdict is no verdict at this design, not the "
+                "absence of an effect.", "",
+                "| setting | claim | P(a > b) | 95 % CI | a won | verdict | detectable gap |", "|---|---|---|---|---|---|---|"]
         for r in claims:
-            out.append(f"| {r['setting'] or 'default'} | {r['claim']} | {r['p']:.2f} | {_interval(r)} | {r['wins']} of {r['tasks']} | {r['verdict']} |")
+            out.append(f"| {r['setting'] or 'default'} | {r['claim']} | {r['p']:.2f} | {_interval(r)} | {r['wins']} of {r['tasks']} | "
+                       f"{power_note(r)} | {_detectable(r)} |")
         out.append("")
     if runs.unfinished:
         out += ["## Jobs not used", "",
                 "*failed*: a job folder without results.json (the job failed, was killed, or is still running); "
                 "*missing*: asked for by the sweep and never started; *stale*: its results.json is of another configuration "
-                "than the job's own (an older run whose rerun did not finish); *invalid*: its results.json holds NaN or "
-                "infinity. None of them is in any table above.", "",
+                "than the job's own (an older run whose rerun did not finish); *invalid*: its record cannot be used (a NaN, "
+                "infinity, null or non-number metric, seeds that disagree with its config, no config to check it against, "
+                "or records of one job that disagree). None of them is in any table above.", "",
                 "| status | scheme | overrides | why |", "|---|---|---|---|"]
         for j in runs.unfinished:
             out.append(f"| {j.status} | {j.scheme} | `{' '.join(j.overrides)}` | {j.error.replace('|', '/')} |")
         out.append("")
+    twice = [j for j in runs.jobs if j.duplicates]
+    if twice:
+        out += ["## Jobs with more than one record", "",
+                "Records of one job (its setting hash and seeds) in several folders or archives: counted once, as the first.", "",
+                "| scheme | overrides | records |", "|---|---|---|"]
+        for j in twice:
+            out.append(f"| {j.scheme} | `{' '.join(j.overrides)}` | {1 + len(j.duplicates)} |")
+        out.append("")
     return "\n".join(out)
+
+
+def _replicates_note(rows: list[dict]) -> str:
+    """How many bootstrap replicates the intervals took (each until its bounds' Monte Carlo error was small)."""
+    reps = [r["replicates"] for r in rows if r.get("replicates")]
+    if not reps:
+        return "No interval (single runs)."
+    span = f"{min(reps):,}" if min(reps) == max(reps) else f"{min(reps):,} to {max(reps):,}"
+    capped = " (some at the cap: their bounds may move by more)" if max(reps) >= MAX_REPS else ""
+    return (f"Bootstrap replicates per interval: {span}{capped}, as many as hold each bound's Monte Carlo standard error "
+            f"to a quarter of {MBPS_TOLERANCE} Mbps (of {FRACTION_TOLERANCE} for fractions; of {RELATIVE_TOLERANCE:.1%} "
+            "of the value otherwise), so another bootstrap seed moves no printed bound by more than that.")
