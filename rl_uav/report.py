@@ -157,31 +157,11 @@ def make_figures(runs: RunSet, rows: list[dict]) -> dict:
     return made
 
 
-def main(argv=None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if not argv or any(a.startswith("-") for a in argv):
-        print("usage: python -m rl_uav.report DIR [DIR ...]   (writes results.csv, results.md, runs.jsonl.gz and figures/ into the first DIR; a DIR may be an earlier report's runs.jsonl.gz)", file=sys.stderr)
-        return 2
-    # a first DIR that does not exist yet is only where the report goes (when others are given)
-    roots = argv[1:] if len(argv) > 1 and not Path(argv[0]).exists() else argv
-    try:
-        runs = collect_runs(*roots)
-    except (FileNotFoundError, ResultsError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    if not runs.finished:
-        print(f"error: no finished job (results.json) under {', '.join(argv)}; {len(runs.unfinished)} failed, missing, stale or invalid", file=sys.stderr)
-        return 2
-    out = Path(argv[0])
-    if out.is_file():
-        print(f"error: {out}: the first argument is the folder the report goes to, not a file", file=sys.stderr)
-        return 2
-    try:
-        rows = summary_rows(runs)
-        text = markdown(runs, rows)
-    except ResultsError as e:  # a row that would mix setting hashes
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+def write_report(out: Path, runs: RunSet) -> tuple[str, int]:
+    """results.csv, results.md, the archive and the figures of ``runs`` into ``out``; (the
+    markdown, the number of figures). Raises ResultsError for a row that would mix setting hashes."""
+    rows = summary_rows(runs)
+    text = markdown(runs, rows)
     table = to_csv(rows)
     atomic_write(out / "results.csv", lambda tmp: Path(tmp).write_text(table))
     atomic_write(out / "results.md", lambda tmp: Path(tmp).write_text(text + "\n"))
@@ -196,9 +176,46 @@ def main(argv=None) -> int:
         for name, fig in made.items():
             writer.add_figure(f"report/{name}", fig, close=False)
             figures.save(fig, out / "figures" / f"{name}.png")
+    return text, len(made)
+
+
+USAGE = ("usage: python -m rl_uav.report DIR [DIR ...]   (writes results.csv, results.md, runs.jsonl.gz and figures/ into the "
+         "first DIR; a DIR may be an earlier report's runs.jsonl.gz)\n"
+         "       python -m rl_uav.report --check ROOT     (rebuilds every table under ROOT from its runs.jsonl.gz; exit 1 on a difference)\n"
+         "       python -m rl_uav.report --rebuild ROOT   (rewrites every report under ROOT from its runs.jsonl.gz)")
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) == 2 and argv[0] in ("--check", "--rebuild"):
+        from rl_uav.reporting import rebuild
+
+        return rebuild.main(argv[0], Path(argv[1]))
+    if not argv or any(a.startswith("-") for a in argv):
+        print(USAGE, file=sys.stderr)
+        return 2
+    # a first DIR that does not exist yet is only where the report goes (when others are given)
+    roots = argv[1:] if len(argv) > 1 and not Path(argv[0]).exists() else argv
+    try:
+        runs = collect_runs(*roots)
+    except (FileNotFoundError, ResultsError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    if not runs.finished:
+        print(f"error: no finished job (results.json) under {', '.join(argv)}; {runs.summary()}", file=sys.stderr)
+        return 2
+    out = Path(argv[0])
+    if out.is_file():
+        print(f"error: {out}: the first argument is the folder the report goes to, not a file", file=sys.stderr)
+        return 2
+    try:
+        text, made = write_report(out, runs)
+    except ResultsError as e:  # a row that would mix setting hashes
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     print(text)
     print(f"\njobs: {runs.summary()}")
-    print(f"wrote {out / 'results.csv'}, {out / 'results.md'} and {len(made)} figures under {out / 'figures'}")
+    print(f"wrote {out / 'results.csv'}, {out / 'results.md'} and {made} figures under {out / 'figures'}")
     return 0
 
 

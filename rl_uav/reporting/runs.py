@@ -32,6 +32,7 @@ count its jobs twice.
 
 from __future__ import annotations
 
+import functools
 import gzip
 import itertools
 import json
@@ -96,9 +97,15 @@ def _override_set(overrides) -> frozenset:
 
 
 def _resolved(config: dict) -> dict:
+    """A config with its interpolations resolved (a copy; resolved once per distinct config)."""
+    return json.loads(_resolved_text(json.dumps(config, sort_keys=True)))
+
+
+@functools.lru_cache(maxsize=4096)
+def _resolved_text(config: str) -> str:
     from omegaconf import OmegaConf
 
-    return OmegaConf.to_container(OmegaConf.create(config), resolve=True)
+    return json.dumps(OmegaConf.to_container(OmegaConf.create(json.loads(config)), resolve=True))
 
 
 def _seeds(job: Job) -> tuple[int, int] | None:

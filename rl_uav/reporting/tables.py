@@ -10,7 +10,7 @@ from __future__ import annotations
 import csv
 import io
 import math
-from collections import defaultdict
+from collections import Counter, defaultdict
 
 import numpy as np
 
@@ -114,22 +114,41 @@ def _sort_key(group):
 
 def grouped_jobs(runs: RunSet) -> dict[tuple[str, str], list[Job]]:
     """(scheme, setting) -> the finished jobs, in the report's order. A row is one setting
-    hash: a row whose jobs' configurations differ (an override missing from a job's
-    overrides.yaml, configs that differ where no override says) is refused (ResultsError)."""
+    hash (formed from each job's resolved config): its label is the swept overrides most of
+    its jobs carry (a job whose overrides.yaml misses one joins its setting's row, and
+    ``placement_notes`` says so); two setting hashes under one label (configs that differ
+    where no override says) are refused in one line (ResultsError)."""
+    return _grouping(runs)[0]
+
+
+def placement_notes(runs: RunSet) -> list[str]:
+    """One line per finished job whose overrides.yaml does not name the row its config puts it in."""
+    return _grouping(runs)[1]
+
+
+def _grouping(runs: RunSet):
     swept = runs.swept_keys()
-    groups = defaultdict(list)
+    by_hash: dict[tuple, list[Job]] = defaultdict(list)
     for job in runs.finished:
-        groups[runs.group_of(job, swept)].append(job)
-    for (scheme, setting), jobs in groups.items():
-        hashes = sorted({j.setting for j in jobs}, key=lambda h: -sum(j.setting == h for j in jobs))
-        if len(hashes) > 1:
-            odd = next(j for j in jobs if j.setting == hashes[1])
-            like = next(j for j in jobs if j.setting == hashes[0])
+        by_hash[job.scheme, job.setting].append(job)
+    groups: dict[tuple[str, str], list[Job]] = {}
+    notes = []
+    for (scheme, setting_hash), jobs in by_hash.items():
+        labels = Counter(runs.group_of(j, swept)[1] for j in jobs)
+        label = max(labels, key=lambda lab: (labels[lab], len(lab)))  # a tie: the label that says more
+        for j in jobs:
+            own = runs.group_of(j, swept)[1]
+            if own != label:
+                notes.append(f"{j.path}: its overrides.yaml says setting '{own or 'default'}', its config is that of "
+                             f"'{label or 'default'}' ({setting_hash[:12]}): counted there")
+        if (scheme, label) in groups:
+            odd, like = jobs[0], groups[scheme, label][0]
             raise ResultsError(
-                f"row {scheme} ({setting or 'default'}) mixes {len(hashes)} setting hashes: {odd.path} "
-                f"({hashes[1][:12]}) differs from {like.path} ({hashes[0][:12]}) in {_differing_keys(odd, like)}, "
-                "which their overrides.yaml do not tell apart; report them separately or rerun the odd job")
-    return dict(sorted(groups.items(), key=lambda kv: _sort_key(kv[0])))
+                f"row {scheme} ({label or 'default'}) mixes 2 setting hashes: {odd.path} ({odd.setting[:12]}) differs from "
+                f"{like.path} ({like.setting[:12]}) in {_differing_keys(odd, like)}, which their overrides.yaml do not tell "
+                "apart; report them separately or rerun the odd jobs")
+        groups[scheme, label] = jobs
+    return dict(sorted(groups.items(), key=lambda kv: _sort_key(kv[0]))), notes
 
 
 def _flat(tree, prefix=""):
@@ -369,7 +388,8 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
            "expanded percentile for few scenarios), so an interval speaks for the scenario distribution, not the seeds at "
            "hand; *paper* is the value the paper reports, shown only on the paper's own setting. "
            f"{_replicates_note(rows)}", "", f"Jobs: {runs.summary()} (a job is its setting hash and its two seeds; "
-           "the jobs not used are listed at the end).", ""]
+           "the jobs not used are listed at the end).", "", *[f"- {n}" for n in placement_notes(runs)],
+           *([""] if placement_notes(runs) else [])]
     settings = sorted({r["setting"] for r in rows})
     if len(settings) > 1:  # a sweep: every setting on one line per scheme first
         out += ["## Every setting at a glance", "", "| setting | scheme | runs | total, time-avg | priority, time-avg | total, final |", "|---|---|---|---|---|---|"]
