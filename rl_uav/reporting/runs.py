@@ -373,18 +373,50 @@ def jobs_of(records: list[Job], expected: list[tuple[Path, frozenset]] = ()) -> 
     return runs
 
 
+def _flat_config(config: dict) -> dict:
+    out = {}
+
+    def walk(prefix, node):
+        for k, v in node.items():
+            if isinstance(v, dict):
+                walk(f"{prefix}{k}.", v)
+            else:
+                out[f"{prefix}{k}"] = v
+
+    walk("", _resolved(config))
+    return out
+
+
+def _is_of(job: Job, want: dict[str, str]) -> bool:
+    """Whether ``job``'s config (else, for a bare results.json, its record) is the job the
+    assignments ``want`` (a sweep's ``key=value`` overrides) ask for."""
+    if job.config is None:
+        record = job.results if job.results is not None else job.refused
+        if record is None or job.overrides:
+            return False
+        got = {"+experiment": record.get("scheme"), "seed": record.get("seed"), "scenario.seed": record.get("scenario_seed")}
+        return all(str(got[k]) == v for k, v in want.items() if k in got)
+    flat = _flat_config(job.config)
+    for key, value in want.items():
+        k = key.lstrip("+~")
+        if k == "experiment":
+            have = flat.get("scheme")
+        elif k in flat:
+            have = flat[k]
+        elif f"{k}.name" in flat:  # a config group (graph=kmeans)
+            have = flat[f"{k}.name"]
+        else:
+            return False
+        if have != yaml.safe_load(value) and str(have) != value:
+            return False
+    return True
+
+
 def _stands_for(jobs: list[Job], root: Path, want: frozenset) -> bool:
-    """Whether a record under ``root`` that has no overrides of its own (a bare results.json)
-    is of the job ``want`` asks for: the same scheme, seed and scenario seed."""
+    """Whether a record under ``root`` whose overrides do not say so is of the job ``want``
+    asks for (its overrides.yaml misses a setting, or it is a bare results.json)."""
     a = dict(o.split("=", 1) for o in want if "=" in o)
-    for j in jobs:
-        record = j.results if j.results is not None else j.refused
-        if j.overrides or record is None or root not in j.path.parents:
-            continue
-        if (str(record.get("scheme")) == a.get("+experiment", a.get("experiment")) and str(record.get("seed")) == a.get("seed", "0")
-                and str(record.get("scenario_seed")) == a.get("scenario.seed", "0")):
-            return True
-    return False
+    return any(root in j.path.parents and _is_of(j, a) for j in jobs for j in (j, *j.duplicates))
 
 
 def collect_runs(*roots: str | Path) -> RunSet:

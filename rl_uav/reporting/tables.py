@@ -20,8 +20,8 @@ from rl_uav.reporting.schemes import BEHAVIOUR, PAPER, PAPER_CLAIMS, SCHEMES, is
 from rl_uav.reporting.stats import MAX_REPS, improvement_with_replicates, interval_with_replicates, per_task_improvement
 
 # the Monte Carlo error allowed in a bound (a quarter of it is the standard error aimed at):
-# 0.1 Mbps for rates, 0.005 for fractions and probabilities, 0.1 % of the value otherwise
-MBPS_TOLERANCE, FRACTION_TOLERANCE, RELATIVE_TOLERANCE = 0.1, 0.005, 0.001
+# 0.1 Mbps for rates, 0.005 for fractions and probabilities, 1 % of the value otherwise (timings)
+MBPS_TOLERANCE, FRACTION_TOLERANCE, RELATIVE_TOLERANCE = 0.1, 0.005, 0.01
 FIRST_REPS = 20_000  # the first chunk of every table's bootstrap
 
 # results.json paths (and three derived from the per-user rates and tiers)
@@ -387,7 +387,7 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
            "two-level bootstrap interval (scenario seeds drawn with replacement, then runs within each; Hesterberg's "
            "expanded percentile for few scenarios), so an interval speaks for the scenario distribution, not the seeds at "
            "hand; *paper* is the value the paper reports, shown only on the paper's own setting. "
-           f"{_replicates_note(rows)}", "", f"Jobs: {runs.summary()} (a job is its setting hash and its two seeds; "
+           f"{_replicates_note(rows)}", "", f"{runs.summary()[0].upper()}{runs.summary()[1:]} (a job is its setting hash and its two seeds; "
            "the jobs not used are listed at the end).", "", *[f"- {n}" for n in placement_notes(runs)],
            *([""] if placement_notes(runs) else [])]
     settings = sorted({r["setting"] for r in rows})
