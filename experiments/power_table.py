@@ -25,8 +25,9 @@ import itertools
 
 import numpy as np
 
+from rl_uav.reporting.power import spreads as measured_spreads
+from rl_uav.reporting.power import verdict_rate
 from rl_uav.reporting.runs import collect_runs
-from rl_uav.reporting.stats import probability_of_improvement
 from rl_uav.reporting.tables import HEADLINE, by_task, grouped
 
 
@@ -36,35 +37,7 @@ def spreads(root: str, schemes: list[str]) -> tuple[float, float, float]:
     tasks = {s: by_task(groups[s, ""], HEADLINE) for s in schemes if (s, "") in groups}
     if len(tasks) < 2:
         raise SystemExit(f"error: {root} needs default-setting runs of at least two of {', '.join(schemes)}")
-    within, means = [], {}
-    for s, by_seed in tasks.items():
-        within += [np.var(v, ddof=1) for v in by_seed.values() if len(v) > 1]
-        means[s] = {t: np.mean(v) for t, v in by_seed.items()}
-    sigma = float(np.sqrt(np.mean(within)))
-    runs = np.mean([len(v) for by_seed in tasks.values() for v in by_seed.values()])
-    tau2 = []
-    for a, b in itertools.combinations(means, 2):
-        shared = sorted(set(means[a]) & set(means[b]))
-        if len(shared) > 2:
-            gap = np.array([means[a][t] - means[b][t] for t in shared])
-            tau2.append((np.var(gap, ddof=1) - 2 * sigma**2 / runs) / 2)
-    mean = float(np.mean([v for by_seed in tasks.values() for vs in by_seed.values() for v in vs]))
-    return mean, sigma, float(np.sqrt(max(0.0, np.median(tau2)))) if tau2 else 0.0
-
-
-def verdict_rate(scenarios: int, runs: int, gap: float, sigma: float, tau: float, sims: int, rng: np.random.Generator,
-                 reps: int = 1000) -> tuple[float, float]:
-    """(share of 'holds', share of any verdict) for scheme a ahead of b by ``gap``, vectorised over nothing
-    but cheap: one bootstrap per simulated comparison."""
-    holds = verdicts = 0
-    for k in range(sims):
-        effect = rng.normal(0.0, tau, size=(2, scenarios))
-        a = {t: gap + effect[0, t] + rng.normal(0.0, sigma, runs) for t in range(scenarios)}
-        b = {t: effect[1, t] + rng.normal(0.0, sigma, runs) for t in range(scenarios)}
-        _, low, high, _ = probability_of_improvement(a, b, reps=reps, seed=k)
-        holds += low > 0.5
-        verdicts += low > 0.5 or high < 0.5
-    return holds / sims, verdicts / sims
+    return measured_spreads(tasks)
 
 
 def main(argv=None) -> int:

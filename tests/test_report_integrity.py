@@ -183,3 +183,86 @@ def test_the_setting_hash_ignores_seeds_and_bookkeeping_and_follows_every_other_
              dict(base, graph={"seed": 5})]  # a graph seed of its own is a setting; one that follows the seed is not
     assert {setting_sha256(c) for c in same} == {setting_sha256(base)}
     assert setting_sha256(base) not in {setting_sha256(c) for c in other} and len({setting_sha256(c) for c in other}) == 3
+
+
+def kmeans_like(rng_seed=48, scenarios=10, runs=3):
+    """A fixed data set the size of the comparison's (10 scenario seeds x 3 runs) with K-means'
+    kind of spread: scenarios apart by about 10 Mbps, runs within one by about 4."""
+    rng = np.random.default_rng(rng_seed)
+    return [m + rng.normal(0.0, 4.0, size=runs) for m in rng.normal(45.0, 10.0, size=scenarios)]
+
+
+@pytest.mark.parametrize("scale, tol", [(1.0, 0.1), (1 / 60.0, 0.005)])  # Mbps, and a normalised score
+def test_interval_bounds_do_not_move_with_the_bootstrap_seed(scale, tol):
+    from rl_uav.reporting.stats import interval_with_replicates
+
+    strata = [s * scale for s in kmeans_like()]
+    out = [interval_with_replicates(strata, reps=20_000, seed=seed, tolerance=tol) for seed in range(5)]
+    low, high, reps = (np.array([o[k] for o in out]) for k in (1, 2, 3))
+    assert np.ptp(low) <= tol and np.ptp(high) <= tol, (np.ptp(low), np.ptp(high), reps)
+    assert reps.min() > 20_000  # the data set needs more than the first chunk: the rule added replicates
+    # a fixed bootstrap of the old size moves the lower bound by more than that
+    old = [interval_with_replicates(strata, reps=2000, seed=seed)[1] for seed in range(5)]
+    assert np.ptp(old) > tol
+
+
+def test_the_detectable_gap_is_what_the_verdict_rule_finds_most_of_the_time():
+    from rl_uav.reporting.power import gap_for, verdict_rate
+
+    rng = np.random.default_rng(5)
+    for scenarios, runs, sigma, tau in [(10, 3, 1.0, 1.0), (5, 2, 1.0, 1.0)]:
+        sd_gap = np.sqrt(2 * tau**2 + 2 * sigma**2 / runs)  # of the per-scenario gap of run means
+        gap = gap_for(sd_gap, scenarios)
+        power, _ = verdict_rate(scenarios, runs, gap, sigma, tau, 150, rng, reps=1000)
+        assert 0.65 <= power <= 0.97, (scenarios, runs, power)
+        half, _ = verdict_rate(scenarios, runs, gap / 2, sigma, tau, 150, rng, reps=1000)
+        assert half < 0.5  # at half that gap the design mostly says nothing
+
+
+def test_a_split_verdict_reads_as_no_verdict_at_this_design_beside_its_detectable_gap(tmp_path):
+    from rl_uav.reporting.tables import claim_rows
+
+    # RA-QAGC wins three scenario seeds by 4 and loses two by 4: split, and the design cannot see a 4 Mbps gap
+    gaps = [4.0, 4.0, 4.0, -4.0, -4.0]
+    jobs = [([f"+experiment={s}", f"seed={i}", f"scenario.seed={t}"], results_of(s, i, t, 50.0 + (g if s == "ra_qagc" else 0.0) + i))
+            for s in ("ra_qagc", "gc_kmeans") for i in range(2) for t, g in enumerate(gaps)]
+    make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc,gc_kmeans", "seed=0,1", "scenario.seed=0,1,2,3,4"], curves=False)
+    runs = collect_runs(tmp_path / "mr")
+    (claim,) = claim_rows(runs)
+    assert claim["verdict"] == "split"
+    means = np.array(gaps)
+    from rl_uav.reporting.power import gap_for
+
+    assert claim["detectable"] == pytest.approx(gap_for(means.std(ddof=1), 5)) and claim["detectable"] > 4.0
+    line = next(x for x in markdown(runs).splitlines() if x.startswith("| default | RA-QAGC > GC-km |"))
+    assert "| split: no verdict at this design | " in line and line.endswith(f"({claim['detectable_fraction']:.0%}) |")
+
+
+def test_every_table_is_rebuilt_from_its_records_and_a_changed_table_is_caught(sweep, tmp_path, capsys):
+    out = tmp_path / "results" / "part"
+    assert report.main([str(out), str(sweep)]) == 0
+    shutil.rmtree(sweep)  # the run folders are gone: the records are all that is left
+    (tmp_path / "results" / "unrecorded").mkdir()
+    (tmp_path / "results" / "unrecorded" / "results.md").write_text("# a table without records\n")
+    capsys.readouterr()
+    assert report.main(["--check", str(tmp_path / "results")]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "1 report folders rebuilt from their records, 0 differences; 1 without records"
+    md = out / "results.md"
+    md.write_text(md.read_text().replace("| K-means | 6 |", "| K-means | 7 |"))
+    assert report.main(["--check", str(tmp_path / "results")]) == 1
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert line.startswith(f"{md}: differs from its rebuild from runs.jsonl.gz (line ")
+    assert report.main(["--rebuild", str(tmp_path / "results")]) == 0
+    assert report.main(["--check", str(tmp_path / "results")]) == 0
+
+
+def test_every_committed_table_equals_its_rebuild_from_the_committed_records():
+    from pathlib import Path
+
+    from rl_uav.reporting.rebuild import check, report_folders
+
+    root = Path(__file__).resolve().parents[1] / "experiments" / "results"
+    checked, differences, unrecorded = check(root)
+    assert differences == []
+    assert sorted(checked + unrecorded) == report_folders(root)  # every report folder is either rebuilt or listed
+    assert all((f / "runs.jsonl.gz").is_file() for f in checked)
