@@ -387,8 +387,8 @@ def markdown(runs: RunSet, rows: list[dict] | None = None) -> str:
            "two-level bootstrap interval (scenario seeds drawn with replacement, then runs within each; Hesterberg's "
            "expanded percentile for few scenarios), so an interval speaks for the scenario distribution, not the seeds at "
            "hand; *paper* is the value the paper reports, shown only on the paper's own setting. "
-           f"{_replicates_note(rows)}", "", f"{runs.summary()[0].upper()}{runs.summary()[1:]} (a job is its setting hash and its two seeds; "
-           "the jobs not used are listed at the end).", "", *[f"- {n}" for n in placement_notes(runs)],
+           f"{_replicates_note(rows)}", "", f"{len(runs.finished)} finished jobs, {len(runs.unfinished)} not used (failed, missing, stale or invalid: listed at "
+           f"the end). By category: {runs.summary()} (a job is its setting hash and its two seeds).", "", *[f"- {n}" for n in placement_notes(runs)],
            *([""] if placement_notes(runs) else [])]
     settings = sorted({r["setting"] for r in rows})
     if len(settings) > 1:  # a sweep: every setting on one line per scheme first
