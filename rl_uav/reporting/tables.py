@@ -142,7 +142,8 @@ def _grouping(runs: RunSet):
                 notes.append(f"{j.path}: its overrides.yaml says setting '{own or 'default'}', its config is that of "
                              f"'{label or 'default'}' ({setting_hash[:12]}): counted there")
         if (scheme, label) in groups:
-            odd, like = jobs[0], groups[scheme, label][0]
+            fewer, more = sorted((jobs, groups[scheme, label]), key=len)
+            odd, like = fewer[0], more[0]  # name a job of the smaller hash: the likelier odd one
             raise ResultsError(
                 f"row {scheme} ({label or 'default'}) mixes 2 setting hashes: {odd.path} ({odd.setting[:12]}) differs from "
                 f"{like.path} ({like.setting[:12]}) in {_differing_keys(odd, like)}, which their overrides.yaml do not tell "
