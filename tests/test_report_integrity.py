@@ -266,3 +266,22 @@ def test_every_committed_table_equals_its_rebuild_from_the_committed_records():
     assert differences == []
     assert sorted(checked + unrecorded) == report_folders(root)  # every report folder is either rebuilt or listed
     assert all((f / "runs.jsonl.gz").is_file() for f in checked)
+
+
+@pytest.mark.slow  # a two-job training sweep (about 30 s here)
+def test_training_writes_the_setting_hash_its_stored_config_gives(tmp_path, run):
+    """The hash in results.json is the one a report computes from the job's .hydra/config.yaml,
+    so records written before the key existed get the same one; two seeds of one setting share it."""
+    from rl_uav.experiment.results import RECORD_VERSION, setting_sha256
+
+    tiny = ["scenario.num_users=30", "scenario.horizon=10", "graph.n0=300", "graph.n_cand=30", "graph.m=20", "graph.i_max=200",
+            "graph.chains=4", "eval.fading_draws=4", "logger.figures=false", "train.num_envs=4", "train.episodes=8"]
+    r = run("rl_uav.train", "-m", "+experiment=random", "seed=0,1", *tiny, f"hydra.sweep.dir={tmp_path / 'sweep'}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    found = sorted((tmp_path / "sweep").glob("*/results.json"))
+    records = [json.loads(p.read_text()) for p in found]
+    assert len(records) == 2 and all(rec["record_version"] == RECORD_VERSION for rec in records)
+    for path, rec in zip(found, records):  # the random graph's seed follows the learning seed: still one setting
+        assert rec["setting_sha256"] == setting_sha256(yaml.safe_load((path.parent / ".hydra" / "config.yaml").read_text()))
+    assert records[0]["setting_sha256"] == records[1]["setting_sha256"] and records[0]["config_sha256"] != records[1]["config_sha256"]
+    assert collect_runs(tmp_path / "sweep").summary() == "2 jobs: 2 finished, 0 failed, 0 invalid, 0 stale, 0 missing"
