@@ -16,9 +16,13 @@ figures under ``figures/`` as PNG and in the TensorBoard run ``report_tb/``:
 
 A multirun that is still running, or was cut short, can be reported: what finished is
 used and what did not is listed. Several dirs (a comparison run in parts) are pooled.
+Every job is counted once, in one category (finished, failed, invalid, stale, missing;
+``rl_uav.reporting.runs``), and the console ends with that count on one line.
 The first DIR also gets ``runs.jsonl.gz``, every finished job with its results and training
 curve: given in place of a DIR (``report NEW OLD/runs.jsonl.gz MORE``), it brings an earlier
-report's jobs back after their folders are gone.
+report's jobs back after their folders are gone, and ``python -m rl_uav.report --check ROOT``
+rebuilds every table under ROOT from its archive and fails on any difference
+(``--rebuild ROOT`` rewrites them; ``rl_uav.reporting.rebuild``).
 """
 
 from __future__ import annotations

@@ -28,7 +28,7 @@ def total(seed, scenario):
 
 @pytest.fixture
 def sweep(tmp_path):
-    jobs = [([f"+experiment=kmeans", f"seed={s}", f"scenario.seed={t}"], results_of("kmeans", s, t, total(s, t)))
+    jobs = [(["+experiment=kmeans", f"seed={s}", f"scenario.seed={t}"], results_of("kmeans", s, t, total(s, t)))
             for t in range(3) for s in range(2)]
     make_multirun(tmp_path / "mr", jobs, SWEEP, curves=False)
     return tmp_path / "mr"
@@ -94,7 +94,7 @@ def test_a_bare_results_json_alone_is_one_invalid_job_not_also_missing(sweep):
 
 
 def test_a_job_whose_overrides_miss_its_setting_is_counted_in_its_configs_row(tmp_path):
-    jobs = [([f"+experiment=kmeans", f"channel.alpha_ol={a}", f"seed={s}", "scenario.seed=0"], results_of("kmeans", s, 0, v + s))
+    jobs = [(["+experiment=kmeans", f"channel.alpha_ol={a}", f"seed={s}", "scenario.seed=0"], results_of("kmeans", s, 0, v + s))
             for a, v in ((0.8, 30.0), (1.0, 50.0)) for s in range(2)]
     make_multirun(tmp_path / "mr", jobs, ["+experiment=kmeans", "channel.alpha_ol=0.8,1.0", "seed=0,1", "scenario.seed=0"], curves=False)
     ov = tmp_path / "mr" / "1" / ".hydra" / "overrides.yaml"  # job 1: alpha_ol 0.8, seed 1
@@ -161,7 +161,7 @@ def test_an_archived_record_is_checked_again_and_a_job_in_folder_and_archive_is_
 
 
 def test_paper_values_appear_only_on_the_papers_setting(tmp_path):
-    jobs = [([f"+experiment=ra_qagc", f"channel.alpha_ol={a}", f"seed={s}", "scenario.seed=0"], results_of("ra_qagc", s, 0, 50.0 + s))
+    jobs = [(["+experiment=ra_qagc", f"channel.alpha_ol={a}", f"seed={s}", "scenario.seed=0"], results_of("ra_qagc", s, 0, 50.0 + s))
             for a in (0.8, 0.9) for s in range(2)]
     make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc", "channel.alpha_ol=0.8,0.9", "seed=0,1", "scenario.seed=0"], curves=False)
     runs = collect_runs(tmp_path / "mr")
