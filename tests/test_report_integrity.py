@@ -144,7 +144,8 @@ def test_a_row_of_two_setting_hashes_is_refused_in_one_line(sweep, capsys):
     assert report.main([str(sweep)]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and err.startswith("error: row kmeans (default) mixes 2 setting hashes: ")
-    assert "in train.episodes (40 vs 80), which their overrides.yaml do not tell apart" in err
+    assert f"mixes 2 setting hashes: {sweep / '0'} (" in err  # the job of the smaller hash is named as the odd one
+    assert "in train.episodes (80 vs 40), which their overrides.yaml do not tell apart" in err
     assert not (sweep / "results.md").exists()
 
 

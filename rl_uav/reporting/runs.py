@@ -366,8 +366,9 @@ def jobs_of(records: list[Job], expected: list[tuple[Path, frozenset]] = ()) -> 
         if j.status == "failed" and j.key[0] == "overrides" and target is not None and target is not j and target.status == "ok":
             target.duplicates.append(j)
             runs.jobs.remove(j)
+    flats = [(r, _flat_config(r.config) if r.config is not None else None) for j in runs.jobs for r in (j, *j.duplicates)] if expected else []
     for root, want in expected:
-        if _override_set(want) in by_overrides or _stands_for(runs.jobs, root, want):
+        if _override_set(want) in by_overrides or _stands_for(flats, root, want):
             continue
         runs.jobs.append(Job(root, sorted(want), None, "never started", "missing"))
     return runs
@@ -387,16 +388,15 @@ def _flat_config(config: dict) -> dict:
     return out
 
 
-def _is_of(job: Job, want: dict[str, str]) -> bool:
-    """Whether ``job``'s config (else, for a bare results.json, its record) is the job the
-    assignments ``want`` (a sweep's ``key=value`` overrides) ask for."""
-    if job.config is None:
+def _is_of(job: Job, want: dict[str, str], flat: dict | None) -> bool:
+    """Whether ``job``'s config (``flat``: flattened, resolved; else, for a bare results.json,
+    its record) is the job the assignments ``want`` (a sweep's ``key=value`` overrides) ask for."""
+    if flat is None:
         record = job.results if job.results is not None else job.refused
         if record is None or job.overrides:
             return False
         got = {"+experiment": record.get("scheme"), "seed": record.get("seed"), "scenario.seed": record.get("scenario_seed")}
         return all(str(got[k]) == v for k, v in want.items() if k in got)
-    flat = _flat_config(job.config)
     for key, value in want.items():
         k = key.lstrip("+~")
         if k == "experiment":
@@ -412,11 +412,12 @@ def _is_of(job: Job, want: dict[str, str]) -> bool:
     return True
 
 
-def _stands_for(jobs: list[Job], root: Path, want: frozenset) -> bool:
-    """Whether a record under ``root`` whose overrides do not say so is of the job ``want``
-    asks for (its overrides.yaml misses a setting, or it is a bare results.json)."""
+def _stands_for(records: list[tuple[Job, dict | None]], root: Path, want: frozenset) -> bool:
+    """Whether a record under ``root`` (``(record, its flattened config)``) whose overrides do not
+    say so is of the job ``want`` asks for (its overrides.yaml misses a setting, or it is a bare
+    results.json)."""
     a = dict(o.split("=", 1) for o in want if "=" in o)
-    return any(root in j.path.parents and _is_of(j, a) for j in jobs for j in (j, *j.duplicates))
+    return any(root in j.path.parents and _is_of(j, a, flat) for j, flat in records)
 
 
 def collect_runs(*roots: str | Path) -> RunSet:
