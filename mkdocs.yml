@@ -36,6 +36,7 @@ nav:
       - Learners: concepts/learners.md
       - Planners and yardsticks: concepts/planners.md
       - Comparing runs: concepts/reporting.md
+      - Statistics: concepts/statistics.md
   - Reference:
       - Configuration: reference/configuration.md
       - Experiments and results: reference/experiments.md

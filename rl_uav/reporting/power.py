@@ -15,7 +15,7 @@ c (z_a + z_power) sd(gap) / sqrt(S), with z_a the expanded tail the interval use
 (``stats.tail``) and c = ``RANK_RULE_FACTOR``: the rule reads P(a > b), a rank statistic
 bounded by 1 on each scenario, and needs about 1.35 times the gap a t test on the gaps
 would (simulated at 10 x 3 and 5 x 2 designs, tau / sigma from 0.2 to 3: power 0.7-0.9 at
-the gap given). ``verdict_rate`` simulates the rule itself (``experiments/power_table.py``
+the gap given). ``verdict_rate`` simulates the rule itself (``experiments/studies/power_table.py``
 prints it for designs of any size, and a test checks the two agree). So a *split* or
 *unclear* verdict beside a detectable gap of 8 % says "no verdict at this design", not
 "no effect": an effect smaller than that is missed more often than not.

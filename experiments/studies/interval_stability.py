@@ -1,7 +1,7 @@
 """How far the interval bounds move with the bootstrap seed: a fixed bootstrap against the report's rule.
 
-    python experiments/interval_stability.py                                   # a fixed K-means-like data set
-    python experiments/interval_stability.py --records DIR/runs.jsonl.gz --scheme kmeans
+    python experiments/studies/interval_stability.py                                   # a fixed K-means-like data set
+    python experiments/studies/interval_stability.py --records DIR/runs.jsonl.gz --scheme kmeans
 
 For 20 bootstrap seeds it computes the IQM interval of the time-averaged total (one row's
 runs by scenario seed) with a fixed number of replicates (2,000, the report's old count)
