@@ -27,9 +27,6 @@ With ``user_features=True`` (for learners that see the users; off for tabular IQ
     ("agents", "neighbour_position")  float [B, N, D, 2] each move's waypoint / area
     ("agents", "neighbour_gain_db")   float [B, N, D, K] the same gains from each move's waypoint
     "users"                     float [B, K, 3] user x / area, y / area, tier (1 = priority)
-With a ``teacher`` (training only: ``algo.teacher``; see ``rl_uav.planners.teacher``):
-    ("agents", "teacher_moves") bool [B, N, D]  the moves the teacher would make in this state (its ties)
-    ("agents", "teacher_target") long [B, N]    the waypoint the teacher flies each UAV to from here
 
 Masks. The action spec's mask is kept current, so ``rand_action`` is legal on this
 env itself; wrappers (``TransformedEnv``, ``SerialEnv``, ``ParallelEnv``) and a
@@ -57,7 +54,7 @@ from rl_uav.physics import (
     uplink_metrics,
     weighted_utility_mbps,
 )
-from rl_uav.errors import ConfigError, check_choice
+from rl_uav.errors import check_choice
 
 INFO_KEYS = ("total_mbps", "priority_mbps", "outage_fraction", "utility")
 REWARDS = ("global", "difference")
@@ -79,7 +76,6 @@ class GraphEnv(EnvBase):
         user_features: bool = False,
         reward_channel: str = "faded",
         resample: bool = False,
-        teacher=None,
     ):
         check_choice("algo.reward", reward, REWARDS)
         check_choice("algo.reward_channel", reward_channel, REWARD_CHANNELS)
@@ -101,10 +97,6 @@ class GraphEnv(EnvBase):
             raise ValueError("GraphEnv: resample draws layouts of static users, and this scenario's users move")
         self.resample = resample
         self._users = scenario.users[0].expand(batch_size, -1, -1).clone() if self.resample else None
-        # the teacher's deployment per environment, drawn with its layout (static users: one for all)
-        self.teacher = teacher
-        if teacher is not None and scenario.num_snapshots > 1:
-            raise ConfigError("algo.teacher", f"is {teacher.name}, which holds one deployment per episode: it needs static users (scenario.mobility=static)")
         self.weights = tier_weights(scenario.priority, channel)
         self.norm_xy = graph.waypoints / scenario.cfg.area_m
         self._agent_ids = torch.arange(self.num_agents)
@@ -127,8 +119,6 @@ class GraphEnv(EnvBase):
                      "neighbour_gain_db": Unbounded(shape=(*agents, d, k))}
                     if user_features else {}
                 ),
-                **({"teacher_moves": Categorical(2, shape=(*agents, d), dtype=torch.bool), "teacher_target": Categorical(m, shape=agents, dtype=torch.long)}
-                   if teacher is not None else {}),
                 shape=agents,
             ),
             **({"users": Unbounded(shape=(b, k, 3))} if user_features else {}),
@@ -149,9 +139,6 @@ class GraphEnv(EnvBase):
         )
         self._waypoint = torch.zeros(b, n, dtype=torch.long)
         self._slot = torch.zeros(b, dtype=torch.long)
-        if teacher is not None:
-            self._teacher_deployment = teacher.deployments(self.table, torch.zeros(1, dtype=torch.long), self.weights).expand(b, n).clone()
-            self._teacher_targets = self._teacher_deployment.clone()
 
     # -- TorchRL hooks -------------------------------------------------------------
     def _set_seed(self, seed: int | None):
@@ -168,10 +155,6 @@ class GraphEnv(EnvBase):
             seeds = torch.randint(0, 2**62, (int(which.sum()),), generator=self.rng)
             self._users[which] = draw_layouts(self.scenario, seeds)
             self.table = CandidateGainTable(self.graph.waypoints, self._users, self.scenario.cfg.altitude_m, self.channel)
-            if self.teacher is not None:  # snapshot b of the table is environment b's layout
-                self._teacher_deployment[which] = self.teacher.deployments(self.table, which.nonzero().squeeze(-1), self.weights)
-        if self.teacher is not None:
-            self._teacher_targets[which] = self.teacher.targets(self._waypoint[which], self._teacher_deployment[which])
         zeros = torch.zeros(b, 1)
         info = {key: zeros for key in INFO_KEYS}
         info["per_user_mbps"] = torch.zeros(b, self.scenario.num_users)
@@ -270,9 +253,6 @@ class GraphEnv(EnvBase):
             agents["neighbour_gain_db"] = -self.table.loss_db[snap.unsqueeze(-1), nb]  # [B, N, D, K]
             tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
             info = {**info, "users": torch.cat([users, tier], -1)}
-        if self.teacher is not None:
-            agents["teacher_moves"] = self.teacher.moves(wp, self._teacher_targets)
-            agents["teacher_target"] = self.teacher.assigned(wp, self._teacher_targets)
         return TensorDict({"agents": agents, **info}, batch_size=(b,))
 
 

@@ -16,6 +16,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from rl_uav.atomic import atomic_write
 from rl_uav.errors import ConfigError
+from rl_uav.learners.generalist import GeneralistConfig
 
 CHECKPOINT = "checkpoints/last.pt"
 
@@ -55,13 +56,12 @@ def fingerprint(cfg: DictConfig) -> str:
 
 #: config fields added after checkpoints were written, with the value that reproduces the runs
 #: written without them: a checkpoint that lacks one is of a configuration that has this value
-ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32, ("algo", "agent_id"): False,
-                ("algo", "coverage"): False, ("algo", "teacher"): "none", ("algo", "teacher_coef"): 1.0,
-                ("algo", "teacher_episodes"): 2500, ("algo", "teacher_epochs"): 0, ("algo", "global_view"): False,
-                ("algo", "teacher_assignment"): "slot", ("algo", "teacher_goal_coef"): 0.0,
-                ("algo", "action"): "move", ("algo", "map_layers"): 0,
-                ("algo", "deployment_layers"): 3, ("algo", "teacher_replay"): 0, ("algo", "teacher_replay_batch"): 64,
-                ("algo", "deployment_marginal"): False}
+#: (gnn_ac's: its options' defaults, listed by its config)
+ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32,
+                **{("algo", name): getattr(GeneralistConfig, name) for name in GeneralistConfig.added_fields}}
+#: config fields removed, with the value whose runs today's code repeats: a checkpoint that holds
+#: one at that value is of this configuration
+REMOVED_FIELDS = {("algo", name): value for name, value in GeneralistConfig.removed_fields.items()}
 
 
 def same_run(saved: str | None, current: str) -> bool:
@@ -80,6 +80,10 @@ def same_run(saved: str | None, current: str) -> bool:
         if isinstance(saved_keys.get(group), dict) and isinstance(current_keys.get(group), dict) and name not in saved_keys[group]:
             if name in current_keys[group] and current_keys[group][name] == old_value:
                 saved_keys[group][name] = old_value
+    for (group, name), kept_value in REMOVED_FIELDS.items():
+        if isinstance(saved_keys.get(group), dict) and isinstance(current_keys.get(group), dict) and name not in current_keys[group]:
+            if name in saved_keys[group] and saved_keys[group][name] == kept_value:
+                del saved_keys[group][name]
     return saved_keys == current_keys
 
 

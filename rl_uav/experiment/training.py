@@ -38,14 +38,16 @@ class Task:
     graph: WaypointGraph
 
     def env(self, batch: int, seed: int, fixed_start: torch.Tensor | None = None, **options) -> GraphEnv:
-        """``options``: a learner's ``env_options()`` (reward, user_features, teacher: None or
-        ``{"name": ..., "assignment": ...}``)."""
+        """``options``: a learner's ``env_options()`` (reward, user_features, and teacher: None or
+        the planner, ``"static_best"``, whose labels a transform adds to every state)."""
         teacher = options.pop("teacher", None)
-        if teacher is not None:  # the planner that labels the learner's states (training only)
-            from rl_uav.planners.teacher import StaticBestTeacher
+        env = GraphEnv(self.graph, self.scenario, self.channel, batch, seed, fixed_start, **options)
+        if teacher is None:
+            return env
+        from rl_uav.envs.transforms import with_teacher_labels  # the planner that labels the learner's states (training only)
+        from rl_uav.planners.teacher import StaticBestTeacher
 
-            options["teacher"] = StaticBestTeacher(self.graph, self.channel, self.scenario.cfg.num_uavs, teacher["assignment"])
-        return GraphEnv(self.graph, self.scenario, self.channel, batch, seed, fixed_start, **options)
+        return with_teacher_labels(env, StaticBestTeacher(self.graph, self.channel, self.scenario.cfg.num_uavs))
 
     def env_info(self) -> EnvInfo:
         g, sc = self.graph, self.scenario

@@ -1,4 +1,4 @@
-"""The fleet's deployment as one action (``gnn_ac`` with ``algo.action=deployment``).
+"""The fleet's deployment as one action (the generalist's ``algo.action=deployment``).
 
 A generalist that sees a new user layout every episode must decide where the whole fleet
 belongs. With moves or per-UAV targets each UAV decides for itself and only attention lets
@@ -7,7 +7,7 @@ waypoints, one pick at a time, each pick conditioned on the ones before it (the
 autoregressive decoding of the Multi-Agent Transformer, Wen et al. 2022), from what the
 users look like around every waypoint. The picks are then assigned to the UAVs by the
 fewest total hops and each UAV flies the first hop of a fewest-hop path to its own
-(:class:`AssignPicks`, then ``gnn_ac.FlyTowards``), re-assigned every slot.
+(:class:`AssignPicks`, then :class:`FlyTowards`), re-assigned every slot.
 
 * **Waypoint features** (:func:`waypoint_features`): the share of users, and of priority
   users, within 8 radii of each waypoint, and 4 Gaussian kernel densities of each: counts,
@@ -18,7 +18,7 @@ fewest total hops and each UAV flies the first hop of a fewest-hop path to its o
   picks already made and reads its distance to the nearest of them, so a pick costs one
   ``[M, H]`` pass per distinct (layout, picks so far), not an encoder pass.
 * **Log-probability**: pick k is a categorical over the waypoints not yet picked; PPO's ratio
-  is taken per pick, with the team's advantage (as MAT's PPO does), so ``("agents", "pick")``
+  is taken per pick, with the team's advantage (as MAT's PPO does), so ``("agents", "deployment_pick")``
   holds the picks in order along the agents' dimension (pick k need not be UAV k's target).
 
 The picks do not depend on where the UAVs are or on the slot: a deployment is a function of
@@ -67,12 +67,9 @@ def features_at_distances(dist: torch.Tensor, priority: torch.Tensor) -> torch.T
 class DeploymentHead(nn.Module):
     """Logits of every pick of the deployment over the map, given the picks before it."""
 
-    def __init__(self, waypoint_position: torch.Tensor, hidden: int, layers: int, marginal: bool = False):
+    def __init__(self, waypoint_position: torch.Tensor, hidden: int, layers: int):
         super().__init__()
         h = hidden
-        # marginal: each waypoint also reads, per radius, the share of users (and of priority users)
-        # within it that are nearer to it than to every pick so far: what it would add to the picks
-        self.marginal = nn.Linear(2 * len(RADII), h) if marginal else None
         self.register_buffer("waypoints", waypoint_position.clone().float())  # [M, 2], in area sides
         self.register_buffer("between", torch.cdist(self.waypoints, self.waypoints))  # [M, M]
         self.inputs = nn.Sequential(nn.Linear(2 + NUM_FEATURES, h), nn.ReLU(), nn.Linear(h, h))
@@ -84,51 +81,24 @@ class DeploymentHead(nn.Module):
         nn.init.orthogonal_(self.score[-1].weight, 0.01)  # a near-uniform first policy, with a live gradient
         nn.init.zeros_(self.score[-1].bias)
         self.scale = h**-0.5
-        self.keep_logits, self.last_logits = False, None  # the loss pass's logits, for the teacher's term
 
     def encode(self, users: torch.Tensor):
         """(each distinct layout's waypoint embeddings ``[U, M, H]`` with their queries, keys and
         values for the picks, the layout of every row ``[R]``), from ``users`` [R, K, 3]."""
         distinct, layout = distinct_rows(users)
-        dist = waypoint_distances(distinct[..., :2], self.waypoints)  # [U, M, K]
-        features = features_at_distances(dist, distinct[..., 2])
+        features = features_at_distances(waypoint_distances(distinct[..., :2], self.waypoints), distinct[..., 2])
         xy = self.waypoints.expand(distinct.shape[0], -1, -1)
         # the features are shares of at most 1: x10 brings the small radii's to order one
         x = self.encoder(self.inputs(torch.cat([xy, 10 * features], -1)))
-        users_at = None
-        if self.marginal is not None:  # each layout's users' distances to the waypoints, the radius bin of each, and their tiers
-            bins = torch.bucketize(dist, dist.new_tensor(RADII), right=True)  # i: within RADII[i:] (strictly), 8: none
-            users_at = (dist, bins, distinct[..., 2])
-        return (x, self.chosen_q(x), self.chosen_k(x), self.chosen_v(x), users_at), layout
-
-    def marginal_shares(self, users_at, layout: torch.Tensor, chosen: torch.Tensor) -> torch.Tensor:
-        """``[R, M, 2 x radii]``: per radius of :data:`RADII`, the share of the layout's users, and of
-        its priority users, within it of each waypoint and nearer to it than to every pick in ``chosen``
-        [R, J] (strictly: a user at equal distance is the pick's)."""
-        dist, bins, priority = users_at
-        r, m, k = chosen.shape[0], *dist.shape[1:]
-        bins, priority = bins[layout], priority[layout].unsqueeze(1)  # [R, M, K], [R, 1, K]
-        if chosen.shape[1] == 0:
-            gains = torch.ones(r, m, k, dtype=dist.dtype, device=dist.device)
-        else:
-            nearest = dist[layout.unsqueeze(-1), chosen].amin(1, keepdim=True)  # each user's distance to its nearest pick [R, 1, K]
-            gains = (dist[layout] < nearest).to(dist.dtype)
-        # the users gained, counted by radius bin, then summed over the bins inside each radius: one
-        # pass over [R, M, K] for all radii (never a [R, M, K, radii] tensor)
-        counts = dist.new_zeros(r, m, 2, len(RADII) + 1)
-        counts[:, :, 0].scatter_add_(-1, bins, gains)
-        counts[:, :, 1].scatter_add_(-1, bins, gains * priority)
-        return (counts[..., :-1].cumsum(-1) / k).flatten(2)
+        return (x, self.chosen_q(x), self.chosen_k(x), self.chosen_v(x)), layout
 
     def next_pick(self, encoded, layout: torch.Tensor, chosen: torch.Tensor) -> torch.Tensor:
         """Logits ``[R, M]`` of the next pick of rows whose layouts are ``layout`` [R] (indices into
         ``encoded``) and whose picks so far are ``chosen`` [R, J]; none of those can be picked again."""
-        x, q, k, v, users_at = encoded
+        x, q, k, v = encoded
         r, j = chosen.shape
         m = self.waypoints.shape[0]
         x = x[layout]  # [R, M, H]
-        if self.marginal is not None:  # (shares of at most 1: x10, as the encoder's features)
-            x = x + self.marginal(10 * self.marginal_shares(users_at, layout, chosen))
         if j == 0:  # the first pick: no message, every waypoint "far" from the picks (2 > the diagonal)
             return self.score(x + self.near_chosen(x.new_full((1, 1, 1), 2.0))).squeeze(-1)
         # every waypoint's score for each pick made, gathered (never the [R, M, M] of all pairs)
@@ -156,10 +126,7 @@ class DeploymentHead(nn.Module):
         flat_users, flat_picks = users.reshape(-1, *users.shape[-2:]), picks.reshape(-1, n)
         encoded, layout = self.encode(flat_users)
         # pick i given picks 0..i-1: the fleet's N picks (3 or so), each a batched pass
-        logits = torch.stack([self.conditioned(encoded, layout, flat_picks[:, :i]) for i in range(n)], 1).reshape(*lead, n, -1)
-        if self.keep_logits:
-            self.last_logits = logits
-        return logits
+        return torch.stack([self.conditioned(encoded, layout, flat_picks[:, :i]) for i in range(n)], 1).reshape(*lead, n, -1)
 
     def decode(self, users: torch.Tensor, num_picks: int, greedy: bool) -> tuple[torch.Tensor, torch.Tensor]:
         """(a deployment ``[..., N]``, each pick's log-probability ``[..., N]``): picked one at a time,
@@ -179,11 +146,11 @@ class DeploymentHead(nn.Module):
 
 
 class SampleDeployment(TensorDictModuleBase):
-    """Collection: a deployment sampled pick by pick, ``("agents", "pick")``, with the
+    """Collection: a deployment sampled pick by pick, ``("agents", "deployment_pick")``, with the
     log-probability of each pick ``("agents", "action_log_prob")``; ``greedy``: the best picks."""
 
     in_keys = ["users"]
-    out_keys = [("agents", "pick"), ("agents", "action_log_prob")]
+    out_keys = [("agents", "deployment_pick"), ("agents", "action_log_prob")]
 
     def __init__(self, head: DeploymentHead, num_picks: int, greedy: bool):
         super().__init__()
@@ -191,7 +158,7 @@ class SampleDeployment(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         picks, log_prob = self.head.decode(td.get("users"), self.num_picks, self.greedy)
-        td.set(("agents", "pick"), picks)
+        td.set(("agents", "deployment_pick"), picks)
         td.set(("agents", "action_log_prob"), log_prob)
         return td
 
@@ -200,7 +167,7 @@ class AssignPicks(TensorDictModuleBase):
     """Each UAV's ``("agents", "target")``: the deployment's picks assigned to the UAVs where they
     are (``("agents", "waypoint")``) with the fewest total hops, every slot."""
 
-    in_keys = [("agents", "pick"), ("agents", "waypoint")]
+    in_keys = [("agents", "deployment_pick"), ("agents", "waypoint")]
     out_keys = [("agents", "target")]
 
     def __init__(self, hops: torch.Tensor):
@@ -208,14 +175,14 @@ class AssignPicks(TensorDictModuleBase):
         self.register_buffer("hops", hops.clone())
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        picks, here = td.get(("agents", "pick")), td.get(("agents", "waypoint"))
+        picks, here = td.get(("agents", "deployment_pick")), td.get(("agents", "waypoint"))
         n = here.shape[-1]
         target = assign_targets(here.reshape(-1, n), picks.reshape(-1, n), self.hops)
         td.set(("agents", "target"), target.view(here.shape))
         return td
 
 
-def teacher_cross_entropy(logits: torch.Tensor, picks: torch.Tensor, teacher: torch.Tensor) -> tuple[torch.Tensor, float]:
+def deployment_cross_entropy(logits: torch.Tensor, picks: torch.Tensor, teacher: torch.Tensor) -> tuple[torch.Tensor, float]:
     """(the mean cross-entropy of every pick to the teacher's waypoints not yet picked, the share
     of greedy picks that are one of them), from the logits ``[R, N, M]`` of the picks ``[R, N]`` and
     the teacher's deployment ``teacher`` [R, N] (its targets, any order). Each of the teacher's
@@ -228,6 +195,29 @@ def teacher_cross_entropy(logits: torch.Tensor, picks: torch.Tensor, teacher: to
     cross_entropy = -(logp.sum(-1) / left.sum(-1).clamp_min(1)).mean()
     agreement = float(left.gather(-1, logits.argmax(-1, keepdim=True)).float().mean())
     return cross_entropy, agreement
+
+
+class FlyTowards(TensorDictModuleBase):
+    """The move ``("agents", "action")`` towards each UAV's ``("agents", "target")``: the legal move
+    that leaves the fewest hops to it, then the nearest to it in the plane, then the first listed.
+    At the target that is hovering."""
+
+    in_keys = [("agents", "target"), ("agents", "neighbours"), ("agents", "action_mask")]
+    out_keys = [("agents", "action")]
+
+    def __init__(self, hops: torch.Tensor, waypoint_position: torch.Tensor):
+        super().__init__()
+        self.register_buffer("hops", hops.clone())
+        self.register_buffer("xy", waypoint_position.clone().float())
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        target = td.get(("agents", "target")).unsqueeze(-1)  # [..., N, 1]
+        nb = td.get(("agents", "neighbours"))  # [..., N, D]
+        left = self.hops[nb, target].float()
+        # a tie-break below one hop: positions are in the area's side, so a distance is under 1.5
+        left = left + (self.xy[nb] - self.xy[target]).norm(dim=-1) / 3.0
+        td.set(("agents", "action"), left.masked_fill(~td.get(("agents", "action_mask")), float("inf")).argmin(-1))
+        return td
 
 
 def teacher_forced(teacher: torch.Tensor, generator: torch.Generator) -> torch.Tensor:

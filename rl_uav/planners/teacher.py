@@ -2,7 +2,8 @@
 
 A policy trained for any user layout (``scenario.resample=episode``) learns from
 PPO's reward alone to stay below a planner that knows the channel (README). With
-``algo.teacher=static_best`` the environment also tells it, in every state of its own
+``algo.teacher=static_best`` a transform of its training environment
+(:class:`rl_uav.envs.transforms.TeacherLabels`) also tells it, in every state of its own
 episodes, the move ``static_best`` would make there: the state is the student's, the
 label the teacher's, as in DAgger, and the learner adds the teacher's moves to its
 loss with a weight that decays to zero (kickstarting), so PPO has the last word.
@@ -15,7 +16,7 @@ environments of a batch at once, when their layouts are drawn.
 
 The label is the set of the teacher's moves, not one of them: on the grid, several moves
 often bring a UAV one hop closer to its target, and ``static_best`` takes the first
-listed, which a student cannot guess. Only the environment calls it: the learner reads
+listed, which a student cannot guess. Only the transform calls it: the learner reads
 ``("agents", "teacher_moves")`` and never the channel. Evaluation environments have no
 teacher.
 """
@@ -29,7 +30,6 @@ import torch
 from rl_uav.condensation import WaypointGraph
 from rl_uav.physics import CandidateGainTable, ChannelConfig, uplink_from_gains, weighted_utility_mbps
 from rl_uav.planners.utility import assign_targets, hop_distances, hops_left
-
 
 
 def batched_greedy_swap(score, num_envs: int, num_waypoints: int, num_uavs: int) -> torch.Tensor:
@@ -69,10 +69,8 @@ class StaticBestTeacher:
 
     name = "static_best"
 
-    def __init__(self, graph: WaypointGraph, channel: ChannelConfig, num_uavs: int, assignment: str = "slot"):
-        # assignment "slot": UAVs re-assigned to targets every slot, as static_best flies; "episode":
-        # once, from the episode's start, so a UAV's target stays its own whatever the others do
-        self.graph, self.channel, self.num_uavs, self.assignment = graph, channel, num_uavs, assignment
+    def __init__(self, graph: WaypointGraph, channel: ChannelConfig, num_uavs: int):
+        self.graph, self.channel, self.num_uavs = graph, channel, num_uavs
 
     @cached_property
     def hops(self) -> torch.Tensor:
@@ -88,21 +86,14 @@ class StaticBestTeacher:
 
         return batched_greedy_swap(score, snapshots.shape[0], self.graph.num_waypoints, self.num_uavs)
 
-    def targets(self, start: torch.Tensor, deployment: torch.Tensor) -> torch.Tensor:
-        """What :meth:`moves` reads for episodes starting at ``start`` ``[E, N]``: the deployment
-        itself (re-assigned every slot), or, with ``assignment="episode"``, each UAV's own target."""
-        return deployment if self.assignment == "slot" else assign_targets(start, deployment, self.hops)
+    def assigned(self, waypoint: torch.Tensor, deployment: torch.Tensor) -> torch.Tensor:
+        """The waypoint of ``deployment`` ``[B, N]`` each UAV at ``waypoint`` ``[B, N]`` flies to now
+        ``[B, N]``: the UAVs re-assigned to it every slot with the fewest total hops, as ``static_best`` flies."""
+        return assign_targets(waypoint, deployment, self.hops)
 
-    def assigned(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
-        """The target waypoint each UAV at ``waypoint`` ``[B, N]`` flies to now ``[B, N]``."""
-        # a copy: the environment changes its targets in place at a reset, and a collector may
-        # hold this step's observation until after it
-        return assign_targets(waypoint, targets, self.hops) if self.assignment == "slot" else targets.clone()
-
-    def moves(self, waypoint: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
+    def moves(self, waypoint: torch.Tensor, deployment: torch.Tensor) -> torch.Tensor:
         """Which moves ``[B, N, D]`` (bool) of each UAV at ``waypoint`` ``[B, N]`` leave the fewest hops
-        to its target in ``targets`` ``[B, N]`` (from :meth:`targets`; re-assigned here every slot, as
-        ``static_best`` does, unless the assignment is per episode): one hop closer, or hover once
+        to its target (:meth:`assigned`) in ``deployment`` ``[B, N]``: one hop closer, or hover once
         there. ``static_best`` takes the first of them."""
-        left = hops_left(self.graph, self.hops, waypoint, self.assigned(waypoint, targets))  # [B, N, D]
+        left = hops_left(self.graph, self.hops, waypoint, self.assigned(waypoint, deployment))  # [B, N, D]
         return left == left.amin(-1, keepdim=True)
