@@ -9,8 +9,10 @@ from rl_uav.experiment.configs import TrainConfig
 from rl_uav.experiment.loop import train
 from rl_uav.experiment.training import Task
 from rl_uav.errors import ConfigError
-from rl_uav.learners import GNNAC, GNNACConfig
-from rl_uav.learners.gnn_ac import AGENT_IN, FlyTowards, coverage_feature, others_best_gain_db, progress_towards, users_near
+from rl_uav.learners import GNNAC, GeneralistConfig, GeneralistGNNAC, GNNACConfig
+from rl_uav.learners.deployment import FlyTowards
+from rl_uav.learners.generalist import progress_towards, users_near
+from rl_uav.learners.gnn_ac import AGENT_IN, GNNInputs, coverage_feature, others_best_gain_db
 
 
 @pytest.fixture(scope="module")
@@ -22,16 +24,19 @@ def inputs(td):
     return [td.get(k) for k in AGENT_IN] + [td.get("users")]
 
 
+def gnn_inputs(x):
+    """:func:`inputs` (the actor's, in its keys' order) as the GNN's ``GNNInputs``."""
+    return GNNInputs(*x[:4], x[7], *x[4:7])
+
+
 def rows(env, slots=3):
     with torch.no_grad():
         return env.rollout(slots, break_when_any_done=False)
 
 
-@pytest.mark.parametrize("coverage,global_view,action,map_layers", [
-    (False, False, "move", 0), (True, False, "move", 0), (True, True, "move", 0), (True, True, "target", 0), (True, True, "move", 1), (True, True, "target", 2)])
-def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, global_view, action, map_layers):
-    cfg = GNNACConfig(hidden=16, coverage=coverage, global_view=global_view, action=action, map_layers=map_layers)
-    learner = GNNAC(cfg, task.env_info(), seed=0)
+@pytest.mark.parametrize("coverage,global_view", [(False, False), (True, False), (True, True)])
+def test_gnn_is_equivariant_in_the_uavs_and_invariant_to_the_order_of_users(task, coverage, global_view):
+    learner = GeneralistGNNAC(GeneralistConfig(hidden=16, coverage=coverage, global_view=global_view), task.env_info(), seed=0)
     env = task.env(4, seed=0, **learner.env_options())
     td = rows(env)[:, -1]  # states with moved UAVs
     actor, critic = learner.actor_net.module, learner.critic.module
@@ -130,7 +135,7 @@ def test_the_fast_gnn_forward_equals_the_plain_one(task, coverage):
         out = {}
         for name, forward in (("fast", gnn), ("plain", lambda *a: plain_forward(gnn, *a))):
             gnn.zero_grad()
-            uav, cand = forward(*xs)
+            uav, cand = forward(*xs) if name == "plain" else forward(gnn_inputs(xs))
             (uav.square().sum() + cand.square().sum()).backward()
             out[name] = (uav.detach(), cand.detach(), [p.grad.clone() for p in gnn.parameters()])
         torch.testing.assert_close(out["fast"][0], out["plain"][0], rtol=1e-4, atol=1e-5)
@@ -158,23 +163,6 @@ def test_the_coverage_feature_is_the_gain_above_the_best_other_uav():
     assert torch.isneginf(alone).all() and torch.equal(coverage_feature(gain_db[:, :1], alone), torch.full((1, 1, 3), 3.0))
 
 
-def test_map_layers_let_the_waypoints_of_the_map_see_each_other(task):
-    """Without them a waypoint's embedding reads only the users; with them, also the other waypoints'."""
-    env = task.env(2, seed=0, user_features=True)
-    users = env.reset()["users"][:1]
-    for layers in (0, 1):
-        gnn = GNNAC(GNNACConfig(hidden=16, global_view=True, map_layers=layers), task.env_info(), seed=0).actor_net.module.gnn
-        usr = gnn.user_in(users)
-        world = gnn.map_views(gnn.key(usr), gnn.value(usr), users)
-        # move waypoint 0 of the map far away: with layers, the other waypoints' embeddings change too
-        gnn.map_position[0] = torch.tensor([5.0, 5.0])
-        moved = gnn.map_views(gnn.key(usr), gnn.value(usr), users)
-        assert not torch.allclose(moved[:, 0], world[:, 0])
-        assert torch.allclose(moved[:, 1:], world[:, 1:]) == (layers == 0)
-    with pytest.raises(ConfigError, match="algo.map_layers"):
-        GNNACConfig(map_layers=1).validate()
-
-
 def test_the_critic_bootstraps_nothing_past_the_horizon(task):
     # the learner sees the slot: the state after the last slot is terminal, so the last
     # slot's value target is its reward alone, although the critic values that state
@@ -183,7 +171,7 @@ def test_the_critic_bootstraps_nothing_past_the_horizon(task):
     with torch.no_grad():
         batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
     assert batch["next", "done"][:, -1].all() and not batch["next", "terminated"].any()  # the env: a time limit
-    learner.targets(batch)
+    learner.gae(batch)
     reward, target = batch["next", "agents", "reward"], batch["agents", "value_target"]
     with torch.no_grad():
         v_next = learner.critic(batch["next"][:, -1].clone())["agents", "state_value"]
@@ -215,7 +203,7 @@ def test_the_same_actor_runs_on_a_condensed_graph_with_another_degree(task, glob
     assert g.max_degree != task.graph.max_degree
     other = Task(task.scenario, task.channel, g)
     # with the global view the map is the graph's own waypoints, so the network is built for the graph
-    learner = GNNAC(GNNACConfig(hidden=16, global_view=global_view), (other if global_view else task).env_info(), seed=0)
+    learner = GeneralistGNNAC(GeneralistConfig(hidden=16, global_view=global_view), (other if global_view else task).env_info(), seed=0)
     with torch.no_grad():
         td = other.env(2, seed=0, **learner.env_options()).rollout(5, policy=learner.as_module(explore=True), break_when_any_done=False)
     assert td["agents", "logits"].shape[-1] == g.max_degree
@@ -248,7 +236,7 @@ def test_the_global_view_needs_the_waypoint_positions(task):
     from dataclasses import replace
 
     with pytest.raises(ConfigError, match="algo.global_view"):
-        GNNAC(GNNACConfig(hidden=16, global_view=True), replace(task.env_info(), waypoint_position=None), seed=0)
+        GeneralistGNNAC(GeneralistConfig(hidden=16, global_view=True), replace(task.env_info(), waypoint_position=None), seed=0)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -262,24 +250,38 @@ def test_gnn_ac_learns_beyond_a_random_policy_on_a_tiny_scenario(task, seed):
     assert greedy > 1.25 * walked, (greedy, walked)
 
 
-def test_the_teacher_term_reads_the_ppo_loss_own_pass_and_pulls_the_policy_to_the_teacher(task):
-    cfg = GNNACConfig(hidden=16, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6, minibatch_size=40)
-    learner = GNNAC(cfg, task.env_info(), seed=0)
+def test_the_kickstart_loss_adds_the_teachers_cross_entropy_on_ppos_own_pass_and_pulls_the_policy_to_the_teacher(task):
+    from torchrl.objectives import ClipPPOLoss
+
+    from rl_uav.learners.generalist import KickstartPPOLoss, move_cross_entropy
+
+    cfg = GeneralistConfig(hidden=16, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6, minibatch_size=40)
+    learner = GeneralistGNNAC(cfg, task.env_info(), seed=0)
+    assert isinstance(learner.loss, KickstartPPOLoss) and isinstance(learner.loss, ClipPPOLoss)
+    assert type(GeneralistGNNAC(GeneralistConfig(hidden=16), task.env_info(), seed=0).loss) is ClipPPOLoss  # no teacher: PPO's alone
     env = task.env(4, seed=0, **learner.env_options())
     with torch.no_grad():
         batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
-    learner.targets(batch)
+    learner.gae(batch)
     mb = batch.reshape(-1)[:20]
-    # the logits the actor kept from the PPO loss's pass give the loss and gradient of a pass of its own
-    actor, params = learner.actor_net.module, [p for p in learner.actor_net.parameters()]
-    actor.keep_logits = True
-    learner.loss(mb)
-    kept, _ = learner.teacher_loss(mb, actor.last_logits)
-    actor.keep_logits = False
-    own, _ = learner.teacher_loss(mb, learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())["agents", "logits"])
-    torch.testing.assert_close(kept, own)
-    for a, b in zip(torch.autograd.grad(kept, params, allow_unused=True), torch.autograd.grad(own, params, allow_unused=True)):
+    # the loss's teacher term, read from the logits of PPO's pass, is the weighted cross-entropy of a
+    # pass of its own, with its gradient; the loss keeps nothing of the pass once it returns
+    params = list(learner.actor_net.parameters())
+    out = learner.loss(mb)
+    assert learner.loss._policy_pass is None
+    own_logits = learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())["agents", "logits"]
+    own, agreement = move_cross_entropy(own_logits, mb["agents", "action_mask"], mb["agents", "teacher_moves"])
+    torch.testing.assert_close(out["loss_teacher"], 5.0 * own)
+    torch.testing.assert_close(out["teacher_cross_entropy"], own.detach())
+    assert float(out["teacher_agreement"]) == pytest.approx(agreement)
+    for a, b in zip(torch.autograd.grad(out["loss_teacher"], params, allow_unused=True), torch.autograd.grad(5.0 * own, params, allow_unused=True)):
         assert (a is None) == (b is None) and (a is None or torch.allclose(a, b, atol=1e-6))
+    # the set's cross-entropy: -log of the probability the policy gives the teacher's moves
+    log_p = own_logits.masked_fill(~mb["agents", "action_mask"], float("-inf")).log_softmax(-1)
+    by_hand = -torch.stack([log_p[r, i][mb["agents", "teacher_moves"][r, i]].exp().sum().log() for r in range(20) for i in range(3)]).mean()
+    torch.testing.assert_close(own, by_hand)
+    learner.loss.teacher_weight = 0.0  # after teacher_episodes: PPO's terms alone
+    assert "loss_teacher" not in learner.loss(mb).keys()
 
     def agreement(learner):  # how often the greedy policy takes the teacher's move in its own states
         with torch.no_grad():
@@ -288,45 +290,17 @@ def test_the_teacher_term_reads_the_ppo_loss_own_pass_and_pulls_the_policy_to_th
 
     tc = TrainConfig(episodes=96, num_envs=8, progress=False)
     fast = dict(hidden=16, minibatch_size=40, lr=1e-2)  # a large step: the labels' pull shows in 48 gradient steps
-    taught = GNNAC(GNNACConfig(**fast, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6), task.env_info(), seed=0)
+    taught = GeneralistGNNAC(GeneralistConfig(**fast, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6), task.env_info(), seed=0)
     train(taught, task.env(8, 0, **taught.env_options()), tc)
-    alone = GNNAC(GNNACConfig(**fast), task.env_info(), seed=0)
+    alone = GeneralistGNNAC(GeneralistConfig(**fast), task.env_info(), seed=0)
     train(alone, task.env(8, 0, **alone.env_options()), tc)
     alone.cfg.teacher = "static_best"  # only to have the evaluation env label its states
     assert agreement(taught) > 0.35 and agreement(taught) > agreement(alone) + 0.25, (agreement(taught), agreement(alone))  # 0.47 and 0.06 here
     # the weight falls linearly to 0 at teacher_episodes, then PPO alone trains
-    sched = GNNAC(GNNACConfig(teacher="static_best", teacher_coef=2.0, teacher_episodes=100), task.env_info(), seed=0)
+    sched = GeneralistGNNAC(GeneralistConfig(teacher="static_best", teacher_coef=2.0, teacher_episodes=100), task.env_info(), seed=0)
     assert [sched.set_progress(e)["teacher_weight"] for e in (0, 50, 100, 200)] == [2.0, 1.0, 0.0, 0.0]
+    assert sched.loss.teacher_weight == 0.0
     assert "teacher_weight" not in alone.set_progress(0) or alone.cfg.teacher == "static_best"
-
-
-def test_the_goal_term_is_the_cross_entropy_of_the_map_attention_to_the_teachers_target(task):
-    cfg = GNNACConfig(hidden=16, global_view=True, teacher="static_best", teacher_assignment="episode", teacher_goal_coef=1.0, minibatch_size=40)
-    learner = GNNAC(cfg, task.env_info(), seed=0)
-    env = task.env(4, seed=0, **learner.env_options())
-    with torch.no_grad():
-        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
-    mb = batch.reshape(-1)[:20]
-    gnn = learner.actor_net.module.gnn
-    gnn.keep_attention = True
-    learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())
-    attention = gnn.last_attention  # [20, N, M]
-    torch.testing.assert_close(attention.sum(-1), torch.ones(20, 3))
-    target = mb["agents", "teacher_target"]
-    by_hand = -torch.stack([attention[r, i, target[r, i]].log() for r in range(20) for i in range(3)]).mean()
-    torch.testing.assert_close(learner.goal_loss(mb, attention), by_hand)
-    # trained with it, the attention moves to the teacher's targets
-    before = float(learner.goal_loss(mb, attention))
-    learner.cfg.teacher_goal_coef, learner.lr = 20.0, 1e-2
-    for group in learner.optimiser.param_groups:
-        group["lr"] = 1e-2
-    for _ in range(8):
-        learner.update(batch.clone())
-    gnn.keep_attention = True
-    learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())
-    assert float(learner.goal_loss(mb, gnn.last_attention)) < 0.8 * before
-    with pytest.raises(ConfigError, match="algo.teacher_goal_coef"):
-        GNNACConfig(teacher_goal_coef=1.0, teacher="static_best").validate()
 
 
 def test_fly_towards_takes_a_fewest_hop_move_nearest_the_target_and_hovers_there(task):
@@ -355,69 +329,9 @@ def test_fly_towards_takes_a_fewest_hop_move_nearest_the_target_and_hovers_there
     assert hops[corner, far] == 9
 
 
-def test_the_target_actor_flies_legal_moves_to_the_targets_it_samples(task):
-    from torchrl.collectors import Collector
-
-    learner = GNNAC(GNNACConfig(hidden=16, global_view=True, action="target"), task.env_info(), seed=0)
-    env = task.env(20, seed=1, **learner.env_options())
-    collector = Collector(env, learner.as_module(explore=True), frames_per_batch=20 * 10, total_frames=-1, auto_register_policy_transforms=False)
-    batch = next(iter(collector))
-    collector.shutdown()
-    target, move = batch["agents", "target"], batch["agents", "action"]
-    assert target.max() < 100 and target.unique().numel() > 50  # near-uniform over the map at first
-    assert batch["agents", "action_mask"].gather(-1, move.unsqueeze(-1)).all()
-    hops = task.env_info().hops
-    to = batch["agents", "neighbours"].gather(-1, move.unsqueeze(-1)).squeeze(-1)
-    assert torch.equal(hops[to, target], (hops[batch["agents", "waypoint"], target] - 1).clamp_min(0))
-    # the log-probability is the target's, under the logits over the map
-    logits = batch["agents", "target_logits"]
-    assert logits.shape[-1] == 100
-    by_hand = logits.log_softmax(-1).gather(-1, target.unsqueeze(-1)).squeeze(-1)
-    torch.testing.assert_close(batch["agents", "action_log_prob"], by_hand)
-    # greedy: the most likely target, and the path to it
-    with torch.no_grad():
-        td = learner.as_module(explore=False)(env.reset())
-    assert torch.equal(td["agents", "target"], td["agents", "target_logits"].argmax(-1))
-
-
-def test_the_target_actor_learns_the_teachers_targets(task):
-    cfg = GNNACConfig(hidden=16, global_view=True, action="target", teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6,
-                      minibatch_size=40, lr=1e-2)
-    learner = GNNAC(cfg, task.env_info(), seed=0)
-    env = task.env(4, seed=0, **learner.env_options())
-    with torch.no_grad():
-        batch = env.rollout(env.horizon, learner.as_module(explore=True), break_when_any_done=False)
-    mb = batch.reshape(-1)[:20]
-
-    def cross_entropy():
-        logits = learner.actor_net(mb.select(*learner.actor_net.in_keys).clone())["agents", "target_logits"]
-        ce, _ = learner.teacher_loss(mb, logits)
-        return logits, ce
-
-    logits, ce = cross_entropy()
-    target = mb["agents", "teacher_target"]
-    by_hand = -torch.stack([logits[r, i].log_softmax(-1)[target[r, i]] for r in range(20) for i in range(3)]).mean()
-    torch.testing.assert_close(ce, by_hand)
-    before = float(ce)
-    for _ in range(8):
-        learner.update(batch.clone())
-    assert float(cross_entropy()[1]) < 0.8 * before
-
-
-def test_target_actions_need_the_map_and_a_neighbour_table(task):
-    from dataclasses import replace
-
-    with pytest.raises(ConfigError, match="algo.action"):
-        GNNACConfig(action="target").validate()
-    with pytest.raises(ConfigError, match="algo.teacher_goal_coef"):
-        GNNACConfig(action="target", global_view=True, teacher="static_best", teacher_goal_coef=1.0).validate()
-    with pytest.raises(ConfigError, match="algo.action"):
-        GNNAC(GNNACConfig(hidden=16, global_view=True, action="target"), replace(task.env_info(), neighbours=None), seed=0)
-
-
 def deployment_learner(task, **kw):
-    cfg = GNNACConfig(hidden=16, action="deployment", deployment_layers=1, **kw)
-    return GNNAC(cfg, task.env_info(), seed=0)
+    cfg = GeneralistConfig(hidden=16, action="deployment", deployment_layers=1, **kw)
+    return GeneralistGNNAC(cfg, task.env_info(), seed=0)
 
 
 def test_the_deployment_actor_picks_distinct_waypoints_and_flies_them_by_fewest_hops(task):
@@ -430,7 +344,7 @@ def test_the_deployment_actor_picks_distinct_waypoints_and_flies_them_by_fewest_
     collector = Collector(env, learner.as_module(explore=True), frames_per_batch=8 * 10, total_frames=-1, auto_register_policy_transforms=False)
     batch = next(iter(collector)).reshape(-1)
     collector.shutdown()
-    picks, target, move = batch["agents", "pick"], batch["agents", "target"], batch["agents", "action"]
+    picks, target, move = batch["agents", "deployment_pick"], batch["agents", "target"], batch["agents", "action"]
     assert picks.shape == (80, 3) and picks.max() < 100
     assert all(len(set(row.tolist())) == 3 for row in picks)  # a deployment: three distinct waypoints
     assert picks.unique().numel() > 50  # near-uniform over the map at first
@@ -444,22 +358,21 @@ def test_the_deployment_actor_picks_distinct_waypoints_and_flies_them_by_fewest_
     to = batch["agents", "neighbours"].gather(-1, move.unsqueeze(-1)).squeeze(-1)
     assert torch.equal(hops[to, target], (hops[here, target] - 1).clamp_min(0))
     # the sampled picks' log-probabilities are what PPO's pass (each pick given those before it) gives them
-    logits = learner.actor_net(batch.select(*learner.actor_net.in_keys))["agents", "pick_logits"]
+    logits = learner.actor_net(batch.select(*learner.actor_net.in_keys))["agents", "deployment_logits"]
     torch.testing.assert_close(batch["agents", "action_log_prob"], torch.distributions.Categorical(logits=logits).log_prob(picks))
     for q in range(3):  # and no pick can take a waypoint picked before it
         assert torch.isinf(logits[:, q].gather(-1, picks[:, :q])).all()
     # greedy: the best waypoint left, pick after pick, the same all episode (it reads only the users)
     with torch.no_grad():
         td = env.rollout(4, learner.as_module(explore=False), break_when_any_done=False)
-    greedy = td["agents", "pick"]
+    greedy = td["agents", "deployment_pick"]
     assert torch.equal(greedy, greedy[:, :1].expand_as(greedy))
-    logits = learner.actor_net(td.select(*learner.actor_net.in_keys))["agents", "pick_logits"]
+    logits = learner.actor_net(td.select(*learner.actor_net.in_keys))["agents", "deployment_logits"]
     assert torch.equal(logits.argmax(-1), greedy)
 
 
-@pytest.mark.parametrize("marginal", [False, True])
-def test_the_deployment_reads_the_users_as_a_set_and_the_picks_so_far_as_a_set(task, marginal):
-    learner = deployment_learner(task, deployment_marginal=marginal)
+def test_the_deployment_reads_the_users_as_a_set_and_the_picks_so_far_as_a_set(task):
+    learner = deployment_learner(task)
     head = learner.actor_net.module
     for p in head.parameters():  # weights large enough that the picks matter
         torch.nn.init.normal_(p, 0, 0.3)
@@ -480,40 +393,13 @@ def test_the_deployment_reads_the_users_as_a_set_and_the_picks_so_far_as_a_set(t
     torch.testing.assert_close(same[0], logits[0])
 
 
-def test_the_marginal_shares_count_the_users_a_waypoint_would_add_to_the_picks(task):
-    from rl_uav.learners.deployment import RADII
-
-    learner = deployment_learner(task, deployment_marginal=True)
-    head = learner.actor_net.module
-    users = torch.rand(2, 30, 3, generator=torch.Generator().manual_seed(3))
-    users[..., 2] = (users[..., 2] < 0.3).float()  # the tier
-    encoded, layout = head.encode(users)
-    picks = torch.tensor([[7, 55], [90, 3]])
-    shares = head.marginal_shares(encoded[-1], layout, picks)
-    waypoints = head.waypoints
-    for r in range(2):
-        for w in (0, 7, 42, 99):
-            for i, radius in enumerate(RADII):
-                gained = [k for k in range(30) if float((waypoints[w] - users[r, k, :2]).norm()) < radius
-                          and all(float((waypoints[w] - users[r, k, :2]).norm()) < float((waypoints[p] - users[r, k, :2]).norm()) for p in picks[r].tolist())]
-                assert float(shares[r, w, i]) == pytest.approx(len(gained) / 30, abs=1e-6)
-                assert float(shares[r, w, len(RADII) + i]) == pytest.approx(sum(float(users[r, k, 2]) for k in gained) / 30, abs=1e-6)
-    assert float(shares[0, 7].abs().sum()) == 0.0  # a pick adds nothing to itself
-    # before any pick, every user within the radius counts
-    first = head.marginal_shares(encoded[-1], layout, picks[:, :0])
-    near = (torch.cdist(waypoints.expand(2, -1, -1), users[..., :2]).unsqueeze(-1) < torch.tensor(RADII)).float().mean(2)
-    torch.testing.assert_close(first[..., :len(RADII)], near)
-    with pytest.raises(ConfigError, match="algo.deployment_marginal"):
-        GNNACConfig(action="target", global_view=True, deployment_marginal=True).validate()
-
-
 def test_the_deployment_teachers_term_is_the_cross_entropy_to_its_waypoints_left(task):
-    from rl_uav.learners.deployment import teacher_cross_entropy, teacher_forced
+    from rl_uav.learners.deployment import deployment_cross_entropy, teacher_forced
 
     logits = torch.randn(2, 3, 6, generator=torch.Generator().manual_seed(0))
     picks = torch.tensor([[4, 1, 0], [2, 5, 3]])
     teacher = torch.tensor([[1, 2, 3], [3, 2, 5]])
-    ce, agreement = teacher_cross_entropy(logits, picks, teacher)
+    ce, agreement = deployment_cross_entropy(logits, picks, teacher)
     by_hand, hits = [], []
     for r in range(2):
         for q in range(3):
@@ -529,7 +415,7 @@ def test_the_deployment_teachers_term_is_the_cross_entropy_to_its_waypoints_left
 
 
 def test_the_deployment_actor_learns_the_teachers_deployment(task):
-    from rl_uav.learners.deployment import teacher_cross_entropy
+    from rl_uav.learners.deployment import deployment_cross_entropy
 
     learner = deployment_learner(task, teacher="static_best", teacher_coef=5.0, teacher_episodes=10**6, teacher_epochs=2, minibatch_size=40, lr=1e-2)
     env = task.env(4, seed=0, **learner.env_options())
@@ -540,9 +426,9 @@ def test_the_deployment_actor_learns_the_teachers_deployment(task):
 
     def cross_entropy():  # every pick, given the teacher's waypoints before it
         inputs = mb.select(*learner.actor_net.in_keys).clone()
-        inputs.set(("agents", "pick"), teacher)
+        inputs.set(("agents", "deployment_pick"), teacher)
         with torch.no_grad():
-            return teacher_cross_entropy(learner.actor_net(inputs)["agents", "pick_logits"], teacher, teacher)[0]
+            return deployment_cross_entropy(learner.actor_net(inputs)["agents", "deployment_logits"], teacher, teacher)[0]
 
     before = float(cross_entropy())
     assert before == pytest.approx(torch.tensor([100.0, 99.0, 98.0]).log().mean().item(), rel=0.02)  # near-uniform start
@@ -597,17 +483,67 @@ def test_the_teacher_replay_keeps_each_layout_once_with_its_label_and_resumes_ex
 def test_deployment_actions_need_a_neighbour_table_and_waypoints_and_take_no_map_layers(task):
     from dataclasses import replace
 
-    with pytest.raises(ConfigError, match="algo.map_layers"):
-        GNNACConfig(action="deployment", global_view=True, map_layers=1).validate()
-    with pytest.raises(ConfigError, match="algo.teacher_goal_coef"):
-        GNNACConfig(action="deployment", global_view=True, teacher="static_best", teacher_goal_coef=1.0).validate()
     with pytest.raises(ConfigError, match="algo.deployment_layers"):
-        GNNACConfig(action="deployment", deployment_layers=0).validate()
+        GeneralistConfig(action="deployment", deployment_layers=0).validate()
     with pytest.raises(ConfigError, match="algo.teacher_replay"):  # the replay's labels are deployments, taught in teacher-forced passes
-        GNNACConfig(action="target", global_view=True, teacher="static_best", teacher_epochs=1, teacher_replay=10).validate()
+        GeneralistConfig(action="move", teacher="static_best", teacher_epochs=1, teacher_replay=10).validate()
     with pytest.raises(ConfigError, match="algo.teacher_replay"):
-        GNNACConfig(action="deployment", teacher="static_best", teacher_replay=10).validate()
+        GeneralistConfig(action="deployment", teacher="static_best", teacher_replay=10).validate()
+    with pytest.raises(ConfigError, match=r"^algo.action must be one of move, deployment"):  # (target measured no lift: removed)
+        GeneralistConfig(action="target").validate()
     with pytest.raises(ConfigError, match="algo.action"):
-        GNNAC(GNNACConfig(hidden=16, action="deployment"), replace(task.env_info(), neighbours=None), seed=0)
+        GeneralistGNNAC(GeneralistConfig(hidden=16, action="deployment"), replace(task.env_info(), neighbours=None), seed=0)
     with pytest.raises(ConfigError, match="algo.action"):
-        GNNAC(GNNACConfig(hidden=16, action="deployment"), replace(task.env_info(), waypoint_position=None), seed=0)
+        GeneralistGNNAC(GeneralistConfig(hidden=16, action="deployment"), replace(task.env_info(), waypoint_position=None), seed=0)
+
+
+def test_the_generalist_with_its_options_off_is_the_per_layout_baseline(task):
+    """The generalist extends the baseline: with its defaults, the same network, the same updates."""
+    learners = [GNNAC(GNNACConfig(hidden=16, minibatch_size=40, coverage=True), task.env_info(), seed=3),
+                GeneralistGNNAC(GeneralistConfig(hidden=16, minibatch_size=40, coverage=True), task.env_info(), seed=3)]
+    assert learners[0].env_options() == {"user_features": True} and learners[1].env_options() == {"user_features": True, "teacher": None}
+    env = task.env(4, seed=0, user_features=True)
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, learners[0].as_module(explore=True), break_when_any_done=False)
+    stats = [one.update(batch.clone()) for one in learners]
+    assert stats[0] == stats[1]
+    params = [torch.cat([p.detach().flatten() for p in one.actor_params + one.critic_params]) for one in learners]
+    assert torch.equal(params[0], params[1])
+
+
+def test_an_update_returns_ppos_diagnostics_and_training_logs_them(task):
+    """Approximate KL, clip fraction, explained variance, entropy and gradient norms, averaged over the
+    update's gradient steps. On the batch's own first pass the policy is the one that collected it:
+    KL and clip fraction are 0; after more epochs at a large step they are not."""
+    from rl_uav.learners.gnn_ac import PPO_DIAGNOSTICS
+
+    env = task.env(4, seed=0, user_features=True)
+    one_pass = GNNAC(GNNACConfig(hidden=16, epochs=1, minibatch_size=4 * env.horizon), task.env_info(), seed=0)
+    with torch.no_grad():
+        batch = env.rollout(env.horizon, one_pass.as_module(explore=True), break_when_any_done=False)
+    stats = one_pass.update(batch.clone())
+    assert set(PPO_DIAGNOSTICS) <= set(stats) and all(isinstance(v, float) for v in stats.values())
+    assert stats["kl_approx"] == 0.0 and stats["clip_fraction"] == 0.0
+    assert stats["grad_norm"] > 0 and stats["critic_grad_norm"] > 0 and 0 < stats["entropy"] <= torch.tensor(9.0).log()
+    # explained variance is 1 - Var(target - value) / Var(target) of the critic on the minibatch
+    fresh = GNNAC(GNNACConfig(hidden=16, epochs=1, minibatch_size=4 * env.horizon), task.env_info(), seed=0)
+    td = fresh.gae(batch.clone()).reshape(-1)
+    with torch.no_grad():
+        value = fresh.critic(td.select(*fresh.critic.in_keys).clone())["agents", "state_value"]
+    target = td["agents", "value_target"]
+    by_hand = (1 - (target - value).var(0, correction=0) / (target.var(0, correction=0) + torch.finfo(target.dtype).eps)).mean()
+    assert fresh.update(batch.clone())["explained_variance"] == pytest.approx(float(by_hand), abs=1e-5)
+    many = GNNAC(GNNACConfig(hidden=16, epochs=8, minibatch_size=10, lr=1e-2), task.env_info(), seed=0)
+    stats = many.update(batch.clone())
+    assert stats["clip_fraction"] > 0 and stats["kl_approx"] != 0.0
+
+    class Recorder:
+        def __init__(self):
+            self.names = set()
+
+        def log_scalar(self, name, value, step):
+            self.names.add(name)
+
+    recorder = Recorder()
+    train(one_pass, task.env(4, 0, **one_pass.env_options()), TrainConfig(episodes=4, num_envs=4, progress=False), logger=recorder)
+    assert {f"train/{k}" for k in PPO_DIAGNOSTICS} <= recorder.names
