@@ -9,7 +9,6 @@ configuration is read), it rebuilds the job's scenario, graph and a fresh actor,
 1. collects ``--layouts`` training layouts' states (environments driven by random legal
    moves, each state labelled with the teacher's set of moves) and as many states of
    other, unseen layouts;
-   (with ``algo.action=target``: the waypoint the teacher flies each UAV to);
 2. trains the actor on the cross-entropy to the teacher's set alone (Adam, the job's lr
    and minibatch size, its gradient clip) for ``--steps`` steps;
 3. prints, every 100 steps, the cross-entropy and the agreement (the share of UAVs whose
@@ -40,8 +39,7 @@ def collect(task, learner, layouts: int, seed: int, envs: int = 20):
         for _ in range(max(1, layouts // envs)):
             parts.append(env.rollout(task.scenario.cfg.horizon, break_when_any_done=False).reshape(-1))
             env.reset()
-    label = ("agents", "teacher_target") if learner.targeting else ("agents", "teacher_moves")  # (algo.action)
-    keys = [*learner.actor_net.in_keys, ("agents", "action_mask"), label]
+    keys = [*learner.actor_net.in_keys, ("agents", "action_mask"), learner.loss.label_key]
     return torch.cat([p.select(*keys) for p in parts])
 
 
@@ -65,7 +63,7 @@ def clone(job: Path, layouts: int, steps: int) -> None:
 
     def score(data):
         with torch.no_grad():
-            ce, agree = learner.teacher_loss(data, learner.actor_net(data.select(*learner.actor_net.in_keys))[learner.logits_key])
+            ce, agree = learner.loss.teacher_term(data, learner.actor_net(data.select(*learner.actor_net.in_keys))[learner.logits_key])
         return float(ce), agree
 
     print(f"{job}: {train_set.shape[0]} training states ({layouts} layouts), {unseen.shape[0]} unseen; global_view={cfg.global_view}, action={cfg.action}")
@@ -77,7 +75,7 @@ def clone(job: Path, layouts: int, steps: int) -> None:
         if step == steps:
             break
         mb = train_set[torch.randint(0, train_set.shape[0], (cfg.minibatch_size,), generator=gen)]
-        ce, _ = learner.teacher_loss(mb, learner.actor_net(mb.select(*learner.actor_net.in_keys))[learner.logits_key])
+        ce, _ = learner.loss.teacher_term(mb, learner.actor_net(mb.select(*learner.actor_net.in_keys))[learner.logits_key])
         opt.zero_grad()
         ce.backward()
         torch.nn.utils.clip_grad_norm_(learner.actor_params, cfg.grad_clip)

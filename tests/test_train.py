@@ -136,19 +136,17 @@ def test_bad_algo_value_is_one_line(run, tmp_path):
 RESAMPLE = [*ALGO["vdn"], "scenario.resample=episode"]
 # kickstarted from static_best on fresh layouts: the teacher's weight reaches 0 after the stop
 TEACHER = [*ALGO["gnn_ac"], "scenario.resample=episode", "algo.teacher=static_best", "algo.teacher_episodes=32"]
-# the actor picks targets on the map, taught the teacher's targets, then not
-TARGET = [*TEACHER, "algo.global_view=true", "algo.action=target"]
-# with the map's own layers
-MAP = [*TEACHER, "algo.global_view=true", "algo.map_layers=1"]
+# with the map in the actor and the critic, and the teacher's own passes
+MAP = [*TEACHER, "algo.global_view=true", "algo.teacher_epochs=1"]
 # the fleet's deployment, picked in sequence, taught the teacher's with teacher-forced passes (its own generator)
 # on layouts replayed from all training so far (the replay is in the checkpoint), then not
 DEPLOYMENT = [*TEACHER, "algo.action=deployment", "algo.deployment_layers=1", "algo.teacher_epochs=1", "algo.teacher_replay=16",
               "algo.teacher_replay_batch=4"]
 
 
-@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_target", "gnn_ac_map", "gnn_ac_deployment"])
+@pytest.mark.parametrize("algo", [*ALGO, "vdn_resample", "gnn_ac_teacher", "gnn_ac_map", "gnn_ac_deployment"])
 def test_resume_after_a_stop_equals_an_uninterrupted_run(tmp_path, run, algo):
-    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER, "gnn_ac_target": TARGET, "gnn_ac_map": MAP, "gnn_ac_deployment": DEPLOYMENT}[algo]
+    a_ = {**ALGO, "vdn_resample": RESAMPLE, "gnn_ac_teacher": TEACHER, "gnn_ac_map": MAP, "gnn_ac_deployment": DEPLOYMENT}[algo]
     full = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=48", f"hydra.run.dir={tmp_path / 'full'}", cwd=tmp_path)
     assert full.returncode == 0, full.stderr[-3000:]
     half = run("rl_uav.train", *a_, *TINY[:-1], "train.episodes=24", f"hydra.run.dir={tmp_path / 'half'}", cwd=tmp_path)
@@ -249,15 +247,20 @@ def test_a_checkpoint_written_before_a_field_existed_matches_only_that_fields_ol
 
     old = {"algo": {"name": "gnn_ac", "hidden": 64}, "seed": 0}
     later = {"agent_id": (False, True), "coverage": (False, True), "global_view": (False, True), "teacher": ("none", "static_best"),
-             "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4),
-             "teacher_assignment": ("slot", "episode"), "teacher_goal_coef": (0.0, 1.0), "action": ("move", "target"),
-             "map_layers": (0, 2), "deployment_layers": (3, 1), "teacher_replay": (0, 100), "teacher_replay_batch": (64, 8),
-             "deployment_marginal": (False, True)}
+             "teacher_coef": (1.0, 2.0), "teacher_episodes": (2500, 100), "teacher_epochs": (0, 4), "action": ("move", "deployment"),
+             "deployment_layers": (3, 1), "teacher_replay": (0, 100), "teacher_replay_batch": (64, 8)}
     for field, (then, other) in later.items():
         now = {"algo": {"name": "gnn_ac", "hidden": 64, **{f: v[0] for f, v in later.items()}}, "seed": 0}
         assert same_run(json.dumps(old), json.dumps(now)), field
         now["algo"][field] = other
         assert not same_run(json.dumps(old), json.dumps(now)), field
+    # the options removed for measuring no lift: a checkpoint of a run that had the value today's code
+    # repeats resumes; one that had another value is of a run today's code cannot repeat
+    removed = {"teacher_assignment": ("slot", "episode"), "teacher_goal_coef": (0.0, 1.0), "map_layers": (0, 2), "deployment_marginal": (False, True)}
+    now = {"algo": {"name": "gnn_ac", "hidden": 64}, "seed": 0}
+    for field, (kept, other) in removed.items():
+        assert same_run(json.dumps({"algo": {"name": "gnn_ac", "hidden": 64, field: kept}, "seed": 0}), json.dumps(now)), field
+        assert not same_run(json.dumps({"algo": {"name": "gnn_ac", "hidden": 64, field: other}, "seed": 0}), json.dumps(now)), field
 
 def test_resume_with_another_config_is_refused(tmp_path, run):
     first = run("rl_uav.train", "+algo=iql", *TINY, "train.episodes=8", f"hydra.run.dir={tmp_path / 'a'}", cwd=tmp_path)

@@ -6,7 +6,6 @@ from torchrl.envs.utils import check_env_specs
 
 from rl_uav.condensation import GraphConfig, condense
 from rl_uav.envs import GraphEnv
-from rl_uav.envs.graph_env import masked
 from rl_uav.envs.transforms import TeacherLabels, with_teacher_labels
 from rl_uav.experiment.training import Task
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
@@ -26,9 +25,9 @@ def test_the_teacher_labels_every_state_with_static_bests_move_on_each_environme
 
     sc, ch, g = resampled(horizon=20)
     env = with_teacher_labels(GraphEnv(g, sc, ch, batch_size=3, seed=4, user_features=True, resample=True), StaticBestTeacher(g, ch, sc.cfg.num_uavs))
-    check_env_specs(masked(env))  # (random actions from a wrapper's spec need its mask: masked)
+    check_env_specs(env)  # (its random actions are legal: the wrapper keeps the action mask)
     td = env.reset()
-    labels: TeacherLabels = env.transform
+    labels: TeacherLabels = env.transform[0]
     users = td["users"][..., :2] * sc.cfg.area_m  # [B, K, 2]
     weights = tier_weights(sc.priority, ch)
     for b in range(3):  # each layout's deployment is static_best's greedy search on its own users
@@ -93,10 +92,8 @@ def test_static_users_keep_one_teacher_deployment_for_every_environment():
     ch = ChannelConfig(fading="none")
     g, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=200.0, cache_dir=None))
     env = with_teacher_labels(GraphEnv(g, sc, ch, batch_size=4, seed=1, user_features=True), StaticBestTeacher(g, ch, sc.cfg.num_uavs))
-    from rl_uav.learners import RandomLegalPolicy
-
-    env.rollout(8, RandomLegalPolicy(0), break_when_any_done=False)  # through a reset: the deployment stays the layout's
-    deployment = env.transform.deployment
+    env.rollout(8, break_when_any_done=False)  # random legal moves, through a reset: the deployment stays the layout's
+    deployment = env.transform[0].deployment
     assert torch.equal(deployment, deployment[:1].expand_as(deployment))
     first = env.reset()["agents", "teacher_target"]
     assert torch.equal(first.sort(-1).values, deployment.sort(-1).values)

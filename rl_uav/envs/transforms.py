@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Categorical, Composite
-from torchrl.envs import EnvBase, Transform, TransformedEnv
+from torchrl.envs import ActionMask, Compose, EnvBase, Transform, TransformedEnv
 
 from rl_uav.errors import ConfigError
 
@@ -72,8 +72,9 @@ class TeacherLabels(Transform):
 
 
 def with_teacher_labels(env: EnvBase, teacher) -> TransformedEnv:
-    """``env`` (a ``GraphEnv``) with :class:`TeacherLabels` of ``teacher``; refused in one line for
-    moving users, whose layout changes within an episode."""
+    """``env`` (a ``GraphEnv``) with :class:`TeacherLabels` of ``teacher``, and TorchRL's ``ActionMask``
+    so that random actions of the wrapper's spec stay legal, as the environment's own are; refused
+    in one line for moving users, whose layout changes within an episode."""
     if env.scenario.num_snapshots > 1:
         raise ConfigError("algo.teacher", f"is {teacher.name}, which holds one deployment per episode: it needs static users (scenario.mobility=static)")
-    return TransformedEnv(env, TeacherLabels(teacher))
+    return TransformedEnv(env, Compose(TeacherLabels(teacher), ActionMask(action_key=("agents", "action"), mask_key=("agents", "action_mask"))))
