@@ -17,10 +17,13 @@ With ``--jobs DIR [DIR ...]`` it trains nothing: it scores the greedy deployment
 2. Every waypoint of the graph gets fixed features of the users around it: the share of users,
    and of priority users, within 8 radii, and 4 Gaussian kernel densities of each; a small
    transformer over the waypoints (``--hidden``, ``--layers``) scores them.
-3. The deployment is predicted one waypoint at a time: the waypoints already chosen are marked
-   in the input, and the network is trained on the cross-entropy to the teacher's waypoints not
-   yet chosen (a random number of the teacher's marked first, in random order). Decoding takes
-   the best unchosen waypoint N times.
+3. The deployment is predicted one waypoint at a time, trained on the cross-entropy to the
+   teacher's waypoints not yet chosen. ``--conditioning full``: the waypoints already chosen are
+   marked in the transformer's input (a random number of the teacher's marked first, in random
+   order; one encoder pass per pick, :class:`DeploymentScorer`). ``light``: the generalist's own
+   head (``rl_uav.learners.deployment.DeploymentHead``: the encoder once per layout, the picks after
+   it), teacher-forced as the generalist's teacher-forced passes are (the teacher's deployment in a
+   random order, every prefix at once). Decoding takes the best unchosen waypoint N times.
 4. Every ``--every`` steps it prints the cross-entropy on the training layouts, and on the unseen
    ones the mean-channel U and total of the predicted deployments held against the teacher's,
    and the share of predicted waypoints that are the teacher's.
@@ -43,24 +46,20 @@ from dataclasses import replace
 import torch
 from torch import nn
 
-from rl_uav.learners.deployment import NUM_FEATURES, waypoint_features
+from rl_uav.learners.deployment import NUM_FEATURES, DeploymentHead, deployment_cross_entropy, waypoint_features
+from rl_uav.learners.deployment import teacher_forced as teacher_ordered
 from rl_uav.planners import StaticBest, StaticBestConfig
 
 
 class DeploymentScorer(nn.Module):
-    """Scores every waypoint as the next one of the deployment, given the ones already chosen."""
+    """Scores every waypoint as the next one of the deployment, given the ones already chosen, which
+    are marked in the transformer's input (``--conditioning full``: one encoder pass per pick; the
+    light conditioning is the generalist's ``DeploymentHead``)."""
 
-    def __init__(self, waypoints: torch.Tensor, hidden: int, layers: int, conditioning: str = "full"):
+    def __init__(self, waypoints: torch.Tensor, hidden: int, layers: int):
         super().__init__()
         self.register_buffer("waypoints", waypoints)
-        # full: the chosen waypoints are marked in the transformer's input (one pass per pick); light:
-        # the transformer runs once per layout, and the picks enter after it, through each waypoint's
-        # attention over the chosen ones and its distance to the nearest of them
-        self.conditioning = conditioning
-        self.inputs = nn.Sequential(nn.Linear(2 + int(conditioning == "full") + NUM_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
-        if conditioning == "light":
-            self.chosen_q, self.chosen_k, self.chosen_v = (nn.Linear(hidden, hidden) for _ in range(3))
-            self.near_chosen = nn.Linear(1, hidden)
+        self.inputs = nn.Sequential(nn.Linear(3 + NUM_FEATURES, hidden), nn.ReLU(), nn.Linear(hidden, hidden))
         layer = nn.TransformerEncoderLayer(hidden, 4 if hidden % 4 == 0 else 1, 2 * hidden, dropout=0.0, batch_first=True, norm_first=True)
         self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
         self.score = nn.Sequential(nn.LayerNorm(hidden), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, 1))
@@ -69,15 +68,7 @@ class DeploymentScorer(nn.Module):
         """Logits ``[B, M]`` for ``features`` ``[B, M, F]`` and the chosen waypoints ``chosen`` ``[B, M]`` (bool)."""
         # the features are shares of at most 1: x10 brings the small radii's to order one
         xy = self.waypoints.expand(features.shape[0], -1, -1)
-        if self.conditioning == "full":
-            x = self.encoder(self.inputs(torch.cat([xy, chosen.unsqueeze(-1).float(), 10 * features], -1)))
-        else:  # (the encoder's output is the same for every pick of one layout: a caller may reuse it)
-            x = self.encoder(self.inputs(torch.cat([xy, 10 * features], -1)))
-            score = torch.bmm(self.chosen_q(x), self.chosen_k(x).transpose(1, 2)) * x.shape[-1] ** -0.5  # [B, M, M]
-            score = score.masked_fill(~chosen.unsqueeze(1), float("-inf"))
-            w = torch.nan_to_num(torch.softmax(score, -1))  # no pick yet: no message
-            dist = torch.cdist(self.waypoints, self.waypoints).unsqueeze(0).masked_fill(~chosen.unsqueeze(1), 2.0).amin(-1, keepdim=True)
-            x = x + torch.bmm(w, self.chosen_v(x)) + self.near_chosen(dist)
+        x = self.encoder(self.inputs(torch.cat([xy, chosen.unsqueeze(-1).float(), 10 * features], -1)))
         return self.score(x).squeeze(-1).masked_fill(chosen, float("-inf"))
 
     @torch.no_grad()
@@ -147,11 +138,15 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
     waypoints = graph.waypoints / side
 
     def labelled(seeds: list[int]):
+        """(what the network reads of each layout: its waypoints' features (full) or its users [L, K, 3]
+        (light, the generalist's observation), the layouts' gain table, the teacher's deployments)."""
         users = draw_layouts(scenario, torch.as_tensor(seeds))
         table = CandidateGainTable(graph.waypoints, users, scenario.cfg.altitude_m, channel)
         chunks = [torch.arange(i, min(i + 200, len(seeds))) for i in range(0, len(seeds), 200)]  # bounded memory
         deployment = torch.cat([teacher.deployments(table, c, weights) for c in chunks])
-        return waypoint_features(users / side, scenario.priority, waypoints), table, deployment
+        if conditioning == "full":
+            return waypoint_features(users / side, scenario.priority, waypoints), table, deployment
+        return torch.cat([users / side, scenario.priority.float().expand(len(seeds), -1).unsqueeze(-1)], -1), table, deployment
 
     def held(table, ids):  # mean-channel U and total [Mbps] of deployments ids [L, N], layout l on table's snapshot l
         rate = table.uplink(ids, torch.arange(ids.shape[0])).rate_bps
@@ -167,14 +162,28 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
     print(f"{layouts} training layouts and {unseen} unseen ones labelled by the teacher in {time.time() - t0:.0f} s; M = {m}, N = {n}")
 
     torch.manual_seed(seed)
-    net = DeploymentScorer(waypoints, hidden, layers, conditioning)
+    net = DeploymentScorer(waypoints, hidden, layers) if conditioning == "full" else DeploymentHead(waypoints, hidden, layers)
     opt = torch.optim.Adam(net.parameters(), lr=1e-3)
     gen = torch.Generator().manual_seed(seed)
+
+    def decode(x):
+        if conditioning == "full":
+            return net.decode(x, n)
+        with torch.no_grad():
+            return net.decode(x, n, greedy=True)[0]
+
+    def loss_of(x, deployment):
+        if conditioning == "full":
+            chosen, rest = teacher_forced(deployment, m, gen)
+            return cross_entropy(net(x, chosen), rest)
+        picks = teacher_ordered(deployment, gen)
+        return deployment_cross_entropy(net(x, picks), picks, deployment)[0]
+
     print("| step | CE train | U unseen (of the teacher's) | total unseen [Mbps] (of the teacher's) | teacher's waypoints hit |\n|---|---|---|---|---|")
     ce_train, rows = float("nan"), []
     for step in range(steps + 1):
         if step % every == 0 or step == steps:
-            pred = net.decode(unseen_f, n)
+            pred = decode(unseen_f)
             u, total = held(unseen_t, pred)
             hit = float((pred.unsqueeze(-1) == unseen_d.unsqueeze(-2)).any(-1).float().mean())
             rows.append({"step": step, "ce_train": ce_train, "u_ratio": float(u.mean() / teacher_u.mean()), "total_ratio": float(total.mean() / teacher_total.mean()), "hit": hit})
@@ -182,8 +191,7 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
         if step == steps:
             break
         i = torch.randint(0, layouts, (64,), generator=gen)
-        chosen, rest = teacher_forced(train_d[i], m, gen)
-        loss = cross_entropy(net(train_f[i], chosen), rest)
+        loss = loss_of(train_f[i], train_d[i])
         opt.zero_grad()
         loss.backward()
         nn.utils.clip_grad_norm_(net.parameters(), 1.0)
@@ -196,7 +204,7 @@ def run(overrides: list[str], layouts: int, unseen: int, steps: int, hidden: int
     flown_priority = {"predicted": [], "teacher": []}
     eval_seeds = [int(s) for s in (ev.scenario_seeds or [scenario.cfg.seed])]
     eval_f, _, eval_d = labelled(eval_seeds)
-    for name, deployments in (("predicted", net.decode(eval_f, n)), ("teacher", eval_d)):
+    for name, deployments in (("predicted", decode(eval_f)), ("teacher", eval_d)):
         for s, deployment in zip(eval_seeds, deployments):
             task = Task(make_scenario(replace(scenario.cfg, seed=s, resample="none")), channel, graph)
             time_avg = policy_evaluation(task, FlyTo(task, int(cfg.seed), deployment), ev, int(cfg.seed))["time_avg"]
@@ -256,7 +264,7 @@ def main(argv=None) -> int:
     p.add_argument("--layers", type=int, default=3)
     p.add_argument("--every", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--conditioning", choices=["full", "light"], default="full", help="how the waypoints already chosen enter (DeploymentScorer)")
+    p.add_argument("--conditioning", choices=["full", "light"], default="full", help="how the waypoints already chosen enter: marked in the input (DeploymentScorer) or after the encoder (the generalist's DeploymentHead)")
     p.add_argument("--jobs", nargs="+", default=None, help="instead: score these trained gnn_ac jobs (algo.action=deployment) on the unseen layouts")
     args = p.parse_args(argv)
     for name in ("layouts", "unseen", "steps", "hidden", "layers", "every"):

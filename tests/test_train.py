@@ -539,10 +539,9 @@ def test_the_deployment_probe_learns_the_teachers_deployments_and_flies_them(tmp
     light = probe.run(overrides, layouts=40, unseen=20, steps=150, hidden=16, layers=1, every=150, seed=0, conditioning="light")
     # (on this small grid its random start happens to deploy well: the share of the teacher's waypoints it picks is what rises)
     assert light["rows"][-1]["hit"] > light["rows"][0]["hit"] + 0.05 and light["rows"][-1]["ce_train"] < 3.0
-    for conditioning in ("full", "light"):
-        net = probe.DeploymentScorer(torch.rand(25, 2), hidden=8, layers=1, conditioning=conditioning)
-        ids = net.decode(torch.rand(5, 25, probe.NUM_FEATURES), num_uavs=3)
-        assert ids.shape == (5, 3) and all(len(set(row.tolist())) == 3 for row in ids)
+    net = probe.DeploymentScorer(torch.rand(25, 2), hidden=8, layers=1)
+    ids = net.decode(torch.rand(5, 25, probe.NUM_FEATURES), num_uavs=3)
+    assert ids.shape == (5, 3) and all(len(set(row.tolist())) == 3 for row in ids)
     with pytest.raises(SystemExit, match="needs static users"):
         probe.run(["+experiment=igcvis", "scenario=walk", "graph=grid_coarse"], layouts=2, unseen=2, steps=1, hidden=8, layers=1, every=1, seed=0)
     assert "teacher deployment flown from the fixed starts" in capsys.readouterr().out
