@@ -428,17 +428,12 @@ def test_wheel_in_a_fresh_venv_runs_from_an_empty_folder(tmp_path):
     (["+algo=dqn", "algo.buffer_size=10"], "error: algo.buffer_size must be in [512, 100000000], got 10"),
     (["+algo=gnn_ac", "algo.clip_epsilon=2"], "error: algo.clip_epsilon must be in (0, 1], got 2.0"),
     (["+algo=gnn_ac", "algo.epochs=0"], "error: algo.epochs must be in [1, 1000], got 0"),
-    (["+algo=gnn_ac", "algo.action=target"], "error: algo.action is target, which picks a waypoint of the map: it needs algo.global_view=true"),
-    (["+algo=gnn_ac", "algo.action=fly"], "error: algo.action must be one of move, target, deployment, got 'fly'"),
-    (["+algo=gnn_ac", "algo.action=deployment", "algo.global_view=true", "algo.map_layers=1"],
-     "error: algo.map_layers is above 0, but with algo.action=deployment the actor reads no map of the GNN (its own encoder has algo.deployment_layers): use 0"),
+    (["+algo=gnn_ac", "algo.action=target"], "error: algo.action must be one of move, deployment, got 'target'"),  # (removed: no lift)
+    (["+algo=gnn_ac", "algo.action=fly"], "error: algo.action must be one of move, deployment, got 'fly'"),
     (["+algo=gnn_ac", "algo.action=deployment", "algo.deployment_layers=0"], "error: algo.deployment_layers must be in [1, 16], got 0"),
     (["+algo=gnn_ac", "algo.action=deployment", "algo.teacher_replay=100"],
      "error: algo.teacher_replay is above 0, which replays labelled layouts in the teacher-forced passes: it needs algo.action=deployment, "
      "a teacher (algo.teacher) and algo.teacher_epochs above 0"),
-    (["+algo=gnn_ac", "algo.deployment_marginal=true"],
-     "error: algo.deployment_marginal is true, which conditions the deployment's picks: it needs algo.action=deployment, got move"),
-    (["+algo=gnn_ac", "algo.map_layers=2"], "error: algo.map_layers is above 0, which adds layers to the map: it needs algo.global_view=true"),
     (["+algo=dqn", "graph=grid"], "error: algo.max_joint_actions is 4096, but this graph's joint action space is D^N = 29^3 = 24389"),
 ])
 def test_deep_learner_nonsense_is_one_line(args, message, run, tmp_path):
