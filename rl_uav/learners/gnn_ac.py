@@ -425,7 +425,8 @@ class GNNAC(ModuleLearner):
         self.loss = self.ppo_loss()
         self.loss.set_keys(action=self.action_key, sample_log_prob=("agents", "action_log_prob"), value=("agents", "state_value"),
                            reward=("agents", "reward"), done=("agents", "done"), terminated=("agents", "terminated"))
-        # deactivate_vmap: the network dedupes users and waypoints with torch.unique, which vmap cannot batch
+        # GAE's module (``gae`` runs it); deactivate_vmap: the network dedupes users and waypoints with
+        # torch.unique, which vmap cannot batch
         self.advantage = GAE(gamma=cfg.gamma, lmbda=cfg.gae_lambda, value_network=self.critic, average_gae=False, deactivate_vmap=True)
         self.advantage.set_keys(value=("agents", "state_value"), reward=("agents", "reward"), done=("agents", "done"),
                                 terminated=("agents", "terminated"), advantage=("agents", "advantage"), value_target=("agents", "value_target"))
@@ -437,7 +438,7 @@ class GNNAC(ModuleLearner):
 
     # -- what the learner is made of (the generalist overrides these) --------------------------
     def gnn(self, agent_id: bool) -> UAVUserGNN:
-        """A GNN over this environment's UAVs, waypoints and users; ``agent_id``: the actor's reads the UAVs' ids."""
+        """A GNN over this environment's UAVs, waypoints and users; ``agent_id``: it reads the UAVs' ids (the actor's only)."""
         c, info = self.cfg, self.info
         return UAVUserGNN(c.hidden, info.horizon, info.num_waypoints, info.num_agents if agent_id else 0, c.coverage)
 
@@ -461,8 +462,7 @@ class GNNAC(ModuleLearner):
     def ppo_loss(self):
         from torchrl.objectives import ClipPPOLoss
 
-        c = self.cfg
-        return ClipPPOLoss(self.actor, self.critic, **ppo_loss_options(c))
+        return ClipPPOLoss(self.actor, self.critic, **ppo_loss_options(self.cfg))
 
     def loss_keys(self) -> list:
         """What the loss reads of a batch, and nothing of "next" (the minibatches are gathers of these)."""
