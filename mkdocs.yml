@@ -47,4 +47,5 @@ nav:
       - Moving users: findings/mobility.md
       - Deep learners: findings/deep_learners.md
       - One policy for any layout: findings/generalist.md
+      - "The generalist: options dropped": findings/generalist_dropped_options.md
       - At scale: findings/scale.md
