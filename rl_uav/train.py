@@ -25,13 +25,11 @@ from rl_uav.experiment.cli import hydra_app, typed
 from rl_uav.experiment.configs import register
 from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task, finished_results, resume_state_for, train_and_evaluate
-from rl_uav.learners import LEARNERS
+from rl_uav.learners import registry
 from rl_uav.physics import make_scenario
-from rl_uav.planners import PLANNERS, without_hop_limit
+from rl_uav.planners import without_hop_limit
 
 register()
-#: what ``+algo=<name>`` may choose: the learners, and the planners (yardsticks that know the model)
-POLICIES = {**LEARNERS, **PLANNERS}
 log = logging.getLogger("rl_uav.train")
 
 
@@ -39,13 +37,13 @@ log = logging.getLogger("rl_uav.train")
 def main(cfg: DictConfig) -> float:
     """Returns the time-averaged total throughput: the objective a sweeper (Optuna) maximises."""
     if "algo" not in cfg:
-        raise ConfigError("algo", f"is required: add +algo=<{'|'.join(POLICIES)}>")
+        raise ConfigError("algo", f"is required: add +algo=<{'|'.join(registry.available())}>")
     seed = check_seed(cfg.seed)
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")
     graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
-    algo_cfg = typed(cfg.algo, "algo")
-    check_learner(algo_cfg)
+    # a built-in, an installed plugin (entry point) or a _target_ class (rl_uav.learners.registry)
+    algo, algo_cfg = registry.resolve(cfg.algo)
     out = Path(HydraConfig.get().runtime.output_dir)
     done = finished_results(cfg, out)
     if done is not None:
@@ -53,14 +51,11 @@ def main(cfg: DictConfig) -> float:
         return float(done["time_avg"]["total_mbps"])
     resume_state = resume_state_for(cfg, out, log=log.info)
     graph = graph_for(scenario, channel, graph_cfg, log=log.info)
-    planner = PLANNERS.get(algo_cfg.name)
-    if planner is not None and not planner.hop_limited:
+    if algo.kind == "planner" and not algo.cls.hop_limited:
         graph = without_hop_limit(graph)
     task = Task(scenario, channel, graph)
-    if planner is not None:  # a planner knows the model: users, channel and graph
-        learner = planner(algo_cfg, task, seed)
-    else:  # a learner sees the env's observations and specs only
-        learner = LEARNERS[algo_cfg.name](algo_cfg, task.env_info(), seed)
+    # a planner knows the model (users, channel and graph); a learner sees the env's observations and specs only
+    learner = registry.build(algo, algo_cfg, task, seed)
     results = train_and_evaluate(cfg, task, learner, out, resume_state, log=log.info)
     if cfg.logger.figures:
         save_figures(task, results, out, cfg.logger.exp_name)
@@ -71,17 +66,6 @@ def main(cfg: DictConfig) -> float:
     )
     print(json.dumps({"time_avg_total_mbps": ta["total_mbps"], "final_total_mbps": fi["total_mbps"], "final_priority_mbps": fi["priority_mbps"], "train_seconds": results["train_seconds"], "dir": str(out)}))
     return float(ta["total_mbps"])
-
-
-def check_learner(algo_cfg) -> None:
-    """``algo.name`` must name the algorithm whose group was chosen (``+algo=<name>``)."""
-    name = getattr(algo_cfg, "name", None)
-    if name not in POLICIES:
-        raise ConfigError("algo.name", f"must be one of {', '.join(POLICIES)}", name)
-    schema = POLICIES[name].config_class
-    if type(algo_cfg) is not schema:
-        chosen = next((n for n, lr in POLICIES.items() if lr.config_class is type(algo_cfg)), type(algo_cfg).__name__)
-        raise ConfigError("algo.name", f"is {name} but the algo group is {chosen}: choose the algorithm with +algo={name}, not algo.name")
 
 
 def save_figures(task, results: dict, out: Path, exp_name: str) -> None:

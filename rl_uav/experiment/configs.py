@@ -91,7 +91,8 @@ SCHEMAS: dict[str, type] = {
 
 
 def register() -> None:
-    """Store every group schema as ``<group>/schema``, each algorithm's (learner or planner) as ``algo/<name>_schema``."""
+    """Store every group schema as ``<group>/schema``, each algorithm's (learner or planner) as
+``algo/<name>_schema``, and each installed plugin's defaults as ``algo/<name>``."""
     from rl_uav.learners import LEARNERS
     from rl_uav.planners import PLANNERS
 
@@ -100,3 +101,6 @@ def register() -> None:
         cs.store(group=group, name="schema", node=node)
     for name, learner in {**LEARNERS, **PLANNERS}.items():
         cs.store(group="algo", name=f"{name}_schema", node=learner.config_class)
+    from rl_uav.learners.registry import store_plugin_configs
+
+    store_plugin_configs(cs)  # installed packages' learners and planners (entry points)
