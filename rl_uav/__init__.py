@@ -10,3 +10,15 @@ Layers, bottom up (each imports only the ones below it):
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """``rl_uav.make_env`` imported when first used: ``import rl_uav`` stays light (no torch)."""
+    if name == "make_env":
+        from rl_uav.integrations.factory import make_env
+
+        return make_env
+    raise AttributeError(f"module 'rl_uav' has no attribute {name!r}")
+
+
+__all__ = ["make_env"]

@@ -52,7 +52,8 @@ def test_random_moves_are_legal_and_follow_edges(graphs, scenario):
 
 def test_illegal_action_is_refused(graphs, scenario):
     g = graphs["random"]
-    env = GraphEnv(g, scenario, ChannelConfig(), batch_size=1, seed=0)
+    # by default an illegal move hovers (tests/test_env_standard.py); a policy held to the mask asks for raise
+    env = GraphEnv(g, scenario, ChannelConfig(), batch_size=1, seed=0, illegal_action="raise")
     td = env.reset()
     bad = (~td["agents", "action_mask"]).float().argmax(-1)
     if not (~td["agents", "action_mask"]).any():

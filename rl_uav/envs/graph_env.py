@@ -17,9 +17,16 @@ Keys (batch ``[B]``, group ``"agents"`` with shape ``[B, N]``):
     ("agents", "slot")          long [B, N, 1]  slot index t (same for all agents)
     ("agents", "neighbours")    long [B, N, D]  waypoint id behind each action
     ("agents", "action_mask")   bool [B, N, D]  legal actions
+    ("agents", "observation")   float [B, N, D + 3]  the flat observation of a standard MARL
+                                policy: [position x, y (2), slot / horizon (1), action_mask as
+                                0./1. (D)], every field cast to float
     ("agents", "action")        long [B, N]     chosen neighbour index
     ("agents", "reward")        float [B, N, 1] the shared reward
+    "done", "terminated", "truncated"                   bool [B, 1]     the episode's end
+    ("agents", "done" | "terminated" | "truncated")      bool [B, N, 1]  the same per agent (as
+                                VMAS's TorchRL wrapper gives them: what MARL losses and GAE read)
     "total_mbps", "priority_mbps", "outage_fraction", "utility"   float [B, 1]
+    "illegal_moves"             float [B, 1]    moves outside the mask taken this slot (each flown as a hover)
     "per_user_mbps"             float [B, K]
 With ``user_features=True`` (for learners that see the users; off for tabular IQL):
     ("agents", "user_gain_db")  float [B, N, K] mean-channel gain [dB] from the UAV's
@@ -33,9 +40,13 @@ With a ``teacher`` (training only: ``algo.teacher``; see ``rl_uav.planners.teach
 
 Masks. The action spec's mask is kept current, so ``rand_action`` is legal on this
 env itself; wrappers (``TransformedEnv``, ``SerialEnv``, ``ParallelEnv``) and a
-``Collector``'s default random policy hold copies of the spec that never see it:
-wrap them with :func:`masked` (TorchRL's ``ActionMask``), or use a policy that reads
-``("agents", "action_mask")`` (every rl_uav learner does).
+``Collector``'s default random policy hold copies of the spec that never see it. So an
+illegal move is not an error by default (``illegal_action="hover"``): the UAV hovers
+(action 0, the waypoint itself, is legal everywhere) and the slot's ``illegal_moves``
+counts it; every rl_uav learner reads ``("agents", "action_mask")`` and never takes one, so
+its dynamics are those of a legal move. ``illegal_action="raise"`` refuses the step
+instead, for a policy that must be held to the mask; :func:`masked` (TorchRL's
+``ActionMask``) gives a wrapper a spec that follows the mask.
 """
 
 from __future__ import annotations
@@ -62,6 +73,11 @@ from rl_uav.errors import ConfigError, check_choice
 INFO_KEYS = ("total_mbps", "priority_mbps", "outage_fraction", "utility")
 REWARDS = ("global", "difference")
 REWARD_CHANNELS = ("faded", "mean")
+ILLEGAL_ACTIONS = ("hover", "raise")
+#: the action that keeps a UAV where it is: neighbour 0 of every waypoint is the waypoint itself
+HOVER = 0
+#: TorchRL's multi-agent convention: the group every agent key sits under
+GROUP = "agents"
 
 
 class GraphEnv(EnvBase):
@@ -80,8 +96,11 @@ class GraphEnv(EnvBase):
         reward_channel: str = "faded",
         resample: bool = False,
         teacher=None,
+        illegal_action: str = "hover",
     ):
         check_choice("algo.reward", reward, REWARDS)
+        check_choice("illegal_action", illegal_action, ILLEGAL_ACTIONS)
+        self.illegal_action = illegal_action
         check_choice("algo.reward_channel", reward_channel, REWARD_CHANNELS)
         self.reward_channel = reward_channel
         super().__init__(batch_size=torch.Size([batch_size]), device="cpu")
@@ -89,6 +108,9 @@ class GraphEnv(EnvBase):
         self.user_features = user_features
         self.graph, self.scenario, self.channel = graph, scenario, channel
         self.num_agents = scenario.cfg.num_uavs
+        # -- the standard multi-agent task's attributes (VMAS's / BenchMARL's names) --
+        self.n_agents = self.num_agents
+        self.group_map = {GROUP: [f"agent_{i}" for i in range(self.num_agents)]}
         self.horizon = scenario.cfg.horizon
         self.fixed_start = fixed_start
         m, d = graph.neighbours.shape
@@ -122,6 +144,8 @@ class GraphEnv(EnvBase):
                 slot=Bounded(0, self.horizon, shape=(*agents, 1), dtype=torch.long),
                 neighbours=Bounded(0, m - 1, shape=(*agents, d), dtype=torch.long),
                 action_mask=Categorical(2, shape=(*agents, d), dtype=torch.bool),
+                # the flat observation (see the module's docstring): position, slot / horizon, mask
+                observation=Bounded(0.0, 1.0, shape=(*agents, d + 3)),
                 **(
                     {"user_gain_db": Unbounded(shape=(*agents, k)), "neighbour_position": Bounded(0.0, 1.0, shape=(*agents, d, 2)),
                      "neighbour_gain_db": Unbounded(shape=(*agents, d, k))}
@@ -133,6 +157,7 @@ class GraphEnv(EnvBase):
             ),
             **({"users": Unbounded(shape=(b, k, 3))} if user_features else {}),
             **{key: Unbounded(shape=(b, 1)) for key in INFO_KEYS},
+            illegal_moves=Bounded(0.0, float(n), shape=(b, 1)),
             per_user_mbps=Unbounded(shape=(b, k)),
             shape=(b,),
         )
@@ -145,6 +170,13 @@ class GraphEnv(EnvBase):
             done=Categorical(2, shape=(b, 1), dtype=torch.bool),
             terminated=Categorical(2, shape=(b, 1), dtype=torch.bool),
             truncated=Categorical(2, shape=(b, 1), dtype=torch.bool),
+            # the same per agent, beside the root ones (as VMAS's TorchRL wrapper gives them)
+            agents=Composite(
+                done=Categorical(2, shape=(*agents, 1), dtype=torch.bool),
+                terminated=Categorical(2, shape=(*agents, 1), dtype=torch.bool),
+                truncated=Categorical(2, shape=(*agents, 1), dtype=torch.bool),
+                shape=agents,
+            ),
             shape=(b,),
         )
         self._waypoint = torch.zeros(b, n, dtype=torch.long)
@@ -175,27 +207,37 @@ class GraphEnv(EnvBase):
         zeros = torch.zeros(b, 1)
         info = {key: zeros for key in INFO_KEYS}
         info["per_user_mbps"] = torch.zeros(b, self.scenario.num_users)
-        return self._observation(info)
+        info["illegal_moves"] = zeros
+        out = self._observation(info)
+        self._set_done(out, torch.zeros(b, 1, dtype=torch.bool))
+        return out
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(("agents", "action"))
         legal = self.graph.mask[self._waypoint].gather(-1, action.unsqueeze(-1)).squeeze(-1)
-        if not bool(legal.all()):
-            raise ValueError("GraphEnv: an action outside ('agents', 'action_mask') was taken")
+        illegal = ~legal
+        if bool(illegal.any()):
+            if self.illegal_action == "raise":
+                raise ValueError("GraphEnv: an action outside ('agents', 'action_mask') was taken (illegal_action=raise)")
+            action = torch.where(illegal, HOVER, action)  # the UAV stays: counted in illegal_moves
         self._waypoint = self.graph.neighbours[self._waypoint].gather(-1, action.unsqueeze(-1)).squeeze(-1)
         self._slot = self._slot + 1
         metrics, reward = self.slot_metrics(self._waypoint, self._slot)
         info = {key: metrics[key].unsqueeze(-1) for key in INFO_KEYS}
         info["per_user_mbps"] = metrics["per_user_mbps"]
+        info["illegal_moves"] = illegal.sum(-1, keepdim=True, dtype=torch.float32)
         out = self._observation(info)
         out.set(("agents", "reward"), reward.unsqueeze(-1))
-        done = (self._slot >= self.horizon).unsqueeze(-1)
-        out.set("done", done)
-        # the horizon is a time limit, not a terminal state: an observation without
-        # the slot cannot tell how close it is, so learners bootstrap past it
-        out.set("terminated", torch.zeros_like(done))
-        out.set("truncated", done.clone())
+        self._set_done(out, (self._slot >= self.horizon).unsqueeze(-1))
         return out
+
+    def _set_done(self, out: TensorDictBase, done: torch.Tensor) -> None:
+        """The episode's end ``[B, 1]`` at the root and per agent ``[B, N, 1]``. The horizon
+        is a time limit, not a terminal state: an observation without the slot cannot tell
+        how close it is, so learners bootstrap past it (``terminated`` stays False)."""
+        for key, value in (("done", done), ("terminated", torch.zeros_like(done)), ("truncated", done)):
+            out.set(key, value.clone())
+            out.set((GROUP, key), value.unsqueeze(-2).expand(-1, self.num_agents, 1).clone())
 
     # -- pieces --------------------------------------------------------------------
     def snapshot(self, slot: torch.Tensor) -> torch.Tensor:
@@ -248,13 +290,16 @@ class GraphEnv(EnvBase):
         mask = self.graph.mask[wp]
         # keep the action spec's mask current, so rand_action() only draws legal moves
         self.action_spec["agents", "action"].update_mask(mask)
+        position = self.norm_xy[wp]
+        slot = self._slot.view(b, 1, 1).expand(b, n, 1)
         agents = TensorDict(
             {
                 "waypoint": wp.clone(),
-                "position": self.norm_xy[wp],
-                "slot": self._slot.view(b, 1, 1).expand(b, n, 1).clone(),
+                "position": position,
+                "slot": slot.clone(),
                 "neighbours": self.graph.neighbours[wp],
                 "action_mask": mask,
+                "observation": flat_observation(position, slot, self.horizon, mask),
             },
             batch_size=(b, n),
         )
@@ -276,9 +321,18 @@ class GraphEnv(EnvBase):
         return TensorDict({"agents": agents, **info}, batch_size=(b,))
 
 
+def flat_observation(position: torch.Tensor, slot: torch.Tensor, horizon: int, mask: torch.Tensor) -> torch.Tensor:
+    """``("agents", "observation")`` ``[..., D + 3]``: position x, y (2), slot / horizon (1),
+    the action mask as 0./1. (D). The layout is part of the env's contract (MLP policies and
+    the MAPPO/IPPO learners read it by position): append new fields, never reorder."""
+    return torch.cat([position.float(), slot.float() / horizon, mask.float()], -1)
+
+
 def masked(env: EnvBase) -> EnvBase:
     """``env`` (a GraphEnv or a batch of them) with TorchRL's ``ActionMask`` transform,
-    so the wrapper's own action spec, and random actions drawn from it, follow the mask."""
+    so the wrapper's own action spec, and random actions drawn from it, follow the mask.
+    Not needed to run a wrapper (an illegal move hovers, see the module's docstring); it
+    keeps random policies on the mask, so ``illegal_moves`` stays 0."""
     from torchrl.envs import ActionMask, TransformedEnv
 
     return TransformedEnv(env, ActionMask(action_key=("agents", "action"), mask_key=("agents", "action_mask")))
