@@ -64,3 +64,47 @@ def test_the_pettingzoo_view_carries_masks_rewards_and_the_horizon(parts):
     assert steps == scenario.cfg.horizon
     with pytest.raises(RuntimeError, match="call reset"):
         env.step({})
+
+
+TINY_TASK = ["scenario.horizon=5", "graph.n0=300", "graph.n_cand=30", "graph.m=20", "graph.i_max=200", "graph.chains=4"]
+
+
+def tiny_task_overrides(name: str) -> list[str]:
+    from tests.conftest import ROOT
+
+    if name == "trace":  # its users come from the trace file (the suite's path is relative to the repository)
+        return [*TINY_TASK, f"scenario.users_csv={ROOT / 'examples' / 'trace.csv'}"]
+    return [*TINY_TASK, "scenario.num_users=30"]
+
+
+def test_the_benchmarl_task_class_builds_and_steps_every_suite_task(tmp_path, monkeypatch):
+    if importlib.util.find_spec("benchmarl") is None:
+        pytest.skip("BenchMARL is not installed here (its venv: experiments/integrations/benchmarl_venv.sh)")
+    import torch
+    from torchrl.envs.utils import check_env_specs
+
+    from rl_uav.integrations.benchmarl import RlUavClass, RlUavTask
+    from rl_uav.integrations.factory import suite_tasks
+
+    monkeypatch.chdir(tmp_path)  # the stage-1 cache lands here
+    assert [t.name for t in RlUavTask] == [n.upper() for n in suite_tasks()]
+    assert RlUavTask.env_name() == "rl_uav" and isinstance(RlUavTask.PAPER.get_from_yaml(), RlUavClass)
+    for member in RlUavTask:
+        task = member.get_task({"overrides": tiny_task_overrides(member.name.lower()), "scenario_seed": 1})
+        env = task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")()
+        n, d = env.n_agents, env.graph.max_degree
+        assert task.group_map(env) == {"agents": [f"agent_{i}" for i in range(n)]} and task.max_steps(env) == env.horizon
+        assert task.observation_spec(env)["agents", "observation"].shape == (n, d + 3)
+        assert list(task.observation_spec(env)["agents"].keys()) == ["observation"]
+        assert task.action_mask_spec(env)["agents", "action_mask"].shape == (n, d)
+        assert task.action_spec(env)["agents", "action"].shape == (n,)
+        if member in (RlUavTask.PAPER, RlUavTask.WALK):
+            check_env_specs(env)
+        td = env.rollout(env.horizon, break_when_any_done=False)
+        assert td["next", "agents", "done"][:, -1].all()
+        logged = task.log_info(td)
+        assert logged["rl_uav/total_mbps"] == pytest.approx(float(td["next", "total_mbps"].mean())) and torch.isfinite(torch.tensor(list(logged.values()))).all()
+    with pytest.raises(ValueError, match="discrete actions"):
+        RlUavTask.PAPER.get_task().get_env_fun(2, True, 0, "cpu")
+    with pytest.raises(ValueError, match="unknown keys"):
+        RlUavTask.PAPER.get_task({"num_users": 3})
