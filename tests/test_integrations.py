@@ -108,3 +108,16 @@ def test_the_benchmarl_task_class_builds_and_steps_every_suite_task(tmp_path, mo
         RlUavTask.PAPER.get_task().get_env_fun(2, True, 0, "cpu")
     with pytest.raises(ValueError, match="unknown keys"):
         RlUavTask.PAPER.get_task({"num_users": 3})
+
+
+def test_torchrls_mappo_recipe_runs_on_make_env_with_no_adapter(tmp_path, monkeypatch):
+    import runpy
+
+    from tests.conftest import ROOT
+
+    monkeypatch.chdir(tmp_path)
+    recipe = runpy.run_path(str(ROOT / "experiments" / "integrations" / "torchrl_mappo.py"))
+    overrides = [f"--override={o}" for o in [*TINY_TASK, "scenario.num_users=30"]]
+    log = recipe["main"](["--iters", "2", "--envs", "4", *overrides])
+    assert len(log) == 2 and all(np.isfinite(row["reward"]) and row["total_mbps"] > 0 for row in log)
+    assert all(row["illegal_moves"] == 0 for row in log)  # the masked categorical reads the env's mask
