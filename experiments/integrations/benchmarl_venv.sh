@@ -17,10 +17,12 @@ VENV=${1:-$ROOT/../benchmarl_venv}
 PY=${PYTHON:-python3.11}
 "$PY" -m venv "$VENV"
 pip() { "$VENV/bin/python" -m pip "$@"; }
-pip install -q "torch==2.13.0"
-pip install -q "torchrl==0.11.1" "benchmarl==1.5.2"
+# torch named in every install: else BenchMARL's torchvision pulls the newest torch (and its CUDA wheels)
+TORCH="torch==2.13.0"
+pip install -q "$TORCH"
+pip install -q "$TORCH" "torchrl==0.11.1" "benchmarl==1.5.2"
 # rl_uav's dependencies less torch, torchrl and tensordict (their ranges are the ones that differ)
-pip install -q "hydra-core>=1.3,<1.4" "tensorboard>=2.14" "numpy>=1.24" "scikit-learn>=1.3" "matplotlib>=3.7" "tqdm>=4.60" \
+pip install -q "$TORCH" "hydra-core>=1.3,<1.4" "tensorboard>=2.14" "numpy>=1.24" "scikit-learn>=1.3" "matplotlib>=3.7" "tqdm>=4.60" \
     "safetensors>=0.4" "scipy>=1.10" "pyyaml>=6" "pytest>=7.4"
 if [ "${EDITABLE:-0}" = 1 ]; then
   pip install -q "setuptools>=68" wheel
