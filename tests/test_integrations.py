@@ -125,3 +125,22 @@ def test_torchrls_mappo_recipe_runs_on_make_env_with_no_adapter(tmp_path, monkey
     log = recipe["main"](["--iters", "2", "--envs", "4", *overrides])
     assert len(log) == 2 and all(np.isfinite(row["reward"]) and row["total_mbps"] > 0 for row in log)
     assert all(row["illegal_moves"] == 0 for row in log)  # the masked categorical reads the env's mask
+
+
+@pytest.mark.parametrize("algo", ["mappo", "qmix"])
+def test_a_small_benchmarl_run_trains_on_a_suite_task_within_the_mask(algo, tmp_path, monkeypatch):
+    if importlib.util.find_spec("benchmarl") is None:
+        pytest.skip("BenchMARL is not installed here (its venv: experiments/integrations/benchmarl_venv.sh)")
+    import runpy
+
+    from tests.conftest import ROOT
+
+    monkeypatch.chdir(tmp_path)
+    script = runpy.run_path(str(ROOT / "experiments" / "integrations" / "benchmarl_run.py"))
+    overrides = [f"--override={o}" for o in [*TINY_TASK, "scenario.num_users=30"]]
+    summary = script["main"](["--algo", algo, "--task", "paper", "--frames", "100", "--envs", "4", "--out", str(tmp_path / "out"), *overrides])
+    assert summary["frames"] == 100 and summary["iterations"] == 5  # 4 envs x 5 slots a batch
+    illegal = list((tmp_path / "out").rglob("rl_uav_illegal_moves.csv"))
+    assert len(illegal) == 1
+    rows = [line.split(",") for line in illegal[0].read_text().split() if line]
+    assert len(rows) == 5 and all(float(v) == 0.0 for _, v in rows)  # BenchMARL's policies read the env's mask

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 ALGORITHMS = ("mappo", "ippo", "qmix", "masac", "iql", "vdn", "isac")
 
@@ -53,6 +54,7 @@ def main(argv=None) -> dict:
     cfg.evaluation_episodes = 2
     cfg.render = False
     cfg.loggers = ["csv"]
+    Path(a.out).mkdir(parents=True, exist_ok=True)  # BenchMARL makes only its own run folder inside
     cfg.save_folder = a.out
     cfg.checkpoint_at_end = False
     experiment = Experiment(task=task, algorithm_config=algo_config, model_config=MlpConfig.get_from_yaml(),
