@@ -33,6 +33,7 @@ from torch import nn
 
 from rl_uav.errors import check_choice, check_finite_fields, check_range, ConfigError
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
+from rl_uav.learners.features import agent_ids
 
 OBSERVATION = ("agents", "observation")
 
@@ -42,6 +43,10 @@ class MAPPOConfig:
     name: str = "mappo"
     centralised_critic: bool = True  # MAPPO; false: IPPO (each UAV's value from its own observation)
     share_params: bool = True  # one actor (and one critic) for all UAVs, as the recipe's default
+    # the networks also read a one-hot of each UAV's index (MAPPO's agent id). With a shared actor
+    # that reads its own UAV only, every UAV otherwise learns the same map of where to fly, so they
+    # all head for the one best spot and, once together, never part
+    agent_id: bool = False
     hidden: int = 256  # the recipe's num_cells
     depth: int = 2  # hidden layers of each MultiAgentMLP
     lr: float = 3e-4
@@ -60,7 +65,7 @@ class MAPPOConfig:
 
     def validate(self, prefix: str = "algo") -> MAPPOConfig:
         check_finite_fields(self, prefix)
-        for field in ("centralised_critic", "share_params", "normalize_advantage"):
+        for field in ("centralised_critic", "share_params", "agent_id", "normalize_advantage"):
             if not isinstance(getattr(self, field), bool):
                 raise ConfigError(f"{prefix}.{field}", "must be true or false", getattr(self, field))
         check_range(f"{prefix}.hidden", self.hidden, 1, 4096)
@@ -89,17 +94,22 @@ def flat_observation(position: torch.Tensor, slot: torch.Tensor, action_mask: to
 
 
 class FlatObservation(TensorDictModuleBase):
-    """Writes :func:`flat_observation` under ``("agents", "observation")`` for the networks."""
+    """Writes :func:`flat_observation` under ``("agents", "observation")`` for the networks, with
+    the one-hot of each UAV's index after it when ``num_agent_ids`` (``algo.agent_id``)."""
 
     in_keys = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask")]
     out_keys = [OBSERVATION]
 
-    def __init__(self, horizon: int):
+    def __init__(self, horizon: int, num_agent_ids: int = 0):
         super().__init__()
-        self.horizon = horizon
+        self.horizon, self.num_agent_ids = horizon, num_agent_ids
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        return td.set(OBSERVATION, flat_observation(*(td.get(k) for k in self.in_keys), self.horizon))
+        position, slot, mask = (td.get(k) for k in self.in_keys)
+        observation = flat_observation(position, slot, mask, self.horizon)
+        if self.num_agent_ids:
+            observation = torch.cat([observation, agent_ids(position, self.num_agent_ids)], -1)
+        return td.set(OBSERVATION, observation)
 
 
 class WithExploration(TensorDictModuleBase):
@@ -132,21 +142,22 @@ class MAPPO(ModuleLearner):
         torch.manual_seed(seed)  # network initialisation
         self.device = torch.device(cfg.device)
         n, d = info.num_agents, info.max_degree
-        observation_size = 3 + d
+        ids = n if cfg.agent_id else 0
+        observation_size = 3 + d + ids
         layers = dict(depth=cfg.depth, num_cells=cfg.hidden, activation_class=nn.Tanh, device=self.device)
 
         # Policy: one MLP for every UAV (share_params), its own observation in, D logits out
         actor_net = MultiAgentMLP(observation_size, d, n, centralised=False, share_params=cfg.share_params, **layers)
-        policy_module = TensorDictSequential(
-            FlatObservation(info.horizon), TensorDictModule(actor_net, in_keys=[OBSERVATION], out_keys=[("agents", "logits")]))
+        self.actor_net = TensorDictSequential(  # the observation, then the logits
+            FlatObservation(info.horizon, ids), TensorDictModule(actor_net, in_keys=[OBSERVATION], out_keys=[("agents", "logits")]))
         self.actor = ProbabilisticActor(
-            policy_module, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
+            self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
         )
         # Critic: MAPPO's reads every UAV's observation (one team value, expanded to the UAVs), IPPO's its own UAV's
         critic_net = MultiAgentMLP(observation_size, 1, n, centralised=cfg.centralised_critic, share_params=cfg.share_params, **layers)
         self.critic = TensorDictSequential(
-            FlatObservation(info.horizon), ValueOperator(critic_net, in_keys=[OBSERVATION], out_keys=[("agents", "state_value")]))
+            FlatObservation(info.horizon, ids), ValueOperator(critic_net, in_keys=[OBSERVATION], out_keys=[("agents", "state_value")]))
 
         # Loss: clipped PPO; advantages normalised over the batch and slots for each UAV
         self.loss = ClipPPOLoss(

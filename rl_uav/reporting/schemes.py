@@ -12,6 +12,8 @@ SCHEMES = {
     "vdn": ("extra: VDN", "vdn", "grid"),
     "qmix": ("extra: QMIX", "vdn", "grid"),
     "vdn_id": ("extra: VDN with agent ids", "vdn", "grid"),
+    "mappo": ("extra: MAPPO (TorchRL's recipe)", "mappo", "grid"),
+    "ippo": ("extra: IPPO (TorchRL's recipe)", "mappo", "grid"),
     "igcvis_generalist": ("extra: iGCVis, one policy for any layout", "gnn_ac", "grid"),
     "igcvis_id": ("extra: iGCVis with agent ids", "gnn_ac", "grid"),
     "igcvis_coverage": ("extra: iGCVis with coverage links", "gnn_ac", "grid"),
