@@ -119,6 +119,18 @@ def test_the_value_target_bootstraps_nothing_past_the_horizon(task):
     torch.testing.assert_close(target[:, 2], reward[:, 2] + 0.95 * v_2)  # inside: one-step TD (lambda = 0)
 
 
+def test_the_value_target_at_lambda_one_is_the_discounted_return_over_the_slots(task):
+    """GAE runs along the slots of each UAV (not along the UAVs): at lambda = 1 the first slot's
+    target is the episode's discounted return."""
+    learner = MAPPO(MAPPOConfig(gamma=0.9, gae_lambda=1.0, **SMALL), task.env_info(), seed=0)
+    with torch.no_grad():
+        batch = task.env(4, seed=0, **learner.env_options()).rollout(10, learner.as_module(explore=True), break_when_any_done=False)
+    learner.targets(batch)
+    reward = batch["next", "agents", "reward"]  # [B, T, N, 1], scaled by algo.reward_scale
+    discounted = (reward * (0.9 ** torch.arange(10.0)).view(1, 10, 1, 1)).sum(1)
+    torch.testing.assert_close(batch["agents", "value_target"][:, 0], discounted)
+
+
 def test_update_logs_the_ppo_diagnostics(task):
     learner = MAPPO(MAPPOConfig(**SMALL), task.env_info(), seed=0)
     with torch.no_grad():
@@ -191,9 +203,11 @@ def test_the_schemes_run_from_the_command_line_and_a_bad_value_is_one_line(tmp_p
 @pytest.mark.parametrize("centralised", [True, False])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_mappo_and_ippo_learn_beyond_a_random_walk_on_a_tiny_scenario(task, centralised, seed):
-    learner = MAPPO(MAPPOConfig(centralised_critic=centralised, hidden=64, minibatch_size=40), task.env_info(), seed=seed)
+    cfg = MAPPOConfig(centralised_critic=centralised, agent_id=True, hidden=64, lr=1e-3, minibatch_size=80)
+    learner = MAPPO(cfg, task.env_info(), seed=seed)
     torch.manual_seed(seed)
-    train(learner, task.env(8, seed, **learner.env_options()), TrainConfig(episodes=800, num_envs=8, progress=False))
+    # 1600 episodes: from the same start, 800 of 8 at a time left MAPPO at 1.06x the random walks, 1600 of 16 at 2.1x
+    train(learner, task.env(16, seed, **learner.env_options()), TrainConfig(episodes=1600, num_envs=16, progress=False))
     greedy, walked = greedy_and_random_utility(task, learner, seed)
     # margin: at least 25 % above the random walks' time-averaged utility from the same starts
     assert greedy > 1.25 * walked, (greedy, walked)
