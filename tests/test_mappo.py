@@ -206,8 +206,11 @@ def test_mappo_and_ippo_learn_beyond_a_random_walk_on_a_tiny_scenario(task, cent
     cfg = MAPPOConfig(centralised_critic=centralised, agent_id=True, hidden=64, lr=1e-3, minibatch_size=80)
     learner = MAPPO(cfg, task.env_info(), seed=seed)
     torch.manual_seed(seed)
-    # 1600 episodes: from the same start, 800 of 8 at a time left MAPPO at 1.06x the random walks, 1600 of 16 at 2.1x
-    train(learner, task.env(16, seed, **learner.env_options()), TrainConfig(episodes=1600, num_envs=16, progress=False))
+    # MAPPO, 1600 episodes: 800 of 8 at a time left seed 0 at 1.06x the random walks, 1600 of 16 at 2.1x.
+    # IPPO's per-UAV critic learns slower: at 1600 two seeds of three stayed under the margin
+    # (0.91x, 1.08x), at 3200 they reached 3.3x and 2.9x
+    episodes = 1600 if centralised else 3200
+    train(learner, task.env(16, seed, **learner.env_options()), TrainConfig(episodes=episodes, num_envs=16, progress=False))
     greedy, walked = greedy_and_random_utility(task, learner, seed)
     # margin: at least 25 % above the random walks' time-averaged utility from the same starts
     assert greedy > 1.25 * walked, (greedy, walked)
