@@ -28,8 +28,9 @@ def states(task, learner, batch=4, slots=3):
         return task.env(batch, seed=0, **learner.env_options()).rollout(slots, learner.as_module(explore=True), break_when_any_done=False)
 
 
-def test_the_observation_is_position_slot_over_horizon_and_the_mask_as_floats(task):
-    learner = MAPPO(MAPPOConfig(**SMALL), task.env_info(), seed=0)
+@pytest.mark.parametrize("agent_id", [False, True])
+def test_the_observation_is_position_slot_over_horizon_and_the_mask_as_floats(task, agent_id):
+    learner = MAPPO(MAPPOConfig(agent_id=agent_id, **SMALL), task.env_info(), seed=0)
     td = states(task, learner)[:, -1]
     obs = flat_observation(td["agents", "position"], td["agents", "slot"], td["agents", "action_mask"], task.scenario.cfg.horizon)
     d = task.graph.max_degree
@@ -37,7 +38,12 @@ def test_the_observation_is_position_slot_over_horizon_and_the_mask_as_floats(ta
     torch.testing.assert_close(obs[..., :2], td["agents", "position"])
     torch.testing.assert_close(obs[..., 2], torch.full((4, 3), 2 / 10))  # the third slot of 10
     assert torch.equal(obs[..., 3:], td["agents", "action_mask"].float())
-    assert torch.equal(td["agents", "observation"], obs)  # what the networks read
+    seen = td["agents", "observation"]  # what the networks read: the observation, then the UAV's one-hot with algo.agent_id
+    assert torch.equal(seen[..., :3 + d], obs)
+    if agent_id:
+        assert torch.equal(seen[..., 3 + d:], torch.eye(3).expand(4, 3, 3))
+    else:
+        assert seen.shape[-1] == 3 + d
 
 
 @pytest.mark.parametrize("centralised", [True, False])
@@ -183,6 +189,7 @@ def test_bad_config_values_are_refused_in_one_line_naming_the_field(field, value
     assert str(err.value) == message
 
 
+@pytest.mark.slow
 def test_the_schemes_run_from_the_command_line_and_a_bad_value_is_one_line(tmp_path, run):
     assert LEARNERS["mappo"] is MAPPO
     tiny = ["scenario.num_users=20", "scenario.horizon=5", "train.num_envs=4", "train.episodes=8", "train.progress=false",

@@ -11,13 +11,14 @@ defaults:
 name: mappo
 centralised_critic: true     # the critic reads every UAV's observation (MAPPO); false: its own UAV's only (IPPO)
 share_params: true           # one actor and one critic for all UAVs (the recipe's shared_parameters)
+agent_id: true               # the networks also read a one-hot of the UAV's index: a shared actor otherwise stacks the UAVs (swept)
 hidden: 256                  # the recipe's num_cells
 depth: 2
-lr: 3.0e-4
+lr: 1.0e-3                   # swept with entropy_coef on the held-out scenario: experiments/results/sweep_mappo
 gamma: 0.95
 gae_lambda: 0.95
 clip_epsilon: 0.2
-entropy_coef: 0.01
+entropy_coef: 0.01           # swept
 critic_coef: 1.0
 loss_critic_type: smooth_l1
 normalize_advantage: true    # per UAV, over the batch's episodes and slots

@@ -45,11 +45,11 @@ class MAPPOConfig:
     share_params: bool = True  # one actor (and one critic) for all UAVs, as the recipe's default
     # the networks also read a one-hot of each UAV's index (MAPPO's agent id). With a shared actor
     # that reads its own UAV only, every UAV otherwise learns the same map of where to fly, so they
-    # all head for the one best spot and, once together, never part
-    agent_id: bool = False
+    # all head for the one best spot and, once together, never part (tuned: on, experiments/results/sweep_mappo)
+    agent_id: bool = True
     hidden: int = 256  # the recipe's num_cells
     depth: int = 2  # hidden layers of each MultiAgentMLP
-    lr: float = 3e-4
+    lr: float = 1e-3
     gamma: float = 0.95
     gae_lambda: float = 0.95
     clip_epsilon: float = 0.2
