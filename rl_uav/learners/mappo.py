@@ -18,6 +18,9 @@ epochs over it. This file is that recipe as an rl_uav ``Learner``; what the UAV 
   (``slots_per_batch`` = the horizon). The shared reward is per agent, ``[B, T, N, 1]``; the
   root done and terminated are expanded to the agent dimension as the recipe's
   ``DoneTransform`` does, so GAE runs per agent.
+* **Agent ids** (``algo.agent_id``, on by default): the observation also carries a one-hot of
+  the UAV's index, as MAPPO's paper gives a shared actor. Without it every UAV learns the same
+  map and they stack on the best spot (the held-out sweep, experiments/results/sweep_mappo).
 * ``algo.centralised_critic`` picks the scheme: ``true`` is MAPPO (``+experiment=mappo``),
   ``false`` IPPO (``+experiment=ippo``).
 """
@@ -31,7 +34,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import nn
 
-from rl_uav.errors import check_choice, check_finite_fields, check_range, ConfigError
+from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 from rl_uav.learners.features import agent_ids
 
@@ -49,7 +52,7 @@ class MAPPOConfig:
     agent_id: bool = True
     hidden: int = 256  # the recipe's num_cells
     depth: int = 2  # hidden layers of each MultiAgentMLP
-    lr: float = 1e-3
+    lr: float = 1e-3  # constant, as the recipe's (tuned with entropy_coef: experiments/results/sweep_mappo)
     gamma: float = 0.95
     gae_lambda: float = 0.95
     clip_epsilon: float = 0.2
