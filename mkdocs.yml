@@ -28,12 +28,15 @@ validation:
 nav:
   - Home: index.md
   - Getting started: getting_started.md
+  - Your own algorithm: learner_api.md
+  - Integrations (TorchRL, BenchMARL, PettingZoo): integrations.md
   - Concepts:
       - concepts/index.md
       - The model: concepts/model.md
       - Condensation (stage 1): concepts/condensation.md
       - The environment: concepts/environment.md
       - Learners: concepts/learners.md
+      - "MAPPO and IPPO": learners/mappo.md
       - Planners and yardsticks: concepts/planners.md
       - Comparing runs: concepts/reporting.md
       - Statistics: concepts/statistics.md

@@ -13,7 +13,8 @@ from rl_uav.experiment.configs import EvalConfig, TrainConfig
 from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.loop import train
 from rl_uav.learners import LEARNERS
-from rl_uav.learners.mappo import MAPPO, MAPPOConfig, flat_observation
+from rl_uav.envs.graph_env import flat_observation
+from rl_uav.learners.mappo import MAPPO, MAPPOConfig
 
 SMALL = dict(hidden=16, minibatch_size=40)
 
@@ -28,17 +29,23 @@ def states(task, learner, batch=4, slots=3):
         return task.env(batch, seed=0, **learner.env_options()).rollout(slots, learner.as_module(explore=True), break_when_any_done=False)
 
 
+def observe(td, task):
+    """The env's observation of an edited state (what the networks read is that key)."""
+    td["agents", "observation"] = flat_observation(td["agents", "position"], td["agents", "slot"], task.scenario.cfg.horizon, td["agents", "action_mask"])
+
+
 @pytest.mark.parametrize("agent_id", [False, True])
 def test_the_observation_is_position_slot_over_horizon_and_the_mask_as_floats(task, agent_id):
     learner = MAPPO(MAPPOConfig(agent_id=agent_id, **SMALL), task.env_info(), seed=0)
     td = states(task, learner)[:, -1]
-    obs = flat_observation(td["agents", "position"], td["agents", "slot"], td["agents", "action_mask"], task.scenario.cfg.horizon)
+    obs = flat_observation(td["agents", "position"], td["agents", "slot"], task.scenario.cfg.horizon, td["agents", "action_mask"])
+    assert torch.equal(td["agents", "observation"], obs)  # the env's key is that layout
     d = task.graph.max_degree
     assert obs.dtype == torch.float32 and obs.shape == (4, 3, 3 + d)
     torch.testing.assert_close(obs[..., :2], td["agents", "position"])
     torch.testing.assert_close(obs[..., 2], torch.full((4, 3), 2 / 10))  # the third slot of 10
     assert torch.equal(obs[..., 3:], td["agents", "action_mask"].float())
-    seen = td["agents", "observation"]  # what the networks read: the observation, then the UAV's one-hot with algo.agent_id
+    seen = td["agents", "policy_input"]  # what the networks read: the observation, then the UAV's one-hot with algo.agent_id
     assert torch.equal(seen[..., :3 + d], obs)
     if agent_id:
         assert torch.equal(seen[..., 3 + d:], torch.eye(3).expand(4, 3, 3))
@@ -52,6 +59,7 @@ def test_the_ippo_critic_sees_only_its_uav_and_the_mappo_critic_every_uav(task, 
     td = states(task, learner)[:, -1].clone()
     moved = td.clone()
     moved["agents", "position"][:, 1] = 1.0 - moved["agents", "position"][:, 1]  # UAV 1 elsewhere
+    observe(moved, task)
     with torch.no_grad():
         value = learner.critic(td.clone())["agents", "state_value"]
         value_moved = learner.critic(moved)["agents", "state_value"]
@@ -70,6 +78,7 @@ def test_the_actor_is_decentralised_and_shared_unless_told_otherwise_or_reading_
     stacked = td.clone()
     for key in ("position", "slot", "action_mask"):  # UAV 1 observes what UAV 0 does
         stacked["agents", key][:, 1] = stacked["agents", key][:, 0]
+    observe(stacked, task)
     for share, agent_id in ((True, False), (False, False), (True, True)):
         learner = MAPPO(MAPPOConfig(share_params=share, agent_id=agent_id, **SMALL), task.env_info(), seed=0)
         net = learner.actor_net  # the observation and the MLP: the logits
@@ -77,7 +86,9 @@ def test_the_actor_is_decentralised_and_shared_unless_told_otherwise_or_reading_
             logits = net(stacked.clone())["agents", "logits"]
             moved = stacked.clone()
             moved["agents", "position"][:, 2] = 1.0 - moved["agents", "position"][:, 2]
+            observe(moved, task)
             logits_moved = net(moved)["agents", "logits"]
+        assert not torch.equal(logits_moved[:, 2], logits[:, 2])  # UAV 2's own logits read its move
         assert torch.equal(logits_moved[:, :2], logits[:, :2])  # no UAV's logits read another's observation
         apart = (logits[:, 0] - logits[:, 1]).abs().amax()
         # one shared actor gives two UAVs that observe the same the same moves, forever

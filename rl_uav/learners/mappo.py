@@ -7,7 +7,7 @@ critic that reads every agent's observation (``centralised``: MAPPO) or its own 
 epochs over it. This file is that recipe as an rl_uav ``Learner``; what the UAV task changes:
 
 * **Observation**: each UAV's flat float vector ``[x, y, slot / horizon, action mask (D)]``
-  (:func:`flat_observation`). It is what the recipe's networks read; the UAV does not see the
+  (the env's ``("agents", "observation")``, :func:`rl_uav.envs.graph_env.flat_observation`). It is what the recipe's networks read; the UAV does not see the
   users, so the policy is a map of one layout (where to fly from here, at this slot), as
   tabular IQL's is.
 * **Moves**: the actor's D outputs per UAV are the logits of a ``MaskedCategorical`` over the
@@ -38,7 +38,8 @@ from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_
 from rl_uav.learners.base import EnvInfo, ModuleLearner, on_device
 from rl_uav.learners.features import agent_ids
 
-OBSERVATION = ("agents", "observation")
+OBSERVATION = ("agents", "observation")  # the env's flat float observation (GraphEnv.flat_observation)
+POLICY_INPUT = ("agents", "policy_input")  # what the networks read: the observation [+ the UAV's one-hot]
 
 
 @dataclass
@@ -90,29 +91,22 @@ class MAPPOConfig:
         return self
 
 
-def flat_observation(position: torch.Tensor, slot: torch.Tensor, action_mask: torch.Tensor, horizon: int) -> torch.Tensor:
-    """Each UAV's flat float observation ``[..., N, 3 + D]``: its position / area ``(x, y)``,
-    the slot / horizon, and its action mask as 0/1 (every field cast to float)."""
-    return torch.cat([position, slot.float() / horizon, action_mask.float()], -1)
-
-
 class FlatObservation(TensorDictModuleBase):
-    """Writes :func:`flat_observation` under ``("agents", "observation")`` for the networks, with
-    the one-hot of each UAV's index after it when ``num_agent_ids`` (``algo.agent_id``)."""
+    """Writes the env's ``("agents", "observation")`` under ``("agents", "policy_input")`` for the
+    networks, with the one-hot of each UAV's index after it when ``num_agent_ids`` (``algo.agent_id``)."""
 
-    in_keys = [("agents", "position"), ("agents", "slot"), ("agents", "action_mask")]
-    out_keys = [OBSERVATION]
+    in_keys = [OBSERVATION]
+    out_keys = [POLICY_INPUT]
 
     def __init__(self, horizon: int, num_agent_ids: int = 0):
         super().__init__()
         self.horizon, self.num_agent_ids = horizon, num_agent_ids
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        position, slot, mask = (td.get(k) for k in self.in_keys)
-        observation = flat_observation(position, slot, mask, self.horizon)
+        observation = td.get(OBSERVATION)
         if self.num_agent_ids:
-            observation = torch.cat([observation, agent_ids(position, self.num_agent_ids)], -1)
-        return td.set(OBSERVATION, observation)
+            observation = torch.cat([observation, agent_ids(observation, self.num_agent_ids)], -1)
+        return td.set(POLICY_INPUT, observation)
 
 
 class WithExploration(TensorDictModuleBase):
@@ -152,7 +146,7 @@ class MAPPO(ModuleLearner):
         # Policy: one MLP for every UAV (share_params), its own observation in, D logits out
         actor_net = MultiAgentMLP(observation_size, d, n, centralised=False, share_params=cfg.share_params, **layers)
         self.actor_net = TensorDictSequential(  # the observation, then the logits
-            FlatObservation(info.horizon, ids), TensorDictModule(actor_net, in_keys=[OBSERVATION], out_keys=[("agents", "logits")]))
+            FlatObservation(info.horizon, ids), TensorDictModule(actor_net, in_keys=[POLICY_INPUT], out_keys=[("agents", "logits")]))
         self.actor = ProbabilisticActor(
             self.actor_net, in_keys={"logits": ("agents", "logits"), "mask": ("agents", "action_mask")}, out_keys=[("agents", "action")],
             distribution_class=MaskedCategorical, return_log_prob=True, log_prob_key=("agents", "action_log_prob"),
@@ -160,7 +154,7 @@ class MAPPO(ModuleLearner):
         # Critic: MAPPO's reads every UAV's observation (one team value, expanded to the UAVs), IPPO's its own UAV's
         critic_net = MultiAgentMLP(observation_size, 1, n, centralised=cfg.centralised_critic, share_params=cfg.share_params, **layers)
         self.critic = TensorDictSequential(
-            FlatObservation(info.horizon, ids), ValueOperator(critic_net, in_keys=[OBSERVATION], out_keys=[("agents", "state_value")]))
+            FlatObservation(info.horizon, ids), ValueOperator(critic_net, in_keys=[POLICY_INPUT], out_keys=[("agents", "state_value")]))
 
         # Loss: clipped PPO; advantages normalised over the batch and slots for each UAV
         self.loss = ClipPPOLoss(
