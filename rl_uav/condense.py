@@ -6,6 +6,11 @@ Writes into Hydra's output dir: ``graph.safetensors``, ``summary.json`` and
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # before torch loads: the thread policy, and a bad group choice answered in seconds
+    from rl_uav.experiment.preflight import preflight
+
+    preflight("condense")
+
 import json
 import logging
 from pathlib import Path

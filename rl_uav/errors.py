@@ -42,6 +42,9 @@ def check_choice(field: str, value, choices):
 
 
 def _num(x) -> str:
+    """A bound as written: whole numbers exactly (``9223372036854775807``, not ``9.22337e+18``)."""
+    if isinstance(x, int):
+        return str(x)
     return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
@@ -66,6 +69,6 @@ def non_finite(obj, prefix: str = ""):
 def check_seed(value, field: str = "seed") -> int:
     """A seed: a whole number in [0, 2^63 - 1] (the top-level ``seed`` has no schema to type it)."""
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(field, "must be a whole number in [0, 9223372036854775807]", value)
+        raise ConfigError(field, f"must be a whole number in [0, {_num(2**63 - 1)}]", value)
     check_range(field, value, 0, 2**63 - 1)
     return value

@@ -6,6 +6,11 @@
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # before torch loads: the thread policy, and a bad group choice answered in seconds
+    from rl_uav.experiment.preflight import preflight
+
+    preflight("evaluate")
+
 import json
 
 from omegaconf import DictConfig, OmegaConf

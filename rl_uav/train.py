@@ -13,6 +13,11 @@ Writes into Hydra's output dir: TensorBoard events (``tb/``), ``results.json``,
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # before torch loads: the thread policy, and a bad group choice answered in seconds
+    from rl_uav.experiment.preflight import preflight
+
+    preflight("train")
+
 import json
 import logging
 from pathlib import Path
