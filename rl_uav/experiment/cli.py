@@ -55,8 +55,8 @@ def composition_summary(ex: BaseException, overrides: list[str] | None = None) -
 
     overrides = list(sys.argv[1:] if overrides is None else overrides)
 
-    def given(key: str) -> str:  # the command line's override of key, else key itself
-        return next((o for o in overrides if o.lstrip("+~").split("=", 1)[0] == key), key)
+    def given(key: str) -> str:  # the command line's override of key (the last one: Hydra's), else key itself
+        return next((o for o in reversed(overrides) if o.lstrip("+~").split("=", 1)[0] == key), key)
 
     if isinstance(ex, MissingConfigException):
         missing = getattr(ex, "missing_cfg_file", None) or ""

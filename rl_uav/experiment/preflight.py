@@ -15,6 +15,7 @@ from __future__ import annotations
 import copy
 import os
 import sys
+from pathlib import Path
 
 from rl_uav.threads import apply_thread_policy
 
@@ -29,7 +30,10 @@ def preflight(config_name: str, argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if os.environ.get("HYDRA_FULL_ERROR") == "1" or any(a.split("=")[0] in _HYDRA_OWN for a in argv):
         return
-    line = group_choice_error(config_name, [a for a in argv if not a.startswith("-")])
+    overrides = [a for a in argv if not a.startswith("-")]
+    line = group_choice_error(config_name, overrides)
+    if line is None and not {"-m", "--multirun"} & set(argv):
+        line = busy_run_dir(overrides)
     if line:
         print(line, file=sys.stderr)
         sys.exit(2)
@@ -70,6 +74,19 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
     except Exception:
         return None  # not a group choice's fault: the full composition says what is wrong
     return None
+
+
+def busy_run_dir(overrides: list[str]) -> str | None:
+    """One line when ``hydra.run.dir=D`` names a folder a live run holds (``rl_uav.experiment.runlock``)."""
+    from rl_uav.experiment import runlock
+
+    given = [o.split("=", 1)[1] for o in overrides if o.lstrip("+").split("=", 1)[0] == "hydra.run.dir" and "=" in o]
+    if not given or "${" in given[-1]:
+        return None
+    holder = runlock.busy_holder(Path(given[-1]).expanduser())
+    if holder is None:
+        return None
+    return f"error: hydra.run.dir {runlock.busy_message(given[-1], holder)}"
 
 
 def _groups() -> set[str]:

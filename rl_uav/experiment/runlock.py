@@ -41,6 +41,10 @@ def describe(holder: dict) -> str:
     return f"pid {holder.get('pid', '?')} on host {holder.get('host', '?')}, started {holder.get('start', '?')}{command}"
 
 
+def busy_message(folder, holder: dict) -> str:
+    return f"{folder} is in use by another run ({describe(holder)}): wait for it to finish or choose another folder"
+
+
 def _read(fd: int) -> dict:
     os.lseek(fd, 0, os.SEEK_SET)
     text = os.read(fd, 65536).decode("utf-8", "replace")
@@ -82,7 +86,7 @@ def acquire(folder: Path, name: str = RUN_LOCK, *, field: str = "hydra.run.dir")
         except BlockingIOError:
             holder = _read(fd)
             os.close(fd)
-            raise FolderBusy(field, f"{folder} is in use by another run ({describe(holder)}): wait for it to finish or choose another folder") from None
+            raise FolderBusy(field, busy_message(folder, holder)) from None
         try:
             same_file = os.fstat(fd).st_ino == os.stat(path).st_ino
         except FileNotFoundError:
@@ -96,6 +100,23 @@ def acquire(folder: Path, name: str = RUN_LOCK, *, field: str = "hydra.run.dir")
     _write(fd, me)
     _held[key] = (fd, previous)
     return previous
+
+
+def busy_holder(folder: Path, name: str = RUN_LOCK) -> dict | None:
+    """The live holder of ``folder/name`` (its text), else None; creates nothing (a cheap
+    early look, before an entry point loads torch: :func:`acquire` still decides)."""
+    path = Path(folder) / name
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return _read(fd)
+    finally:
+        os.close(fd)  # closing drops a lock this look took
+    return None
 
 
 def _write(fd: int, holder: dict) -> None:

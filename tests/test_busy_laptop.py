@@ -1,0 +1,179 @@
+"""Fast and safe on a busy laptop: one run per folder, one-line errors in seconds, the thread policy."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import ROOT, cli_env
+
+#: a tiny training: 20 users on the 100 m grid, no figures, checkpoints every batch
+TINY = ["+algo=iql", "graph=grid", "scenario.num_users=20", "scenario.horizon=10", "logger.figures=false",
+        "train.progress=false", "train.num_envs=20", "train.checkpoint_every=20", f"graph.cache_dir={ROOT / '.rl_uav_cache'}"]
+
+
+def start_train(run_dir: Path, *extra: str) -> subprocess.Popen:
+    """``python -m rl_uav.train`` as a real process (it is signalled and raced against)."""
+    return subprocess.Popen([sys.executable, "-m", "rl_uav.train", *TINY, f"hydra.run.dir={run_dir}", *extra],
+                            cwd=ROOT, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for(predicate, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.2)
+
+
+def results_of(run_dir: Path) -> dict:
+    res = json.loads((run_dir / "results.json").read_text())
+    res.pop("train_seconds")  # wall time: the only field two equal runs may differ in
+    return res
+
+
+@pytest.mark.slow
+def test_a_second_run_into_a_busy_folder_refuses_in_one_line_and_the_first_is_intact(run, tmp_path):
+    first_dir = tmp_path / "run"
+    first = start_train(first_dir, "train.episodes=4000", "seed=0")
+    try:
+        wait_for(lambda: (first_dir / "run.lock").is_file() and (first_dir / "run.lock").stat().st_size > 0, 120, "the first run's lock")
+        holder = json.loads((first_dir / "run.lock").read_text())
+        assert holder["pid"] == first.pid
+        second = run("rl_uav.train", *TINY, f"hydra.run.dir={first_dir}", "train.episodes=20", "seed=1", cwd=tmp_path)
+        assert first.poll() is None, "the first run must still be running while the second is refused"
+    finally:
+        out, err = first.communicate(timeout=600)
+    assert second.returncode == 2
+    lines = second.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: hydra.run.dir {first_dir} is in use by another run (pid {first.pid} on host ")
+    assert first.returncode == 0, err
+    results = json.loads((first_dir / "results.json").read_text())
+    assert results["seed"] == 0 and results["episodes"] == 4000  # the first run's own results
+    assert json.loads(out.strip().splitlines()[-1])["dir"] == str(first_dir)
+    assert not (first_dir / "run.lock").exists()  # a finished run leaves no lock
+    assert "seed: 0" in (first_dir / ".hydra" / "config.yaml").read_text()  # the second wrote nothing there
+    assert "seed=1" not in (first_dir / "train.log").read_text() and "in use" not in (first_dir / "train.log").read_text()
+
+
+@pytest.mark.slow
+def test_a_killed_runs_stale_lock_is_refused_without_resume_and_taken_over_by_resume(run, tmp_path):
+    killed_dir = tmp_path / "killed"
+    victim = start_train(killed_dir, "train.episodes=6000")
+    checkpoint = killed_dir / "checkpoints" / "last.pt"
+    try:
+        wait_for(lambda: checkpoint.is_file(), 300, "the first checkpoint")
+    finally:
+        victim.send_signal(signal.SIGKILL)
+        victim.wait()
+    assert json.loads((killed_dir / "run.lock").read_text())["pid"] == victim.pid  # left behind: stale
+    saved = tmp_path / "saved.pt"
+    saved.write_bytes(checkpoint.read_bytes())  # the checkpoint the resumes below start from
+
+    refused = run("rl_uav.train", *TINY, f"hydra.run.dir={killed_dir}", "train.episodes=6000", cwd=tmp_path)
+    assert refused.returncode == 2
+    lines = refused.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(
+        f"error: hydra.run.dir {killed_dir} holds the run.lock of a run that is no longer running (pid {victim.pid} on host ")
+    assert "resume it with train.resume=auto" in lines[0]
+    assert json.loads((killed_dir / "run.lock").read_text())["pid"] == victim.pid  # the evidence stays
+
+    episodes = "train.episodes=200"
+    taken = run("rl_uav.train", *TINY, f"hydra.run.dir={killed_dir}", episodes, "train.resume=auto", cwd=tmp_path)
+    assert taken.returncode == 0, taken.stderr
+    assert not (killed_dir / "run.lock").exists()
+    fresh_dir = tmp_path / "fresh"  # today's resume: the same checkpoint, named, into a new folder
+    fresh = run("rl_uav.train", *TINY, f"hydra.run.dir={fresh_dir}", episodes, f"train.resume={saved}", cwd=tmp_path)
+    assert fresh.returncode == 0, fresh.stderr
+    assert results_of(killed_dir) == results_of(fresh_dir)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("+algo=nope", "error: +algo=nope: algo has no option 'nope'; choose one of "),  # unknown group option
+        ("graph=nosuch", "error: graph=nosuch: graph has no option 'nosuch'; choose one of "),
+        ("algo=iql", "error: algo=iql: the algo group has no default here; choose it with +algo=iql"),  # missing +
+        ("train.nosuch=1", "error: train.nosuch=1: train has no key 'nosuch'; its keys are episodes, num_envs, "),  # unknown key
+        ("train.episodes=abc", "error: train.episodes=abc: train.episodes must be int, got 'abc'"),  # wrong type
+        ("train.episodes=-5", "error: train.episodes must be in [0, 1000000000], got -5"),  # out of range
+        ("seed=-1", "error: seed must be in [0, 9223372036854775807], got -1"),
+        ("seed=x", "error: seed must be a whole number in [0, 9223372036854775807], got 'x'"),
+    ],
+)
+def test_a_bad_override_is_one_line_and_exit_2(override, message, run, tmp_path):
+    # a tiny budget first (were the override wrongly accepted, the run would be short), the override last
+    base = [a for a in TINY if not a.startswith("+algo")] + ["train.episodes=20"]
+    args = [*base, override] if override.startswith(("+algo", "algo=")) else ["+algo=iql", *base, override]
+    r = run("rl_uav.train", *args, f"hydra.run.dir={tmp_path / 'out'}", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(message), r.stderr
+    assert "Traceback" not in r.stderr and "HYDRA_FULL_ERROR" not in r.stderr
+
+
+def test_hydra_full_error_keeps_hydras_own_detail(run, tmp_path):
+    env_run = subprocess.run([sys.executable, "-m", "rl_uav.train", "+algo=iql", "train.nosuch=1"], cwd=tmp_path,
+                             env=dict(cli_env(), HYDRA_FULL_ERROR="1"), capture_output=True, text=True, timeout=300)
+    assert env_run.returncode == 1 and "Traceback" in env_run.stderr and "Key 'nosuch' not in 'TrainConfig'" in env_run.stderr
+
+
+@pytest.mark.parametrize("override", ["+algo=nope", "algo=iql", "seed=-1"])
+def test_a_bad_group_choice_is_answered_before_torch_loads(override, tmp_path):
+    """The preflight answers without importing torch (the import costs 4-12 s on a busy machine)."""
+    code = ("import sys, runpy; sys.argv = ['rl_uav.train', %r]\n"
+            "try:\n    runpy.run_module('rl_uav.train', run_name='__main__')\n"
+            "except SystemExit as e:\n    print('torch' in sys.modules, e.code)\n") % override
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=cli_env(), capture_output=True, text=True, timeout=120)
+    assert r.stdout.split() == ["False", "2"], r.stdout + r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and r.stderr.startswith("error: ")
+
+
+def test_the_thread_policy_sets_only_what_the_user_left_unset(monkeypatch):
+    from rl_uav import threads
+
+    for name in (*threads.THREAD_VARIABLES, "OMP_WAIT_POLICY", threads.POLICY_VARIABLE):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")
+    monkeypatch.setattr(sys, "modules", {k: v for k, v in sys.modules.items() if k != "torch"})  # as before torch loads
+    applied = threads.apply_thread_policy()
+    assert applied == {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "OMP_WAIT_POLICY": "PASSIVE"}
+    assert os.environ["MKL_NUM_THREADS"] == "3"
+    monkeypatch.delenv("OMP_NUM_THREADS")
+    monkeypatch.setenv(threads.POLICY_VARIABLE, "off")
+    assert threads.apply_thread_policy() == {} and "OMP_NUM_THREADS" not in os.environ
+
+
+@pytest.mark.parametrize(
+    "launcher, cores, threads",
+    [({"n_jobs": -1}, 8, 1), ({"n_jobs": 2}, 8, 4), ({"n_jobs": 3}, 8, 2), ({"n_jobs": 16}, 8, 1),
+     ({"cpus_per_task": 2}, 8, 2), ({"_target_": "basic"}, 8, 8)],
+)
+def test_a_launchers_jobs_share_the_cores(launcher, cores, threads):
+    from rl_uav.threads import threads_of_launcher
+
+    assert threads_of_launcher(launcher, cores) == threads
+
+
+def test_the_run_lock_names_its_holder_and_refuses_a_second_process(tmp_path):
+    from rl_uav.experiment import runlock
+
+    assert runlock.acquire(tmp_path) is None
+    holder = json.loads((tmp_path / runlock.RUN_LOCK).read_text())
+    assert holder["pid"] == os.getpid()
+    code = ("import sys; from pathlib import Path; from rl_uav.experiment import runlock\n"
+            "try:\n    runlock.acquire(Path(sys.argv[1]))\nexcept runlock.FolderBusy as e:\n    print(e)\n")
+    other = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert other.stdout.startswith(f"hydra.run.dir {tmp_path} is in use by another run (pid {os.getpid()} on host "), other.stderr
+    runlock.release(tmp_path)
+    assert not (tmp_path / runlock.RUN_LOCK).exists()
+    done = subprocess.run([sys.executable, "-c", code.replace("print(e)", "print(e)\nelse:\n    print('took it')"), str(tmp_path)],
+                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert done.stdout.strip() == "took it"
