@@ -23,6 +23,11 @@ report's jobs back after their folders are gone.
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # before numpy and torch load: the thread policy (rl_uav.threads)
+    from rl_uav.threads import apply_thread_policy
+
+    apply_thread_policy()
+
 import sys
 from collections import Counter
 from pathlib import Path
@@ -173,6 +178,20 @@ def main(argv=None) -> int:
     if out.is_file():
         print(f"error: {out}: the first argument is the folder the report goes to, not a file", file=sys.stderr)
         return 2
+    from rl_uav.experiment import runlock
+
+    try:  # one report at a time into a folder; a killed report's lock is taken over (a report is redone whole)
+        runlock.acquire(out, runlock.REPORT_LOCK, field="the report folder")
+    except runlock.FolderBusy as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    try:
+        return _write_report(runs, out)
+    finally:
+        runlock.release(out, runlock.REPORT_LOCK)
+
+
+def _write_report(runs: RunSet, out: Path) -> int:
     rows = summary_rows(runs)
     text = markdown(runs, rows)
     table = to_csv(rows)

@@ -177,3 +177,24 @@ def test_the_run_lock_names_its_holder_and_refuses_a_second_process(tmp_path):
     done = subprocess.run([sys.executable, "-c", code.replace("print(e)", "print(e)\nelse:\n    print('took it')"), str(tmp_path)],
                           capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert done.stdout.strip() == "took it"
+
+
+def test_a_report_into_a_folder_another_report_writes_refuses_in_one_line(tmp_path, run):
+    from rl_uav.experiment import runlock
+    from tests.test_report import make_multirun, results_of
+
+    jobs = [([f"+experiment={s}", f"seed={seed}"], results_of(s, seed, 0, base + seed)) for s, base in [("ra_qagc", 60.0), ("random", 20.0)] for seed in range(2)]
+    make_multirun(tmp_path / "mr", jobs, ["+experiment=ra_qagc,random", "seed=0,1"], curves=False)
+    out = tmp_path / "report"
+    runlock.acquire(out, runlock.REPORT_LOCK, field="the report folder")  # this test process writes a report there
+    try:
+        r = run("rl_uav.report", str(out), str(tmp_path / "mr"), cwd=tmp_path)
+    finally:
+        runlock.release(out, runlock.REPORT_LOCK)
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: the report folder {out} is in use by another run (pid {os.getpid()} on host ")
+    assert not (out / "results.md").exists()
+    r = run("rl_uav.report", str(out), str(tmp_path / "mr"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert (out / "results.md").is_file() and not (out / runlock.REPORT_LOCK).exists()
