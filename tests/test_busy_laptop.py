@@ -198,3 +198,32 @@ def test_a_report_into_a_folder_another_report_writes_refuses_in_one_line(tmp_pa
     r = run("rl_uav.report", str(out), str(tmp_path / "mr"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-2000:]
     assert (out / "results.md").is_file() and not (out / runlock.REPORT_LOCK).exists()
+
+
+class Terminal(__import__("io").StringIO):
+    """A stderr that says it is a terminal (tqdm writes there)."""
+
+    def isatty(self):
+        return True
+
+
+@pytest.mark.parametrize("terminal, on, shown", [(True, True, True), (True, False, False), (False, True, False)])
+def test_stage_1_shows_a_bar_only_on_a_terminal_and_when_progress_is_on(terminal, on, shown, monkeypatch):
+    import io
+
+    import torch
+
+    from rl_uav import progress
+    from rl_uav.condensation.annealing import anneal
+    from rl_uav.condensation.exhaustive import exhaustive_best
+
+    stream = Terminal() if terminal else io.StringIO()
+    monkeypatch.setattr(sys, "stderr", stream)
+    monkeypatch.setattr(progress, "DELAY_S", 0.0)
+    monkeypatch.setattr(progress, "_enabled", on)
+    energy = lambda ids: ids.float().sum(-1)  # noqa: E731 (the lowest ids win)
+    result = anneal(energy, 12, 3, torch.Generator().manual_seed(0), chains=4, i_max=50)
+    ids, best, count = exhaustive_best(energy, 12, 3, chunk=50)
+    assert ids.tolist() == [0, 1, 2] and best == 3.0 and count == 220 and result.best_energy >= 3.0
+    text = stream.getvalue()
+    assert (("stage 1: annealing 4 chains" in text and "/50 [" in text and "step/s" in text and "stage 1: exhaustive search" in text and "/220 [" in text) if shown else text == ""), text

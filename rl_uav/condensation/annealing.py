@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import torch
 
+from rl_uav.progress import bar
+
 
 def acceptance_probability(delta: torch.Tensor, temperature: float, t0: float, p_tunnel: float) -> torch.Tensor:
     """max(exp(-dJ/T), p_tunnel T/T0), and 1 for downhill moves."""
@@ -62,7 +64,7 @@ def anneal(
     t_trace = torch.empty(i_max)
     accepted = uphill = tunnelled = 0
     temperature = t0
-    for it in range(i_max):
+    for it in bar(range(i_max), desc=f"stage 1: annealing {chains} chains", unit="step"):
         # n_swap distinct agents per chain, each given a candidate no agent holds
         agents = torch.rand(chains, n, generator=generator).argsort(1)[:, :n_swap]
         # top-k of iid uniform keys = a uniform random subset; held ids get key -1

@@ -12,6 +12,7 @@ import math
 import torch
 
 from rl_uav.errors import ConfigError
+from rl_uav.progress import bar
 
 _SATURATE = 2**62  # above every searched rank (ranks < limit): keeps the table monotone, never overflows
 
@@ -50,12 +51,14 @@ def exhaustive_best(energy, num_candidates: int, num_uavs: int, chunk: int = 655
     """(best ids [N], its energy, number evaluated) over every N-subset of the candidates."""
     total = check_exhaustive_size(num_candidates, num_uavs, limit, skip_hint) if limit is not None else math.comb(num_candidates, num_uavs)
     best_j, best_idx = float("inf"), None
-    for start in range(0, total, chunk):
-        ids = unrank_combinations(torch.arange(start, min(total, start + chunk)), num_candidates, num_uavs)
-        j = energy(ids)
-        k = int(j.argmin())
-        if float(j[k]) < best_j:
-            best_j, best_idx = float(j[k]), ids[k]
+    with bar(total=total, desc="stage 1: exhaustive search", unit="deployment", unit_scale=True) as progress:
+        for start in range(0, total, chunk):
+            ids = unrank_combinations(torch.arange(start, min(total, start + chunk)), num_candidates, num_uavs)
+            j = energy(ids)
+            k = int(j.argmin())
+            if float(j[k]) < best_j:
+                best_j, best_idx = float(j[k]), ids[k]
+            progress.update(ids.shape[0])
     return best_idx, best_j, total
 
 
@@ -70,13 +73,16 @@ def greedy_swap_best(energy, num_candidates: int, num_uavs: int) -> torch.Tensor
         chosen.append(int(free[energy(trial).argmin()]))
     state = torch.tensor(chosen)
     best = float(energy(state.unsqueeze(0)))
+    progress = bar(desc="greedy swaps", unit="round")  # no known total: rounds until no swap improves
     while True:
+        progress.update()
         free = cand[~torch.isin(cand, state)]
         trial = state.expand(num_uavs * free.shape[0], num_uavs).clone()  # slot n takes candidate f
         trial[torch.arange(trial.shape[0]), torch.arange(num_uavs).repeat_interleave(free.shape[0])] = free.repeat(num_uavs)
         j = energy(trial)
         k = int(j.argmin())
         if float(j[k]) >= best - 1e-12 * abs(best):
+            progress.close()
             return state.sort().values
         state, best = trial[k], float(j[k])
 

@@ -14,6 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 from rl_uav.errors import ConfigError
 from rl_uav.experiment import runlock
 from rl_uav.experiment.results import NonFiniteResults
+from rl_uav import progress
 from rl_uav.threads import threads_of_launcher
 
 #: the configs ship inside the package (``conf/`` mapped to ``rl_uav.conf``), so an
@@ -111,6 +112,7 @@ def hydra_app(config_name: str):
         def job(cfg: DictConfig):
             out = Path(HydraConfig.get().runtime.output_dir)
             _cap_threads_to_launcher_share()
+            progress.set_enabled(OmegaConf.select(cfg, "train.progress", default=True))  # stage 1's and the planners' bars too
             if config_name not in LOCKED_APPS:
                 return task(cfg)
             stale = runlock.acquire(out)  # already held when run_job's hook took it

@@ -16,6 +16,7 @@ import torch
 from rl_uav.condensation import WaypointGraph
 from rl_uav.condensation.graph import assign_targets, fewest_hops  # noqa: F401 (the planners import assign_targets from here)
 from rl_uav.condensation.exhaustive import greedy_swap_best, unrank_combinations
+from rl_uav.progress import bar
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
 
 #: links ([N, K] per deployment) evaluated per call: small enough to stay in cache
@@ -86,7 +87,7 @@ def best_subsets(score, num_waypoints: int, num_uavs: int, num_objectives: int, 
         best_ids = torch.zeros(num_objectives, num_uavs, dtype=torch.long)
         chunk = max(256, 2**16 // num_objectives)  # deployments per call of score
         shift = torch.arange(num_uavs)
-        for start in range(0, total, chunk):
+        for start in bar(range(0, total, chunk), desc="planner: exhaustive search", unit="chunk"):
             # c_0 < c_1 < ... over M + N - 1 items, minus (0, 1, ..., N-1): a multiset of waypoints
             ids = unrank_combinations(torch.arange(start, min(total, start + chunk)), num_waypoints + num_uavs - 1, num_uavs) - shift
             s = score(ids)  # [B, Q]

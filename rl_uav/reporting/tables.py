@@ -14,6 +14,7 @@ from collections import defaultdict
 
 import numpy as np
 
+from rl_uav.progress import bar
 from rl_uav.reporting.runs import RunSet
 from rl_uav.reporting.schemes import BEHAVIOUR, PAPER, PAPER_CLAIMS, SCHEMES, scheme_rank
 from rl_uav.reporting.stats import iqm_interval, per_task_improvement, probability_of_improvement
@@ -111,7 +112,8 @@ def by_task(results: list[dict], path: str) -> dict[int, list[float]]:
 def summary_rows(runs: RunSet, metrics=METRICS) -> list[dict]:
     """One row per group and metric: IQM and its 95 % two-level bootstrap interval (NaN for a single run)."""
     rows = []
-    for (scheme, setting), results in grouped(runs).items():
+    groups = grouped(runs)
+    for (scheme, setting), results in bar(groups.items(), total=len(groups), desc="report: bootstrap intervals", unit="group"):
         for path in metrics:
             tasks = by_task(results, path)
             if not tasks:
