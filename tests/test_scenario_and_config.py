@@ -169,15 +169,14 @@ def test_bad_users_csv_at_the_command_line_is_one_line(content, message, run, tm
     assert r.stderr.strip().startswith(message.format(p=p)) and len(r.stderr.strip().splitlines()) == 1
 
 
-def test_hydra_composition_errors_start_with_one_summary_line(run, tmp_path):
+def test_hydra_composition_errors_are_one_line(run, tmp_path):
     r = run("rl_uav.evaluate", "channel=nosuch", cwd=tmp_path)
-    assert r.returncode != 0
-    first = r.stderr.strip().splitlines()[0]
-    assert first == "error: no config channel/nosuch; choose one of default"
+    assert r.returncode == 2
+    assert r.stderr.strip().splitlines() == ["error: channel=nosuch: channel has no option 'nosuch'; choose one of default"]
     r = run("rl_uav.evaluate", "channel.nosuch=1", cwd=tmp_path)
-    first = r.stderr.strip().splitlines()[0]
-    assert first.startswith("error: Could not override 'channel.nosuch'.") and "not in 'ChannelConfig'" in first
-    assert "Traceback" not in r.stderr
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: channel.nosuch=1: channel has no key 'nosuch'; its keys are carrier_ghz, ")
 
 
 @pytest.mark.parametrize("value", [float("nan"), float("inf"), float("-inf")])
