@@ -227,3 +227,22 @@ def test_stage_1_shows_a_bar_only_on_a_terminal_and_when_progress_is_on(terminal
     assert ids.tolist() == [0, 1, 2] and best == 3.0 and count == 220 and result.best_energy >= 3.0
     text = stream.getvalue()
     assert (("stage 1: annealing 4 chains" in text and "/50 [" in text and "step/s" in text and "stage 1: exhaustive search" in text and "/220 [" in text) if shown else text == ""), text
+
+
+@pytest.mark.slow
+def test_a_multirun_rerun_with_resume_auto_takes_over_a_killed_jobs_stale_lock(run, tmp_path):
+    sweep = tmp_path / "sweep"
+    args = ["-m", *TINY, "train.episodes=20", "seed=0,1", f"hydra.sweep.dir={sweep}", "train.resume=auto"]
+    first = run("rl_uav.train", *args, cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-2000:]
+    jobs = sorted(p.parent for p in sweep.rglob("results.json"))  # (the cache path in the overrides nests the folders)
+    assert len(jobs) == 2 and not any((j / "run.lock").exists() for j in jobs)
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True).stdout.strip()
+    killed, done = jobs
+    kept = (done / "results.json").read_text()
+    (killed / "results.json").unlink()  # as a job killed mid-training leaves it: no results, its lock behind
+    (killed / "run.lock").write_text(json.dumps({"pid": int(dead), "host": __import__("socket").gethostname(), "start": "earlier"}))
+    again = run("rl_uav.train", *args, cwd=tmp_path)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert (killed / "results.json").is_file() and not (killed / "run.lock").exists()
+    assert (done / "results.json").read_text() == kept  # the finished job was skipped
