@@ -119,6 +119,7 @@ def test_a_bad_override_is_one_line_and_exit_2(override, message, run, tmp_path)
     assert "Traceback" not in r.stderr and "HYDRA_FULL_ERROR" not in r.stderr
 
 
+@pytest.mark.slow
 def test_hydra_full_error_keeps_hydras_own_detail(run, tmp_path):
     env_run = subprocess.run([sys.executable, "-m", "rl_uav.train", "+algo=iql", "train.nosuch=1"], cwd=tmp_path,
                              env=dict(cli_env(), HYDRA_FULL_ERROR="1"), capture_output=True, text=True, timeout=300)
@@ -179,6 +180,7 @@ def test_the_run_lock_names_its_holder_and_refuses_a_second_process(tmp_path):
     assert done.stdout.strip() == "took it"
 
 
+@pytest.mark.slow
 def test_a_report_into_a_folder_another_report_writes_refuses_in_one_line(tmp_path, run):
     from rl_uav.experiment import runlock
     from tests.test_report import make_multirun, results_of
