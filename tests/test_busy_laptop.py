@@ -248,3 +248,29 @@ def test_a_multirun_rerun_with_resume_auto_takes_over_a_killed_jobs_stale_lock(r
     assert again.returncode == 0, again.stderr[-2000:]
     assert (killed / "results.json").is_file() and not (killed / "run.lock").exists()
     assert (done / "results.json").read_text() == kept  # the finished job was skipped
+
+
+@pytest.mark.parametrize("override, message", [
+    ("train.nosuch=1", "error: train.nosuch=1: train has no key 'nosuch'; its keys are episodes, num_envs, "),
+    ("train.episodes=abc", "error: train.episodes=abc: train.episodes must be int, got 'abc'"),
+    ("algo.alpha=x", "error: algo.alpha=x: algo.alpha must be float, got 'x'"),
+])
+def test_once_a_run_loaded_the_schemas_a_bad_key_or_type_is_answered_before_torch_loads(override, message, tmp_path):
+    from rl_uav.experiment.configs import register
+    from rl_uav.experiment.preflight import cached_schemas, remember_schemas
+
+    env = dict(cli_env(), XDG_CACHE_HOME=str(tmp_path / "cache"))
+    code = ("import sys, runpy; sys.argv = ['rl_uav.train', '+algo=iql', %r]\n"
+            "try:\n    runpy.run_module('rl_uav.train', run_name='__main__')\n"
+            "except SystemExit as e:\n    print('torch' in sys.modules, e.code)\n") % override
+    os.environ["XDG_CACHE_HOME"] = env["XDG_CACHE_HOME"]
+    try:
+        register()
+        remember_schemas()  # what any run (or refusal) that loaded the schemas leaves
+        assert cached_schemas()["train/schema"]["class"] == "TrainConfig"
+    finally:
+        del os.environ["XDG_CACHE_HOME"]
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert r.stdout.split() == ["False", "2"], r.stdout + r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(message), r.stderr

@@ -94,7 +94,8 @@ def composition_summary(ex: BaseException, overrides: list[str] | None = None) -
             where = f"{parent} has no key {leaf!r}" if parent else f"no top-level key {leaf!r}"
             return f"error: {given(key)}: {where}" + (f"; its keys are {', '.join(keys)}" if keys else "")
         if isinstance(cause, ValidationError):
-            kind = {f.name: str(f.type) for f in fields(owner)}.get(leaf) if is_dataclass(owner) else None
+            kind = {f.name: getattr(f.type, "__name__", None) if isinstance(f.type, type) else str(f.type)
+                    for f in fields(owner)}.get(leaf) if is_dataclass(owner) else None
             value = given(key).split("=", 1)[1] if "=" in given(key) else "?"
             detail = str(cause).strip().splitlines()[0]
             return f"error: {given(key)}: {key} must be {kind or 'of its type'}, got {value!r} ({detail})"
@@ -113,6 +114,9 @@ def hydra_app(config_name: str):
             out = Path(HydraConfig.get().runtime.output_dir)
             _cap_threads_to_launcher_share()
             progress.set_enabled(OmegaConf.select(cfg, "train.progress", default=True))  # stage 1's and the planners' bars too
+            from rl_uav.experiment.preflight import remember_schemas
+
+            remember_schemas()  # the next bad key or type is answered before torch loads
             if config_name not in LOCKED_APPS:
                 return task(cfg)
             stale = runlock.acquire(out)  # already held when run_job's hook took it
@@ -142,6 +146,9 @@ def hydra_app(config_name: str):
                     except Exception as ex:
                         line = None if os.environ.get("HYDRA_FULL_ERROR") == "1" else composition_summary(ex)
                         if line:
+                            from rl_uav.experiment.preflight import remember_schemas
+
+                            remember_schemas()  # loaded for this answer: the next one comes before torch
                             print(line, file=sys.stderr)
                             sys.exit(2)
                         raise

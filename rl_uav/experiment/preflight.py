@@ -5,9 +5,12 @@ config schemas live beside the code that needs them (and so import torch). What
 needs no schema is checked first, by Hydra itself: the command line's config-group
 choices (``+algo=nope``, ``graph=nosuch``, ``algo=iql`` without its ``+``) are composed
 against the packaged YAML files with empty stand-ins for the schemas, and the top-level
-``seed`` is range-checked. A mistake there is one line and exit 2 before any heavy
-import; everything else (unknown keys, types, ranges) is checked by the full
-composition and the schemas' own checks afterwards, in the same one-line form.
+``seed`` is range-checked. Once any run has loaded the real schemas, their fields
+(names, simple types, defaults) are kept in a small cache keyed by the package's own
+files (:func:`remember_schemas`), and the stand-ins are built from it: then unknown keys
+and wrong types are answered before torch loads too. A mistake is one line and exit 2;
+what only the real code can judge (ranges, cross-field checks) is checked afterwards by
+the full composition and the schemas' own checks, in the same one-line form.
 """
 
 from __future__ import annotations
@@ -57,7 +60,9 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
                 check_seed(ov.value())
             except ConfigError as e:
                 return f"error: {e}"
-    chosen = [ov for ov in parsed if ov.key_or_group in groups]
+    schemas = cached_schemas()
+    # with the cached schemas every override is checked (Hydra's own keys aside), else the group choices only
+    chosen = [ov for ov in parsed if (ov.key_or_group in groups or (schemas is not None and not ov.key_or_group.startswith("hydra.")))]
     fixed = [ov.input_line for ov in chosen if not ov.is_sweep_override()]
     trials = [fixed]
     for ov in chosen:  # each option of a swept group, beside the fixed choices
@@ -66,11 +71,16 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
             prefix = "+" if ov.is_add() else "++" if ov.is_force_add() else ""
             trials += [[*fixed, f"{prefix}{ov.key_or_group}={v}"] for v in values]
     try:
-        _compose_each(config_name, trials)
+        _compose_each(config_name, trials, schemas)
     except HydraException as ex:
+        from hydra.errors import MissingConfigException
         from rl_uav.experiment.cli import composition_summary
 
-        return composition_summary(ex, overrides)
+        # only what the stand-ins judge as the real schemas would: a group choice, a key, a type
+        cause = ex.__cause__
+        judged = isinstance(ex, MissingConfigException) or "No match in the defaults list" in str(ex) or (
+            cause is not None and getattr(cause, "full_key", None) and getattr(cause, "object_type", None) is not None)
+        return composition_summary(ex, overrides) if judged else None
     except Exception:
         return None  # not a group choice's fault: the full composition says what is wrong
     return None
@@ -106,9 +116,9 @@ def _groups() -> set[str]:
     return found
 
 
-def _compose_each(config_name: str, trials: list[list[str]]) -> None:
-    """Hydra's composition of each trial's group choices, the schemas empty stand-ins
-    (removed after: the full composition stores the real ones)."""
+def _compose_each(config_name: str, trials: list[list[str]], schemas: dict | None = None) -> None:
+    """Hydra's composition of each trial's overrides, the schemas stand-ins (built from the
+    cache where there is one, else empty), removed after: the full composition stores the real ones."""
     from hydra import compose, initialize_config_module
     from hydra.core.config_store import ConfigStore
     from hydra.core.global_hydra import GlobalHydra
@@ -116,12 +126,13 @@ def _compose_each(config_name: str, trials: list[list[str]]) -> None:
     store = ConfigStore.instance()
     added = []
     try:
-        for group, name in _schema_names():
+        stand_ins = _stand_ins(schemas) if schemas is not None else {}
+        for group, name in sorted({*_schema_names(), *stand_ins}):
             node = store.repo
             for part in group.split("/"):
                 node = node.setdefault(part, {})
             if f"{name}.yaml" not in node:
-                store.store(group=group, name=name, node={})
+                store.store(group=group, name=name, node=stand_ins.get((group, name), {}))
                 added.append((node, f"{name}.yaml", node[f"{name}.yaml"]))
         for overrides in trials:
             GlobalHydra.instance().clear()
@@ -159,3 +170,123 @@ def _schema_names() -> list[tuple[str, str]]:
                 if isinstance(entry, str) and entry != "_self_" and not entry.startswith("/") and entry not in yamls:
                     names.append((group, entry))
     return names
+
+
+#: the field types a stand-in keeps (anything else is checked only by the real schema)
+_TYPES = {"int": int, "float": float, "str": str, "bool": bool}
+
+
+def _type_name(hint) -> str:
+    """``int``, ``float | None``, ``list[int]``, ... for the simple types; else ``any``."""
+    import typing
+
+    if hint in _TYPES.values():
+        return hint.__name__
+    args = typing.get_args(hint)
+    if type(None) in args and len(args) == 2:
+        inner = _type_name(next(a for a in args if a is not type(None)))
+        return f"{inner} | None" if inner in _TYPES else "any"
+    if typing.get_origin(hint) is list and len(args) == 1 and args[0] in _TYPES.values():
+        return f"list[{args[0].__name__}]"
+    return "any"
+
+
+def _type_of(name: str):
+    from typing import Any, Optional
+
+    if name.endswith(" | None"):
+        return Optional[_TYPES[name[:-7]]]
+    if name.startswith("list[") and name[5:-1] in _TYPES:
+        return list[_TYPES[name[5:-1]]]
+    return _TYPES.get(name, Any)
+
+
+def _stand_ins(schemas: dict) -> dict[tuple[str, str], type]:
+    """(group, name) -> a dataclass of the cached fields, named as the real schema (so the messages match)."""
+    import dataclasses
+
+    made = {}
+    for key, schema in schemas.items():
+        group, name = key.rsplit("/", 1)
+        fields = []
+        for field_name, type_name, default in schema["fields"]:
+            if isinstance(default, (list, dict)):
+                spec = dataclasses.field(default_factory=lambda d=default: copy.deepcopy(d))
+            else:
+                spec = dataclasses.field(default=default)
+            fields.append((field_name, _type_of(type_name), spec))
+        made[group, name] = dataclasses.make_dataclass(schema["class"], fields)
+    return made
+
+
+def _cache_path() -> Path | None:
+    """``<cache>/rl_uav/schemas-<key>.json``, the key a hash of the package's source and config files
+    (their sizes and times), so an edited schema is never checked against its old fields."""
+    import hashlib
+
+    import rl_uav
+
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    digest = hashlib.sha256(rl_uav.__version__.encode())
+    roots = [Path(rl_uav.__file__).parent]
+    try:
+        from importlib.resources import files
+
+        roots.append(Path(str(files("rl_uav.conf"))))
+    except Exception:
+        return None
+    for root in roots:
+        for path in sorted(root.rglob("*")):
+            if path.suffix in (".py", ".yaml"):
+                st = path.stat()
+                digest.update(f"{path.relative_to(root)}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return Path(base) / "rl_uav" / f"schemas-{digest.hexdigest()[:16]}.json"
+
+
+def cached_schemas() -> dict | None:
+    """The cached schema fields of this very package, else None."""
+    import json
+
+    try:
+        path = _cache_path()
+        return json.loads(path.read_text()) if path is not None and path.is_file() else None
+    except (OSError, ValueError):
+        return None
+
+
+def remember_schemas() -> None:
+    """Write the cache of the ConfigStore's schemas (called by a job, whose schemas are loaded);
+    a no-op when it is there already or cannot be written."""
+    import dataclasses
+    import json
+    import typing
+
+    from hydra.core.config_store import ConfigStore
+    from omegaconf import OmegaConf
+
+    try:
+        path = _cache_path()
+        if path is None or path.is_file():
+            return
+        schemas = {}
+
+        def walk(node, prefix):
+            for key, value in node.items():
+                if isinstance(value, dict):
+                    walk(value, f"{prefix}{key}/")
+                elif key.endswith("schema.yaml") and prefix and not prefix.startswith("hydra"):
+                    cls = OmegaConf.get_type(value.node)
+                    if not dataclasses.is_dataclass(cls):
+                        continue
+                    hints = typing.get_type_hints(cls)
+                    defaults = OmegaConf.to_container(value.node, resolve=False)
+                    schemas[f"{prefix}{key[:-5]}"] = {"class": cls.__name__, "fields": [
+                        [f.name, _type_name(hints.get(f.name)), defaults.get(f.name)] for f in dataclasses.fields(cls)]}
+
+        walk(ConfigStore.instance().repo, "")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(schemas))
+        os.replace(tmp, path)
+    except Exception:  # a cache: never the reason a run fails
+        return
