@@ -27,6 +27,11 @@ rebuilds every table under ROOT from its archive and fails on any difference
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # before numpy and torch load: the thread policy (rl_uav.threads)
+    from rl_uav.threads import apply_thread_policy
+
+    apply_thread_policy()
+
 import sys
 from collections import Counter
 from pathlib import Path
@@ -212,11 +217,20 @@ def main(argv=None) -> int:
     if out.is_file():
         print(f"error: {out}: the first argument is the folder the report goes to, not a file", file=sys.stderr)
         return 2
+    from rl_uav.experiment import runlock
+
+    try:  # one report at a time into a folder; a killed report's lock is taken over (a report is redone whole)
+        runlock.acquire(out, runlock.REPORT_LOCK, field="the report folder")
+    except runlock.FolderBusy as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     try:
         text, made = write_report(out, runs)
     except ResultsError as e:  # a row that would mix setting hashes
         print(f"error: {e}", file=sys.stderr)
         return 2
+    finally:
+        runlock.release(out, runlock.REPORT_LOCK)
     print(text)
     print(f"\njobs: {runs.summary()}")
     print(f"wrote {out / 'results.csv'}, {out / 'results.md'} and {made} figures under {out / 'figures'}")

@@ -14,6 +14,7 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
+from rl_uav.progress import bar
 from rl_uav.reporting.power import detectable_gap
 from rl_uav.reporting.runs import Job, ResultsError, RunSet
 from rl_uav.reporting.schemes import BEHAVIOUR, PAPER, PAPER_CLAIMS, SCHEMES, is_paper_setting, scheme_rank
@@ -194,7 +195,8 @@ def summary_rows(runs: RunSet, metrics=METRICS) -> list[dict]:
     single run), with the replicates it took to hold the bounds' Monte Carlo error to the
     metric's ``tolerance``."""
     rows = []
-    for (scheme, setting), jobs in grouped_jobs(runs).items():
+    groups = grouped_jobs(runs)
+    for (scheme, setting), jobs in bar(groups.items(), total=len(groups), desc="report: bootstrap intervals", unit="group"):
         results = [j.results for j in jobs]
         for path in metrics:
             tasks = by_task(results, path)
