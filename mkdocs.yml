@@ -30,6 +30,7 @@ nav:
   - Getting started: getting_started.md
   - Your own algorithm: learner_api.md
   - Integrations (TorchRL, BenchMARL, PettingZoo): integrations.md
+  - "Performance: threads, locks, progress": performance.md
   - Concepts:
       - concepts/index.md
       - The model: concepts/model.md
