@@ -222,7 +222,7 @@ class GraphEnv(EnvBase):
         gains = self.table.gains(waypoint, snapshot if self.table.num_snapshots > 1 else 0)  # [B, N, K]
         fading = None
         if self.channel.fading != "none":
-            fading = rayleigh_fading(gains.shape, self.rng)
+            fading = self.draw_fading(gains.shape)
         up = uplink_from_gains(gains, self.channel, fading)
         metrics = uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights, with_jain=False)
         utility = metrics["utility"]
@@ -232,6 +232,11 @@ class GraphEnv(EnvBase):
         if self.reward_mode == "global":
             return metrics, utility.unsqueeze(-1).expand(-1, self.num_agents).clone()
         return metrics, utility.unsqueeze(-1) - self.utility_without_each(gains, fading)
+
+    def draw_fading(self, shape: torch.Size) -> torch.Tensor:
+        """One slot's fading draw ``shape`` (``[B, ...]``) from the env's stream (a batch of
+        independent runs, ``rl_uav.envs.runs``, draws each run's rows from its own)."""
+        return rayleigh_fading(shape, self.rng)
 
     def utility_without_each(self, gains: torch.Tensor, fading: torch.Tensor | None) -> torch.Tensor:
         """T of the deployment without UAV n, for every n, ``[B, N]`` (same links, same fading)."""

@@ -90,3 +90,16 @@ def global_rng_state() -> dict[str, torch.Tensor]:
 
 def restore_global_rng(state: dict[str, torch.Tensor]) -> None:
     torch.set_rng_state(state["torch"])
+
+
+#: final states of runs trained in this process by a batch of runs (``rl_uav.experiment.batched``),
+#: by run dir: the job that then runs in that dir takes its state from here, as from its checkpoint
+HANDED_OVER: dict[str, dict] = {}
+
+
+def hand_over(out: Path, state: dict) -> None:
+    HANDED_OVER[str(Path(out).resolve())] = state
+
+
+def take_handed_over(out: Path | None) -> dict | None:
+    return None if out is None else HANDED_OVER.pop(str(Path(out).resolve()), None)

@@ -20,7 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from rl_uav.condensation import WaypointGraph
 from rl_uav.envs import GraphEnv
 from rl_uav.errors import ConfigError
-from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, load_checkpoint, same_run
+from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, load_checkpoint, same_run, take_handed_over
 from rl_uav.experiment.configs import EvalConfig, LoggerConfig, TrainConfig
 from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.loop import train
@@ -61,6 +61,9 @@ def resume_state_for(cfg: DictConfig, out: Path | None = None, log=print) -> dic
     Called before stage 1, so a refused resume costs nothing.
     """
     tc: TrainConfig = OmegaConf.to_object(cfg.train).validate()
+    handed = take_handed_over(out)  # trained in this process as one of a batch of runs (hydra/launcher=batched)
+    if handed is not None and same_run(handed.get("fingerprint"), fingerprint(cfg)):
+        return handed
     if not tc.resume:
         return None
     resume = tc.resume

@@ -169,8 +169,7 @@ class IQL(Learner):
             end = end | nxt.get("truncated")
         alive = ~end.expand_as(r)
         target = r + self.cfg.gamma * torch.where(alive, q_next, torch.zeros_like(q_next))
-        n_states, d = self.q.shape[1:]
-        flat = ((self._agents * n_states + s) * d + a).reshape(-1)  # [B * N] cells of Q
+        flat = self.cells(s, a)  # [B * N] cells of Q
         q_flat = self.q.view(-1)
         # k colliding updates of one cell: k sequential steps towards their mean target.
         # The touched cells (sorted) and their sums and counts come from the B x N updates
@@ -187,6 +186,11 @@ class IQL(Learner):
             seen[cells] += k
         q_flat[cells] += (1.0 - (1.0 - alpha) ** k) * (sums / k - q_flat[cells])
         return error
+
+    def cells(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """Flat indices into ``self.q`` of the cells (agent n, state ``s``, action ``a``), ``[B * N]``."""
+        n_states, d = self.q.shape[-2:]
+        return ((self._agents * n_states + s) * d + a).reshape(-1)
 
     def state_dict(self) -> dict[str, torch.Tensor]:
         state = {**super().state_dict(), "q": self.q.clone(), "epsilon": torch.tensor(self.epsilon, dtype=torch.float64)}

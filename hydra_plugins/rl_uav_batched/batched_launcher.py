@@ -1,0 +1,126 @@
+"""``hydra/launcher=batched``: a sweep's jobs that differ only in their seeds, in one process.
+
+    python -m rl_uav.train -m hydra/launcher=batched +experiment=ra_qagc seed=0,1,2,3,4 scenario.seed=0,1,2
+
+The jobs whose overrides are the same but for ``seed`` and ``scenario.seed`` form a group;
+a group whose scheme trains as a batch of runs (``rl_uav.experiment.batched.BATCHED``) is
+trained first, in this process, by ``rl_uav.experiment.batched.train_jobs`` (its runs'
+checkpoints and TensorBoard scalars land in their own job dirs). Then every job runs, in
+order, exactly as the basic launcher runs it (``run_job``: ``.hydra/``, the job's log,
+results.json, figures): a trained job finds its training done and only evaluates. A
+scheme that cannot be batched runs job by job, with one line saying why. With
+``train.resume=auto`` a rerun after a kill resumes every run from its own checkpoint.
+"""
+
+import copy
+import logging
+import os
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Dict, List, Optional, Sequence, Tuple
+
+from hydra.core.config_store import ConfigStore
+from hydra.core.hydra_config import HydraConfig
+from hydra.core.utils import JobReturn, configure_log, filter_overrides, run_job, setup_globals
+from hydra.plugins.launcher import Launcher
+from hydra.types import HydraContext, TaskFunction
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
+
+log = logging.getLogger(__name__)
+
+#: the overrides a group's jobs may differ in
+SEED_KEYS = ("seed", "scenario.seed")
+
+
+@dataclass
+class BatchedLauncherConf:
+    _target_: str = "hydra_plugins.rl_uav_batched.batched_launcher.BatchedLauncher"
+
+
+ConfigStore.instance().store(group="hydra/launcher", name="batched", node=BatchedLauncherConf, provider="rl_uav")
+
+
+def override_key(override: str) -> str:
+    """``seed`` of ``seed=3``, ``+seed=3`` or ``++seed=3``."""
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def group_key(overrides: Sequence[str]) -> Tuple[str, ...]:
+    return tuple(sorted(o for o in overrides if override_key(o) not in SEED_KEYS))
+
+
+class BatchedLauncher(Launcher):
+    def __init__(self) -> None:
+        super().__init__()
+        self.config: Optional[DictConfig] = None
+        self.task_function: Optional[TaskFunction] = None
+        self.hydra_context: Optional[HydraContext] = None
+
+    def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
+        self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+
+    def sweep_config(self, overrides: Sequence[str], idx: int) -> DictConfig:
+        """The job's full config, as the basic launcher makes it."""
+        sweep_config = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
+        with open_dict(sweep_config):
+            sweep_config.hydra.job.id = idx
+            sweep_config.hydra.job.num = idx
+        return sweep_config
+
+    @staticmethod
+    def job_dir_and_config(sweep_config: DictConfig) -> Tuple[Path, DictConfig]:
+        """The job's output dir (as ``run_job`` computes it) and the config its task function gets."""
+        HydraConfig.instance().set_config(sweep_config)
+        out = Path(os.path.abspath(os.path.join(str(OmegaConf.select(sweep_config, "hydra.sweep.dir")),
+                                                str(OmegaConf.select(sweep_config, "hydra.sweep.subdir")))))
+        task_cfg = copy.deepcopy(sweep_config)
+        with read_write(task_cfg), open_dict(task_cfg):
+            del task_cfg["hydra"]
+        return out, task_cfg
+
+    def train_group(self, jobs: List[Tuple[int, Sequence[str]]]) -> None:
+        """Train one group's jobs as batches of runs, or say why they run one by one."""
+        from rl_uav.errors import ConfigError
+        from rl_uav.experiment.batched import not_batched_because, train_jobs
+
+        outs, cfgs = [], []
+        for idx, overrides in jobs:
+            sweep_config = self.sweep_config(overrides, idx)
+            if sweep_config.hydra.job.get("chdir"):
+                log.info("batched: hydra.job.chdir=true: %d jobs run one by one", len(jobs))
+                return
+            out, cfg = self.job_dir_and_config(sweep_config)
+            outs.append(out)
+            cfgs.append(cfg)
+        reason = not_batched_because(cfgs[0])
+        if reason is not None:
+            log.info("batched: %d jobs of %s run one by one: %s", len(jobs), cfgs[0].get("scheme") or OmegaConf.select(cfgs[0], "algo.name"), reason)
+            return
+        try:
+            train_jobs(cfgs, outs, log=log.info)
+        except ConfigError as e:  # bad input: each job reports it itself, in one line, when it runs
+            log.info("batched: not trained as a batch (%s); the jobs run one by one", e)
+
+    def launch(self, job_overrides: Sequence[Sequence[str]], initial_job_idx: int) -> Sequence[JobReturn]:
+        setup_globals()
+        assert self.hydra_context is not None and self.config is not None and self.task_function is not None
+        configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        Path(str(self.config.hydra.sweep.dir)).mkdir(parents=True, exist_ok=True)
+        jobs = [(initial_job_idx + i, list(o)) for i, o in enumerate(job_overrides)]
+        groups: Dict[Tuple[str, ...], list] = defaultdict(list)
+        for job in jobs:
+            groups[group_key(job[1])].append(job)
+        log.info("Launching %d jobs in %d groups (batched over seed, scenario.seed)", len(jobs), len(groups))
+        for members in groups.values():
+            if len(members) > 1:
+                self.train_group(members)
+                configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        runs = []
+        for idx, overrides in jobs:
+            log.info("\t#%d : %s", idx, " ".join(filter_overrides(overrides)))
+            ret = run_job(hydra_context=self.hydra_context, task_function=self.task_function, config=self.sweep_config(overrides, idx),
+                          job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
+            runs.append(ret)
+            configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        return runs

@@ -1,0 +1,100 @@
+"""``IQLRuns``: R independent tabular IQL runs as one batch (one config, R learning seeds).
+
+The Q-tables (and visit counts) carry a leading run dimension, ``Q[r, n, s, a]``, and
+the epsilon schedule one value per run; run r acts on the env rows ``r * B ..
+(r + 1) * B - 1`` (``rl_uav.envs.runs.RunsGraphEnv``). The arithmetic (greedy moves, the
+Eq. 9 updates with their collision rule) is one batched computation over all runs:
+the runs' cells of Q are disjoint, so an update of one run never reads or writes
+another's. The random draws (exploration coins, random legal moves) are made run by
+run from each run's own generator, in the shapes and order of ``IQL.policy``, so run r
+is bit-identical to ``IQL(cfg, info, seed_r)`` trained alone; ``run_state_dict(r)`` is
+the separate run's ``state_dict`` (its checkpoint), and ``run(r)`` the separate learner.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+
+from rl_uav.learners.base import EnvInfo, masked_greedy, random_legal
+from rl_uav.learners.iql import IQL, IQLConfig
+
+
+class IQLRuns(IQL):
+    def __init__(self, cfg: IQLConfig, info: EnvInfo, seeds: list[int]):
+        super().__init__(cfg, info, int(seeds[0]))
+        self.runs = len(seeds)
+        self.generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
+        self.q = self.q.expand(self.runs, *self.q.shape).clone()  # [R, N, S, D]
+        self.visits = torch.zeros_like(self.q) if cfg.step_size == "visits" else None
+        self.epsilon = torch.full((self.runs,), float(cfg.eps_start), dtype=torch.float64)
+
+    def run_of_rows(self, rows: int) -> torch.Tensor:
+        """The run of each of ``rows`` env rows (run-major), ``[rows, 1]``."""
+        return torch.arange(self.runs).repeat_interleave(rows // self.runs).unsqueeze(-1)
+
+    def q_values(self, agents_td: TensorDictBase) -> torch.Tensor:
+        s = self.state_index(agents_td)  # [R * B, N]
+        return self.q[self.run_of_rows(s.shape[0]), self._agents, s]
+
+    def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        agents = td.get("agents")
+        mask = agents.get("action_mask")  # [R * B, N, D]
+        action = masked_greedy(self.q_values(agents), mask)
+        if explore:
+            rows = mask.shape[0] // self.runs
+            coins, moves = [], []
+            for r, g in enumerate(self.generators):  # the draws, run by run, as IQL.policy makes them
+                eps = float(self.epsilon[r])
+                if eps > 0:
+                    now = torch.rand((rows, *action.shape[1:]), generator=g) < eps
+                    if self.explorer is not None:
+                        now &= self._agents == self.explorer
+                    coins.append(now)
+                    moves.append(random_legal(mask[r * rows:(r + 1) * rows], g))
+                else:
+                    coins.append(torch.zeros(rows, *action.shape[1:], dtype=torch.bool))
+                    moves.append(action[r * rows:(r + 1) * rows])
+            action = torch.where(torch.cat(coins), torch.cat(moves), action)
+        td.set(("agents", "action"), action)
+        return td
+
+    def set_progress(self, episodes_done: int) -> dict[str, list[float]]:
+        """The runs advance in lockstep: the same ``episodes_done`` for every run."""
+        epsilon = super(IQLRuns, self).set_progress(episodes_done)["epsilon"]  # IQL's schedule, a float
+        self.epsilon = torch.full((self.runs,), epsilon, dtype=torch.float64)
+        return {"epsilon": self.epsilon.tolist()}
+
+    def update(self, rollout: TensorDictBase) -> dict[str, list[float]]:
+        errors = torch.stack([self.td_update(rollout[:, t]) for t in range(rollout.shape[1])])  # [T, R * B * N]
+        per_run = errors.view(errors.shape[0], self.runs, -1).transpose(0, 1)  # [R, T, B * N]
+        # each run's mean exactly as IQL.update takes it: over its own [T * B * N] errors
+        return {"td_error": [float(per_run[r].reshape(-1).abs().mean()) for r in range(self.runs)]}
+
+    def cells(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        """Cells of the ``[R, N, S, D]`` table, ``[R * B * N]`` run-major: the runs' cells are
+        disjoint, and within a run the cells, their order (so the order of their sums in
+        ``IQL.td_update``) are the separate run's."""
+        n_agents, n_states, d = self.q.shape[1:]
+        run = self.run_of_rows(s.shape[0])
+        return (((run * n_agents + self._agents) * n_states + s) * d + a).reshape(-1)
+
+    # -- one run's view: what the separate run's checkpoint holds ---------------------
+    def run_state_dict(self, r: int) -> dict[str, torch.Tensor]:
+        state = {"rng": self.generators[r].get_state(), "q": self.q[r].clone(), "epsilon": self.epsilon[r].clone()}
+        if self.visits is not None:
+            state["visits"] = self.visits[r].clone()
+        return state
+
+    def load_run_state_dict(self, r: int, state: dict[str, torch.Tensor]) -> None:
+        self.generators[r].set_state(state["rng"])
+        self.q[r].copy_(state["q"])
+        if self.visits is not None:
+            self.visits[r].copy_(state["visits"])
+        self.epsilon[r] = float(state["epsilon"])
+
+    def state_dict(self) -> dict[str, torch.Tensor]:
+        raise NotImplementedError("IQLRuns: checkpoint each run with run_state_dict(r)")
+
+    def load_state_dict(self, state: dict[str, torch.Tensor]) -> None:
+        raise NotImplementedError("IQLRuns: restore each run with load_run_state_dict(r, state)")
