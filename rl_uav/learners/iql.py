@@ -179,13 +179,18 @@ class IQL(Learner):
         sums = targets.new_zeros(cells.shape[0]).index_add_(0, inverse, targets)
         k = targets.new_zeros(cells.shape[0]).index_add_(0, inverse, torch.ones_like(targets))
         error = targets - q_flat[flat]
+        q_flat[cells] += self.step_fractions(cells, k) * (sums / k - q_flat[cells])
+        return error
+
+    def step_fractions(self, cells: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+        """``1 - (1 - alpha)^k`` of each touched cell, its ``k`` updates of this slot; with
+        ``step_size: visits`` from the cell's visit count, which advances by ``k``."""
         alpha = self.cfg.alpha
         if self.visits is not None:  # the cell's step size at its next update, from its visit count
             seen = self.visits.view(-1)
             alpha = (seen[cells] + 1).pow(-self.cfg.omega).clamp_min(self.cfg.alpha_min)
             seen[cells] += k
-        q_flat[cells] += (1.0 - (1.0 - alpha) ** k) * (sums / k - q_flat[cells])
-        return error
+        return 1.0 - (1.0 - alpha) ** k
 
     def cells(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """Flat indices into ``self.q`` of the cells (agent n, state ``s``, action ``a``), ``[B * N]``."""

@@ -79,6 +79,14 @@ class IQLRuns(IQL):
         run = self.run_of_rows(s.shape[0])
         return (((run * n_agents + self._agents) * n_states + s) * d + a).reshape(-1)
 
+    def step_fractions(self, cells: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+        """IQL's, run by run: ``pow`` on a tensor runs vector code on whole SIMD blocks and scalar
+        code on the tail, which differ in the last bit; on each run's own (sorted, contiguous)
+        cells it is computed exactly as the separate run computes it."""
+        per_run = torch.bincount(cells // self.q[0].numel(), minlength=self.runs).tolist()
+        parts = zip(cells.split(per_run), k.split(per_run))
+        return torch.cat([super(IQLRuns, self).step_fractions(c, n) for c, n in parts])
+
     # -- one run's view: what the separate run's checkpoint holds ---------------------
     def run_state_dict(self, r: int) -> dict[str, torch.Tensor]:
         state = {"rng": self.generators[r].get_state(), "q": self.q[r].clone(), "epsilon": self.epsilon[r].clone()}

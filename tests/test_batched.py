@@ -1,0 +1,200 @@
+"""Many runs in one process: IQL batched over seeds, and ``hydra/launcher=batched``.
+
+The batched runs must be the separate runs to the last bit: results.json (all but the
+training time, which is a share of the batch's), the Q-tables and every stream in the
+checkpoints, the TensorBoard scalars."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+TINY = [
+    "scenario.num_users=30", "scenario.horizon=10", "graph.n0=300", "graph.n_cand=30", "graph.m=20",
+    "graph.i_max=200", "graph.chains=4", "eval.fading_draws=4", "logger.figures=false", "train.num_envs=4",
+    "algo.eps_decay_episodes=40", "train.progress=false",
+]
+# every branch of IQL's random draws and updates: the collision rule, visit counts, round-robin
+# exploration (one agent's coins), the difference reward, the slot in the state
+VARIANTS = {
+    "paper": [],
+    "variants": ["algo.step_size=visits", "algo.explore=round_robin", "algo.explore_block=4", "algo.reward=difference",
+                 "algo.state=waypoint_time"],
+}
+
+
+def results_of(d: Path) -> dict:
+    res = json.loads((d / "results.json").read_text())
+    res.pop("train_seconds")  # a batched run's is its share of its batch's training time
+    return res
+
+
+def checkpoint_of(d: Path) -> dict:
+    return torch.load(d / "checkpoints" / "last.pt", weights_only=True)
+
+
+def assert_same_checkpoint(a: dict, b: dict) -> None:
+    assert a["episodes"] == b["episodes"] and a["fingerprint"] == b["fingerprint"]
+    assert torch.equal(a["env_rng"], b["env_rng"]) and torch.equal(a["global_rng"]["torch"], b["global_rng"]["torch"])
+    assert a["learner"].keys() == b["learner"].keys()
+    for k in a["learner"]:
+        assert torch.equal(a["learner"][k], b["learner"][k]), k
+
+
+def train_scalars(d: Path) -> dict[str, list[tuple[int, float]]]:
+    """Every ``train/*`` scalar of the run dir's TensorBoard events (all event files), by step."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    out = {}
+    for events in sorted({p.parent for p in d.rglob("events.out.tfevents.*")}):
+        acc = EventAccumulator(str(events), size_guidance={"scalars": 0})
+        acc.Reload()
+        for tag in acc.Tags()["scalars"]:
+            if tag.startswith("train/") and tag != "train/episode_seconds":  # a time
+                out.setdefault(tag, []).extend((e.step, e.value) for e in acc.Scalars(tag))
+    return {k: sorted(v) for k, v in out.items()}
+
+
+def compose(overrides: list[str]):
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_module
+
+    from rl_uav.experiment.configs import register
+
+    register()
+    with initialize_config_module(config_module="rl_uav.conf", version_base="1.3"):
+        return hydra_compose("train", overrides=overrides)
+
+
+def job_in_process(cfg, out: Path, resume_state=None) -> dict:
+    """What ``rl_uav.train`` does for one job, in this process."""
+    from rl_uav.experiment.cli import typed
+    from rl_uav.experiment.stage1 import graph_for
+    from rl_uav.experiment.training import Task, train_and_evaluate
+    from rl_uav.learners import IQL
+    from rl_uav.physics import make_scenario
+
+    scenario = make_scenario(typed(cfg.scenario, "scenario"))
+    channel = typed(cfg.channel, "channel")
+    graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *_: None)
+    learner = IQL(typed(cfg.algo, "algo"), Task(scenario, channel, graph).env_info(), int(cfg.seed))
+    return train_and_evaluate(cfg, Task(scenario, channel, graph), learner, out, resume_state, log=lambda *_: None)
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_iql_batched_over_three_seeds_equals_the_three_separate_runs(tmp_path, monkeypatch, variant):
+    from rl_uav.experiment.batched import train_jobs
+    from rl_uav.experiment.training import resume_state_for
+
+    monkeypatch.chdir(tmp_path)  # the graph cache
+    cfgs = [compose(["+algo=iql", *TINY, *VARIANTS[variant], "train.episodes=40", f"seed={s}"]) for s in (0, 1, 2)]
+    for s, cfg in enumerate(cfgs):
+        job_in_process(cfg, tmp_path / f"alone{s}")
+    outs = [tmp_path / f"batched{s}" for s in range(3)]
+    assert train_jobs(cfgs, outs, log=lambda *_: None) == 3  # one batch of three runs
+    for s, (cfg, out) in enumerate(zip(cfgs, outs)):
+        handed = resume_state_for(cfg, out)  # the batch's final state, handed over to the job
+        assert handed is not None and int(handed["episodes"]) == 40
+        job_in_process(cfg, out, handed)
+        alone = tmp_path / f"alone{s}"
+        assert results_of(out) == results_of(alone)
+        assert_same_checkpoint(checkpoint_of(out), checkpoint_of(alone))
+        assert train_scalars(out) == train_scalars(alone) != {}
+    # the seeds did learn different tables: the equality above is run by run, not one run thrice
+    assert not torch.equal(checkpoint_of(outs[0])["learner"]["q"], checkpoint_of(outs[1])["learner"]["q"])
+
+
+def multirun(run, tmp_path: Path, name: str, *args: str) -> Path:
+    sweep = tmp_path / name
+    r = run("rl_uav.train", "-m", *args, f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    return sweep
+
+
+def job_dirs(sweep: Path) -> dict[str, Path]:
+    return {p.name: p for p in sweep.iterdir() if p.is_dir()}
+
+
+def test_the_batched_launcher_writes_the_same_four_job_folders_as_the_basic_launcher(tmp_path, run):
+    args = ["+algo=iql", *TINY, "train.episodes=40", "seed=0,1", "scenario.seed=0,1"]
+    basic = job_dirs(multirun(run, tmp_path, "basic", *args))
+    batched = job_dirs(multirun(run, tmp_path, "batched", "hydra/launcher=batched", *args))
+    assert len(basic) == 4 and basic.keys() == batched.keys()
+    for name in basic:
+        a, b = basic[name], batched[name]
+        assert results_of(a) == results_of(b)
+        assert_same_checkpoint(checkpoint_of(a), checkpoint_of(b))
+        for f in ("config.yaml", "overrides.yaml"):  # the job's own config, as the basic launcher writes it
+            assert (a / ".hydra" / f).read_text() == (b / ".hydra" / f).read_text()
+        assert (b / ".hydra" / "hydra.yaml").is_file()
+        assert train_scalars(a) == train_scalars(b) != {}
+
+
+def test_a_scheme_that_cannot_be_batched_runs_job_by_job_with_a_note(tmp_path, run):
+    args = ["+algo=static", *TINY, "seed=0,1"]
+    sweep = tmp_path / "static"
+    r = run("rl_uav.train", "-m", "hydra/launcher=batched", *args, f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-3000:]
+    notes = [line for line in (r.stdout + r.stderr).splitlines() if "run one by one" in line]
+    assert len(notes) == 1 and "static" in notes[0]
+    basic = job_dirs(multirun(run, tmp_path, "basic", *args))
+    batched = job_dirs(sweep)
+    assert basic.keys() == batched.keys() and len(basic) == 2
+    assert all(results_of(basic[n]) == results_of(batched[n]) for n in basic)
+
+
+def test_bad_input_in_a_batched_sweep_is_one_line_and_exit_2(tmp_path, run):
+    r = run("rl_uav.train", "-m", "hydra/launcher=batched", "+algo=iql", *TINY, "algo.alpha=2", "seed=0,1",
+            f"hydra.sweep.dir={tmp_path / 's'}", cwd=tmp_path)
+    assert r.returncode == 2
+    errors = [line for line in r.stderr.splitlines() if line.startswith("error:")]
+    assert len(errors) == 1 and "algo.alpha" in errors[0]
+    assert "Traceback" not in r.stderr
+
+
+def wait_for_checkpoints(paths: list[Path], after_episode: int, timeout: float = 180) -> list[int]:
+    """Block until every path holds a checkpoint past ``after_episode``; their episode counts."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        seen = []
+        for path in paths:
+            try:
+                seen.append(int(torch.load(path, weights_only=True)["episodes"]))
+            except Exception:  # not there yet (written atomically, never half)
+                seen.append(-1)
+        if min(seen) > after_episode:
+            return seen
+        time.sleep(0.02)
+    raise AssertionError(f"no checkpoints past episode {after_episode} at {paths}")
+
+
+@pytest.mark.slow
+def test_sigkill_mid_batch_then_resume_auto_equals_uninterrupted(tmp_path, run):
+    episodes = 400
+    args = ["+algo=iql", *TINY, f"train.episodes={episodes}", "train.checkpoint_every=8", "seed=0,1,2", "train.resume=auto"]
+    reference = job_dirs(multirun(run, tmp_path, "reference", *args))  # separate jobs, uninterrupted
+    sweep = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "rl_uav.train", "-m", "hydra/launcher=batched", *args, f"hydra.sweep.dir={sweep}"]
+    proc = subprocess.Popen(cmd, cwd=tmp_path, env=dict(os.environ, PYTHONWARNINGS="ignore"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    ckpts = [sweep / name / "checkpoints" / "last.pt" for name in reference]
+    first = min(wait_for_checkpoints(ckpts, 0))
+    wait_for_checkpoints(ckpts, first)  # training is under way in every run of the batch
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    killed_at = [int(torch.load(p, weights_only=True)["episodes"]) for p in ckpts]
+    assert first < min(killed_at) and max(killed_at) < episodes  # killed mid-batch
+    assert not any((p.parents[1] / "results.json").exists() for p in ckpts)
+    resumed = job_dirs(multirun(run, tmp_path, "killed", "hydra/launcher=batched", *args))
+    assert resumed.keys() == reference.keys()
+    for name in reference:
+        assert results_of(resumed[name]) == results_of(reference[name])
+        assert_same_checkpoint(checkpoint_of(resumed[name]), checkpoint_of(reference[name]))
