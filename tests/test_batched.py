@@ -139,7 +139,7 @@ def test_the_batched_launcher_writes_the_same_four_job_folders_as_the_basic_laun
 
 
 def test_a_scheme_that_cannot_be_batched_runs_job_by_job_with_a_note(tmp_path, run):
-    args = ["+algo=static", *TINY, "seed=0,1"]
+    args = ["+algo=static", *(a for a in TINY if not a.startswith("algo.")), "seed=0,1"]
     sweep = tmp_path / "static"
     r = run("rl_uav.train", "-m", "hydra/launcher=batched", *args, f"hydra.sweep.dir={sweep}", cwd=tmp_path)
     assert r.returncode == 0, r.stderr[-3000:]
