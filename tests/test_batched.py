@@ -179,7 +179,8 @@ def wait_for_checkpoints(paths: list[Path], after_episode: int, timeout: float =
 @pytest.mark.slow
 def test_sigkill_mid_batch_then_resume_auto_equals_uninterrupted(tmp_path, run):
     episodes = 400
-    args = ["+algo=iql", *TINY, f"train.episodes={episodes}", "train.checkpoint_every=8", "seed=0,1,2", "train.resume=auto"]
+    args = ["+algo=iql", *TINY, f"train.episodes={episodes}", "train.checkpoint_every=8", "seed=0,1,2", "train.resume=auto",
+            "hydra.sweep.subdir=${hydra.job.num}"]  # (the override names make too long a folder name)
     reference = job_dirs(multirun(run, tmp_path, "reference", *args))  # separate jobs, uninterrupted
     sweep = tmp_path / "killed"
     cmd = [sys.executable, "-m", "rl_uav.train", "-m", "hydra/launcher=batched", *args, f"hydra.sweep.dir={sweep}"]
