@@ -31,6 +31,38 @@ VARIANTS = {
 }
 
 
+@pytest.mark.parametrize("users", [30, 32])
+def test_the_runs_env_steps_each_run_as_its_separate_env(users):
+    """R = 3 runs of B = 4 rows against three separate GraphEnvs, the same moves: every key of
+    every slot equal to the last bit, with the physics batched (B x K = 128, whole SIMD blocks
+    on any CPU) and run by run (B x K = 120)."""
+    from rl_uav.condensation import GraphConfig, condense
+    from rl_uav.envs import GraphEnv
+    from rl_uav.envs.runs import SIMD_BLOCK, RunsGraphEnv
+    from rl_uav.learners import RandomLegalPolicy
+    from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+
+    sc = make_scenario(ScenarioConfig(num_users=users, seed=2, horizon=10))
+    ch = ChannelConfig()  # Rayleigh fading: a draw per slot from each run's stream
+    graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=100.0, cache_dir=None))
+    seeds, rows = [0, 5, 9], 4
+    torch.set_num_threads(1)
+    runs = RunsGraphEnv(graph, sc, ch, rows, seeds, reward="difference")
+    assert runs.batched_physics == ((rows * users) % SIMD_BLOCK == 0) and runs.batched_physics == (users == 32)
+    alone = [GraphEnv(graph, sc, ch, rows, s, reward="difference") for s in seeds]
+    td, tds = runs.reset(), [e.reset() for e in alone]
+    moves = RandomLegalPolicy(3)
+    for _ in range(sc.cfg.horizon):
+        action = moves(td).get(("agents", "action"))
+        for r, t in enumerate(tds):
+            t.set(("agents", "action"), action[r * rows:(r + 1) * rows])
+        td = runs.step(td).get("next")
+        tds = [e.step(t).get("next") for e, t in zip(alone, tds)]
+        together = torch.cat(tds)
+        for key in together.keys(include_nested=True, leaves_only=True):
+            assert torch.equal(td.get(key), together.get(key)), key
+
+
 def results_of(d: Path) -> dict:
     res = json.loads((d / "results.json").read_text())
     res.pop("train_seconds")  # a batched run's is its share of its batch's training time

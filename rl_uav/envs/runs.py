@@ -28,9 +28,9 @@ from rl_uav.condensation import WaypointGraph
 from rl_uav.envs.graph_env import GraphEnv
 from rl_uav.physics import ChannelConfig, Scenario, rayleigh_fading
 
-#: a multiple of every CPU's SIMD loop width in floats (AVX-512: 2 x 16): blocks of this many
-#: elements are computed by vector code alone
-SIMD_BLOCK = 64
+#: floats that torch's vectorised elementwise loop takes per step (two vectors) on this CPU:
+#: a block of a multiple of this many elements is computed by vector code alone (unknown: 64)
+SIMD_BLOCK = {"AVX512": 32, "AVX2": 16}.get(torch.backends.cpu.get_cpu_capability(), 64)
 
 
 class RunsGraphEnv(GraphEnv):
