@@ -45,7 +45,7 @@ def multirun(scheme: str, seeds: int, scenario_seeds: int, episodes: int, out: P
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--scheme", default="ra_qagc", help="+experiment=<scheme> (batched: the IQL schemes; others run job by job)")
-    p.add_argument("--runs", default="1,5,15", help="comma-separated R (each a multiple of --scenario-seeds)")
+    p.add_argument("--runs", default="1,5,15", help="comma-separated R (1, the separate job, or multiples of --scenario-seeds)")
     p.add_argument("--scenario-seeds", type=int, default=1, help="S: R runs = S scenario seeds x R/S learning seeds")
     p.add_argument("--episodes", type=int, default=5000)
     p.add_argument("overrides", nargs="*", help="more Hydra overrides for every job, e.g. train.num_envs=20")
@@ -54,8 +54,10 @@ def main() -> None:
         runs = sorted({int(r) for r in args.runs.split(",")})
     except ValueError:
         sys.exit(f"error: --runs must be comma-separated integers, got {args.runs!r}")
-    if args.scenario_seeds < 1 or any(r < 1 or r % args.scenario_seeds for r in runs):
-        sys.exit(f"error: --runs must be positive multiples of --scenario-seeds={args.scenario_seeds}, got {args.runs}")
+    if args.scenario_seeds < 1:
+        sys.exit(f"error: --scenario-seeds must be >= 1, got {args.scenario_seeds}")
+    if any(r < 1 or (r > 1 and r % args.scenario_seeds) for r in runs):  # R = 1 is the separate job
+        sys.exit(f"error: --runs must be 1 or positive multiples of --scenario-seeds={args.scenario_seeds}, got {args.runs}")
     if args.episodes < 1:
         sys.exit(f"error: --episodes must be >= 1, got {args.episodes}")
     if 1 not in runs:

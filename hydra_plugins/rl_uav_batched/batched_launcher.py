@@ -79,14 +79,14 @@ class BatchedLauncher(Launcher):
             del task_cfg["hydra"]
         return out, task_cfg
 
-    def train_group(self, jobs: List[Tuple[int, Sequence[str]]]) -> None:
+    def train_group(self, jobs: List[Tuple[int, Sequence[str]]], sweep_configs: Dict[int, DictConfig]) -> None:
         """Train one group's jobs as batches of runs, or say why they run one by one."""
         from rl_uav.errors import ConfigError
         from rl_uav.experiment.batched import not_batched_because, train_jobs
 
         outs, cfgs = [], []
-        for idx, overrides in jobs:
-            sweep_config = self.sweep_config(overrides, idx)
+        for idx, _ in jobs:
+            sweep_config = copy.deepcopy(sweep_configs[idx])
             if sweep_config.hydra.job.get("chdir"):
                 log.info("batched: hydra.job.chdir=true: %d jobs run one by one", len(jobs))
                 return
@@ -112,14 +112,15 @@ class BatchedLauncher(Launcher):
         for job in jobs:
             groups[group_key(job[1])].append(job)
         log.info("Launching %d jobs in %d groups (batched over seed, scenario.seed)", len(jobs), len(groups))
+        sweep_configs = {idx: self.sweep_config(overrides, idx) for idx, overrides in jobs}  # composed once
         for members in groups.values():
             if len(members) > 1:
-                self.train_group(members)
+                self.train_group(members, sweep_configs)
                 configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
         runs = []
         for idx, overrides in jobs:
             log.info("\t#%d : %s", idx, " ".join(filter_overrides(overrides)))
-            ret = run_job(hydra_context=self.hydra_context, task_function=self.task_function, config=self.sweep_config(overrides, idx),
+            ret = run_job(hydra_context=self.hydra_context, task_function=self.task_function, config=sweep_configs.pop(idx),
                           job_dir_key="hydra.sweep.dir", job_subdir_key="hydra.sweep.subdir")
             runs.append(ret)
             configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
