@@ -158,11 +158,13 @@ def train_batch(learner: IQLRuns, env: RunsGraphEnv, tc: TrainConfig, cfgs: list
             batch = next(batches)  # [R * B, slots]
             stats = learner.update(batch)
             t_episode += time.perf_counter() - t0
+            nxt = batch.get("next")
+            reward, total, priority = nxt.get(("agents", "reward")), nxt.get("total_mbps"), nxt.get("priority_mbps")
             for r in range(runs):  # each run's scalars from its own rows, as the separate loop takes them
-                nxt = batch[r * rows:(r + 1) * rows].get("next")
-                sums[r]["reward"] += float(nxt.get(("agents", "reward")).mean(-2).sum(1).mean())
-                sums[r]["total_mbps"] += float(nxt.get("total_mbps").sum(1).mean())
-                sums[r]["priority_mbps"] += float(nxt.get("priority_mbps").sum(1).mean())
+                own = slice(r * rows, (r + 1) * rows)
+                sums[r]["reward"] += float(reward[own].mean(-2).sum(1).mean())
+                sums[r]["total_mbps"] += float(total[own].sum(1).mean())
+                sums[r]["priority_mbps"] += float(priority[own].sum(1).mean())
                 for k, v in stats.items():
                     sums[r][k] += v[r] * slots
             slot_in_episode += slots
