@@ -31,6 +31,7 @@ nav:
   - Your own algorithm: learner_api.md
   - Integrations (TorchRL, BenchMARL, PettingZoo): integrations.md
   - "Performance: threads, locks, progress": performance.md
+  - Many runs in one process: batched_runs.md
   - Concepts:
       - concepts/index.md
       - The model: concepts/model.md

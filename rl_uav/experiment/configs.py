@@ -105,23 +105,6 @@ def register() -> None:
     from rl_uav.learners.registry import store_plugin_configs
 
     store_plugin_configs(cs)  # installed packages' learners and planners (entry points)
+    from rl_uav.experiment.launchers import expose_launcher_plugin
+
     expose_launcher_plugin()
-
-
-def expose_launcher_plugin() -> None:
-    """Put ``hydra_plugins/rl_uav_batched`` (``hydra/launcher=batched``) where Hydra's plugin scan
-    looks: the ``hydra_plugins`` namespace's path. A wheel installs it there; an editable install
-    maps it through an import hook that the scan (``pkgutil``) cannot list."""
-    import importlib.util
-
-    try:
-        spec = importlib.util.find_spec("hydra_plugins.rl_uav_batched")
-    except ImportError:
-        return
-    if spec is None or not spec.submodule_search_locations:
-        return
-    import hydra_plugins
-
-    folder = str(Path(list(spec.submodule_search_locations)[0]).parent)
-    if folder not in list(hydra_plugins.__path__):
-        hydra_plugins.__path__.append(folder)

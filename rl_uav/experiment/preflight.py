@@ -72,6 +72,9 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
             values = list(ov.sweep_string_iterator()) if ov.is_choice_sweep() else []  # ranges, globs: Hydra's own
             prefix = "+" if ov.is_add() else "++" if ov.is_force_add() else ""
             trials += [[*fixed, f"{prefix}{ov.key_or_group}={v}"] for v in values]
+    from rl_uav.experiment.launchers import expose_launcher_plugin
+
+    expose_launcher_plugin()  # hydra/launcher=batched is a choice too
     try:
         _compose_each(config_name, trials, schemas)
     except HydraException as ex:
