@@ -21,6 +21,7 @@ from rl_uav.condensation.graph import WaypointGraph, build_graph
 from rl_uav.condensation.prescreen import nominate, prescreen, single_uav_uplink
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario
+from rl_uav.physics.channel import city_of
 
 # Bump when any condenser's output for the same config changes: cached graphs made
 # by older code are then not reused.
@@ -93,10 +94,13 @@ class CondenseContext:
         area = scenario.cfg.area_m
         self.pool = torch.rand(cfg.n0, 2, generator=self.generator) * area
         self._optimum = None
+        # in a city the graph is built on the statistical sigmoid unless channel.city.condensers=true
+        known = channel.los_model == "city" and channel.city.condensers == "true"
+        self.city = city_of(channel, scenario) if known else None
 
     @cached_property
     def table(self) -> CandidateGainTable:
-        return CandidateGainTable(self.pool, self.scenario.users, self.scenario.cfg.altitude_m, self.channel)
+        return CandidateGainTable(self.pool, self.scenario.users, self.scenario.cfg.altitude_m, self.channel, self.city)
 
     @cached_property
     def screened(self) -> torch.Tensor:
@@ -118,7 +122,7 @@ class CondenseContext:
 
     def energy_of_positions(self, xy: torch.Tensor) -> float:
         """J of UAVs at free positions ``[N, 2]``."""
-        t = CandidateGainTable(xy, self.scenario.users, self.scenario.cfg.altitude_m, self.channel)
+        t = CandidateGainTable(xy, self.scenario.users, self.scenario.cfg.altitude_m, self.channel, self.city)
         return float(self.energy_on(t)(torch.arange(xy.shape[0]).unsqueeze(0)))
 
     def optimum(self) -> tuple[torch.Tensor, float, int]:

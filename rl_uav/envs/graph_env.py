@@ -23,7 +23,8 @@ Keys (batch ``[B]``, group ``"agents"`` with shape ``[B, N]``):
     "per_user_mbps"             float [B, K]
 With ``user_features=True`` (for learners that see the users; off for tabular IQL):
     ("agents", "user_gain_db")  float [B, N, K] mean-channel gain [dB] from the UAV's
-                                current waypoint to every user (the gain table: no new physics)
+                                current waypoint to every user (the gain table: no new physics;
+                                in a city the statistical sigmoid's, never the city's)
     ("agents", "neighbour_position")  float [B, N, D, 2] each move's waypoint / area
     ("agents", "neighbour_gain_db")   float [B, N, D, K] the same gains from each move's waypoint
     "users"                     float [B, K, 3] user x / area, y / area, tier (1 = priority)
@@ -58,6 +59,7 @@ from rl_uav.physics import (
     weighted_utility_mbps,
 )
 from rl_uav.errors import ConfigError, check_choice
+from rl_uav.physics.channel import city_of
 
 INFO_KEYS = ("total_mbps", "priority_mbps", "outage_fraction", "utility")
 REWARDS = ("global", "difference")
@@ -94,7 +96,8 @@ class GraphEnv(EnvBase):
         m, d = graph.neighbours.shape
         k = scenario.num_users
         # mean gains of every waypoint to every user, per user snapshot: a step is a gather
-        self.table = CandidateGainTable(graph.waypoints, scenario.users, scenario.cfg.altitude_m, channel)
+        self.city = city_of(channel, scenario)  # the true channel's city (None: the sigmoid's mean)
+        self.table, self.model_table = self.gain_tables(scenario.users)
         # resample (training with scenario.resample=episode): each environment's episode has a
         # layout of its own, drawn at its reset; snapshot b of the table is environment b's users
         if resample and (scenario.num_snapshots > 1):
@@ -150,7 +153,7 @@ class GraphEnv(EnvBase):
         self._waypoint = torch.zeros(b, n, dtype=torch.long)
         self._slot = torch.zeros(b, dtype=torch.long)
         if teacher is not None:
-            self._teacher_deployment = teacher.deployments(self.table, torch.zeros(1, dtype=torch.long), self.weights).expand(b, n).clone()
+            self._teacher_deployment = teacher.deployments(self.model_table, torch.zeros(1, dtype=torch.long), self.weights).expand(b, n).clone()
             self._teacher_targets = self._teacher_deployment.clone()
 
     # -- TorchRL hooks -------------------------------------------------------------
@@ -167,9 +170,9 @@ class GraphEnv(EnvBase):
         if self.resample:
             seeds = torch.randint(0, 2**62, (int(which.sum()),), generator=self.rng)
             self._users[which] = draw_layouts(self.scenario, seeds)
-            self.table = CandidateGainTable(self.graph.waypoints, self._users, self.scenario.cfg.altitude_m, self.channel)
+            self.table, self.model_table = self.gain_tables(self._users)
             if self.teacher is not None:  # snapshot b of the table is environment b's layout
-                self._teacher_deployment[which] = self.teacher.deployments(self.table, which.nonzero().squeeze(-1), self.weights)
+                self._teacher_deployment[which] = self.teacher.deployments(self.model_table, which.nonzero().squeeze(-1), self.weights)
         if self.teacher is not None:
             self._teacher_targets[which] = self.teacher.targets(self._waypoint[which], self._teacher_deployment[which])
         zeros = torch.zeros(b, 1)
@@ -198,6 +201,15 @@ class GraphEnv(EnvBase):
         return out
 
     # -- pieces --------------------------------------------------------------------
+    def gain_tables(self, users: torch.Tensor) -> tuple[CandidateGainTable, CandidateGainTable]:
+        """(the true channel's table: rewards and metrics; the statistical model's: what the
+        user features and the teacher see). Without a city they are one table; in a city
+        (``channel.los_model=city``) a learner's observations never carry the city."""
+        true = CandidateGainTable(self.graph.waypoints, users, self.scenario.cfg.altitude_m, self.channel, self.city)
+        if self.city is None:
+            return true, true
+        return true, CandidateGainTable(self.graph.waypoints, users, self.scenario.cfg.altitude_m, self.channel)
+
     def snapshot(self, slot: torch.Tensor) -> torch.Tensor:
         """Which snapshot of the gain table each environment is in ``[B]``: its slot's in the
         mobility cycle, or, with resampled layouts, its own."""
@@ -264,10 +276,10 @@ class GraphEnv(EnvBase):
             # gathered straight from the [S, M, K] table: the [B, M, K] slice of every waypoint
             # would copy B x M x K floats per step (72 MB at N = 10) to read B x N x (1 + D) x K
             snap = snapshot.view(b, 1)
-            agents["user_gain_db"] = -self.table.loss_db[snap, wp]  # [B, N, K]
+            agents["user_gain_db"] = -self.model_table.loss_db[snap, wp]  # [B, N, K]
             nb = self.graph.neighbours[wp]  # [B, N, D]
             agents["neighbour_position"] = self.norm_xy[nb]
-            agents["neighbour_gain_db"] = -self.table.loss_db[snap.unsqueeze(-1), nb]  # [B, N, D, K]
+            agents["neighbour_gain_db"] = -self.model_table.loss_db[snap.unsqueeze(-1), nb]  # [B, N, D, K]
             tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
             info = {**info, "users": torch.cat([users, tier], -1)}
         if self.teacher is not None:

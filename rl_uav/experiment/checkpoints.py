@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
@@ -16,6 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from rl_uav.atomic import atomic_write
 from rl_uav.errors import ConfigError
+from rl_uav.physics.city import CityConfig
 
 CHECKPOINT = "checkpoints/last.pt"
 
@@ -61,7 +63,8 @@ ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixin
                 ("algo", "teacher_assignment"): "slot", ("algo", "teacher_goal_coef"): 0.0,
                 ("algo", "action"): "move", ("algo", "map_layers"): 0,
                 ("algo", "deployment_layers"): 3, ("algo", "teacher_replay"): 0, ("algo", "teacher_replay_batch"): 64,
-                ("algo", "deployment_marginal"): False}
+                ("algo", "deployment_marginal"): False, ("algo", "channel_model"): "textbook",
+                ("channel", "los_model"): "sigmoid", ("channel", "city"): asdict(CityConfig())}
 
 
 def same_run(saved: str | None, current: str) -> bool:

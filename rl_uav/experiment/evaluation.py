@@ -6,6 +6,7 @@ import torch
 
 from rl_uav.errors import ConfigError
 from rl_uav.physics import ChannelConfig, Scenario, rayleigh_fading, tier_weights, uplink_metrics, uplink_rates
+from rl_uav.physics.channel import city_of
 from rl_uav.physics.metrics import jain_fairness, mean_over, to_jsonable
 
 
@@ -37,7 +38,7 @@ def evaluate_deployment(
     if channel.fading != "none":
         g = torch.Generator().manual_seed(int(seed))
         fading = rayleigh_fading((draws, users.shape[0], xy.shape[0], users.shape[1]), g)
-    up = uplink_rates(uav, users, scenario.cfg.altitude_m, channel, fading)
+    up = uplink_rates(uav, users, scenario.cfg.altitude_m, channel, fading, city_of(channel, scenario))  # the true city, if any
     m = uplink_metrics(up.rate_bps, up.outage, scenario.priority, tier_weights(scenario.priority, channel))
     return mean_over(m, (0, 1))
 

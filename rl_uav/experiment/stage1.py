@@ -20,7 +20,7 @@ def cache_key(scenario: Scenario, channel: ChannelConfig, cfg: GraphConfig) -> s
     """Hash of everything a graph depends on (not where it is cached)."""
     g = {k: v for k, v in asdict(cfg).items() if k not in ("cache_dir", "compute_optimum", "exhaustive_chunk")}
     blob = json.dumps(
-        {"scenario": asdict(scenario.cfg), "channel": asdict(channel), "graph": g, "version": CONDENSER_VERSION}, sort_keys=True
+        {"scenario": asdict(scenario.cfg), "channel": channel.graph_key(), "graph": g, "version": CONDENSER_VERSION}, sort_keys=True
     )
     if scenario.cfg.users_csv:  # a CSV's content, not only its name
         blob += hashlib.sha256(Path(scenario.cfg.users_csv).read_bytes()).hexdigest()

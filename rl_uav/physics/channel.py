@@ -16,15 +16,18 @@ power control, interference, SINR and rates.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, field
 from typing import NamedTuple
 
 import torch
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
+from rl_uav.physics.city import City, CityConfig, city_for
 
 SPEED_OF_LIGHT = 299_792_458.0
 INTERFERENCE = ("inter_cell", "co_channel", "all")
+#: where a link's LoS state comes from: the sigmoid's probability (the paper) or an explicit city
+LOS_MODELS = ("sigmoid", "city")
 
 # Al-Hourani et al. (2014) sigmoid parameters (a, b) of the LoS probability.
 LOS_PRESETS: dict[str, tuple[float, float]] = {
@@ -58,6 +61,10 @@ class ChannelConfig:
     interference: str = "inter_cell"  # inter_cell | co_channel | all (the paper's literal sum)
     w_pr: float = 4.0
     w_nr: float = 1.0
+    # sigmoid: the mean over LoS and NLoS weighted by P_LoS (the paper); city: each link is
+    # LoS or NLoS as an explicit city drawn per scenario seed says (rl_uav.physics.city)
+    los_model: str = "sigmoid"
+    city: CityConfig = field(default_factory=CityConfig)
 
     def validate(self, prefix: str = "channel") -> ChannelConfig:
         check_finite_fields(self, prefix)
@@ -84,7 +91,19 @@ class ChannelConfig:
         check_choice(f"{prefix}.interference", self.interference, INTERFERENCE)
         check_range(f"{prefix}.w_pr", self.w_pr, 0, None)
         check_range(f"{prefix}.w_nr", self.w_nr, 0, None)
+        check_choice(f"{prefix}.los_model", self.los_model, LOS_MODELS)
+        self.city.validate(f"{prefix}.city", self.los, used=self.los_model == "city")
         return self
+
+    def graph_key(self) -> dict:
+        """The fields a stage-1 graph depends on: without the city unless the condensers know it
+        (a graph built on the sigmoid is the same graph in every city), so the sigmoid's graphs
+        keep their cache keys."""
+        out = asdict(self)
+        if self.los_model == "sigmoid" or self.city.condensers == "textbook":
+            out.pop("los_model")
+            out.pop("city")
+        return out
 
     @property
     def los_ab(self) -> tuple[float, float]:
@@ -117,9 +136,35 @@ def horizontal_sq_distance(uav_xy: torch.Tensor, users_xy: torch.Tensor) -> torc
     return dx * dx + dy * dy
 
 
-def path_loss_db(uav_xy: torch.Tensor, users_xy: torch.Tensor, altitude_m: float, cfg: ChannelConfig) -> torch.Tensor:
-    """Effective large-scale path loss L_eff [dB], shape ``[..., N, K]``."""
-    return path_loss_from_sq_distance(horizontal_sq_distance(uav_xy, users_xy), altitude_m, cfg)
+def path_loss_db(uav_xy: torch.Tensor, users_xy: torch.Tensor, altitude_m: float, cfg: ChannelConfig,
+                 city: City | None = None) -> torch.Tensor:
+    """Effective large-scale path loss L_eff [dB], shape ``[..., N, K]``: the sigmoid's mean,
+    or, with a ``city``, each link's own (its LoS state and shadowing)."""
+    if city is None:
+        return path_loss_from_sq_distance(horizontal_sq_distance(uav_xy, users_xy), altitude_m, cfg)
+    return city_path_loss_db(uav_xy, users_xy, altitude_m, cfg, city)
+
+
+def city_path_loss_db(uav_xy: torch.Tensor, users_xy: torch.Tensor, altitude_m: float, cfg: ChannelConfig, city: City) -> torch.Tensor:
+    """L = K0 + 10 alpha log10(d) + (chi_LoS if the link clears every building else chi_NLoS)
+    + shadowing, ``[..., N, K]``; d as in the sigmoid model (ground users, SPEC 2)."""
+    d_sq = horizontal_sq_distance(uav_xy, users_xy) + altitude_m**2
+    shape = d_sq.shape
+    if uav_xy.dim() == 2 or (uav_xy.dim() == 3 and uav_xy.shape[0] == 1 and users_xy.dim() == 3):
+        # one set of points (a candidate table) against every user snapshot: cached in the city
+        los = city.los(uav_xy.reshape(-1, 2), users_xy, altitude_m).view(shape)
+    else:  # free positions of a batch of deployments
+        los = city.los_links(uav_xy, users_xy, altitude_m)
+    k0 = free_space_k0_db(cfg.carrier_ghz * 1e9)
+    excess = torch.where(los, cfg.chi_los_db, cfg.chi_nlos_db)
+    return k0 + 5.0 * cfg.path_loss_exponent * torch.log10(d_sq) + excess + city.shadowing_db(uav_xy, users_xy)
+
+
+def city_of(cfg: ChannelConfig, scenario) -> City | None:
+    """The city of ``scenario`` under ``cfg`` (None with the sigmoid), drawn once and kept."""
+    if cfg.los_model != "city":
+        return None
+    return city_for(cfg.city, cfg.los, scenario.cfg.area_m, scenario.cfg.seed)
 
 
 def path_loss_from_sq_distance(horizontal_sq_m2: torch.Tensor, altitude_m: float, cfg: ChannelConfig) -> torch.Tensor:
@@ -243,6 +288,7 @@ def uplink_rates(
     altitude_m: float,
     cfg: ChannelConfig,
     fading: torch.Tensor | None = None,
+    city: City | None = None,
 ) -> Uplink:
     """Uplink of free UAV positions ``[..., N, 2]`` to users ``[K, 2]``.
 
@@ -250,7 +296,7 @@ def uplink_rates(
     UAV's gains are computed where it sits in the tensor, and on some CPUs the vectorised
     pow differs by an ulp between lanes, so such a tie may break either way. Gains computed
     once per point and gathered (:class:`CandidateGainTable`, as the environment does) tie exactly."""
-    loss = path_loss_db(uav_xy, users_xy, altitude_m, cfg)
+    loss = path_loss_db(uav_xy, users_xy, altitude_m, cfg, city)
     return uplink_from_gains(10.0 ** (-loss / 10.0), cfg, fading)
 
 
@@ -272,12 +318,14 @@ class CandidateGainTable:
     deployments given as candidate indices ``[..., N]`` against snapshot ``s``.
     """
 
-    def __init__(self, candidates: torch.Tensor, users: torch.Tensor, altitude_m: float, cfg: ChannelConfig):
+    def __init__(self, candidates: torch.Tensor, users: torch.Tensor, altitude_m: float, cfg: ChannelConfig,
+                 city: City | None = None):
+        """``city``: the links' true LoS states and shadowing (None: the sigmoid's mean)."""
         if users.dim() == 2:
             users = users.unsqueeze(0)
         self.cfg = cfg
         self.candidates = candidates
-        self.loss_db = path_loss_db(candidates.unsqueeze(0), users, altitude_m, cfg)
+        self.loss_db = path_loss_db(candidates.unsqueeze(0), users, altitude_m, cfg, city)
         self.gain = 10.0 ** (-self.loss_db / 10.0)  # [S, C, K]
 
     def subset(self, ids: torch.Tensor) -> CandidateGainTable:

@@ -13,7 +13,7 @@ import torch
 from tensordict import TensorDictBase
 
 from rl_uav.learners.base import Learner
-from rl_uav.planners.utility import SlotUtility
+from rl_uav.planners.utility import SlotUtility, planning_city
 
 
 class Planner(Learner):
@@ -26,7 +26,8 @@ class Planner(Learner):
         super().__init__(cfg, task.env_info(), seed)
         self.task = task
         self.graph = task.graph
-        self.utility = utility or SlotUtility(task.graph, task.scenario, task.channel)
+        # in a city: the textbook sigmoid unless algo.channel_model=true (planning_city)
+        self.utility = utility or SlotUtility(task.graph, task.scenario, task.channel, planning_city(cfg.channel_model, task))
 
     @property
     def trains(self) -> bool:

@@ -16,19 +16,21 @@ import torch
 
 from rl_uav.condensation import WaypointGraph
 from rl_uav.condensation.graph import neighbour_table
-from rl_uav.errors import check_finite_fields, check_range
+from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
-from rl_uav.planners.utility import best_subsets
+from rl_uav.planners.utility import CHANNEL_MODELS, best_subsets
 
 
 @dataclass
 class OracleConfig:
     name: str = "oracle"
     exhaustive_limit: int = 20_000_000  # C(M + N - 1, N) above this: greedy additions + swaps per snapshot
+    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (true)
 
     def validate(self, prefix: str = "algo") -> OracleConfig:
         check_finite_fields(self, prefix)
         check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
+        check_choice(f"{prefix}.channel_model", self.channel_model, CHANNEL_MODELS)
         return self
 
 

@@ -20,7 +20,7 @@ import torch
 
 from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
-from rl_uav.planners.utility import assign_targets, best_subsets, hop_distances, hops_left
+from rl_uav.planners.utility import CHANNEL_MODELS, assign_targets, best_subsets, hop_distances, hops_left
 
 
 @dataclass
@@ -28,11 +28,13 @@ class StaticBestConfig:
     name: str = "static_best"
     start: str = "fixed"  # fixed: fly from the fixed starts | deployment: hold from slot 0
     exhaustive_limit: int = 20_000_000  # C(M + N - 1, N) above this: greedy additions + swaps
+    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (true)
 
     def validate(self, prefix: str = "algo") -> StaticBestConfig:
         check_finite_fields(self, prefix)
         check_choice(f"{prefix}.start", self.start, ["fixed", "deployment"])
         check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
+        check_choice(f"{prefix}.channel_model", self.channel_model, CHANNEL_MODELS)
         return self
 
 

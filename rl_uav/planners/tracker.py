@@ -30,6 +30,7 @@ import torch
 from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
 from rl_uav.planners.static_best import StaticBest, StaticBestConfig
+from rl_uav.planners.utility import CHANNEL_MODELS
 
 
 @dataclass
@@ -40,6 +41,7 @@ class TrackerConfig:
     max_rounds: int = 10  # coordinate-ascent rounds per plan
     init: str = "static_best"  # static_best: start the search from the flight to static_best | hover
     exhaustive_limit: int = 20_000_000  # init=static_best: its search (exhaustive up to C(M, N) = this)
+    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (true)
 
     def validate(self, prefix: str = "algo") -> TrackerConfig:
         check_finite_fields(self, prefix)
@@ -48,6 +50,7 @@ class TrackerConfig:
         check_range(f"{prefix}.max_rounds", self.max_rounds, 1, 10_000)
         check_choice(f"{prefix}.init", self.init, ["static_best", "hover"])
         check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
+        check_choice(f"{prefix}.channel_model", self.channel_model, CHANNEL_MODELS)
         return self
 
 
@@ -59,7 +62,7 @@ class Tracker(Planner):
         self.warm: dict[tuple, torch.Tensor] = {}  # (slot, joint position) -> the plan made for it one slot earlier
         self.static = None
         if cfg.init == "static_best":
-            self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit), task, seed, self.utility)
+            self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit, channel_model=cfg.channel_model), task, seed, self.utility)
 
     def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
         h = min(self.cfg.horizon, self.info.horizon - slot)

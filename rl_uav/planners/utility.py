@@ -1,6 +1,10 @@
 """What the planners know and learners never see: the mean-channel utility of any
 deployment in any slot, searches over deployments, and hop distances on the graph.
 
+In a city (``channel.los_model=city``) a planner knows the statistical model only
+(``algo.channel_model=textbook``, the default): its U is the sigmoid's, while the rollouts
+that score it run on the city. With ``algo.channel_model=true`` it plans on the city itself.
+
 U(D, t) is the weighted utility T of Section 2 (w_pr sum R_pri + w_nr sum R_nr, Mbps)
 of UAVs at waypoints D during slot t, on the mean channel (no fading draw), with the
 users of slot t's snapshot. A planner optimises U; its result is then scored by the
@@ -17,18 +21,32 @@ from rl_uav.condensation import WaypointGraph
 from rl_uav.condensation.graph import assign_targets, fewest_hops  # noqa: F401 (the planners import assign_targets from here)
 from rl_uav.condensation.exhaustive import greedy_swap_best, unrank_combinations
 from rl_uav.physics import CandidateGainTable, ChannelConfig, Scenario, tier_weights, uplink_from_gains, weighted_utility_mbps
+from rl_uav.physics.channel import city_of
 
 #: links ([N, K] per deployment) evaluated per call: small enough to stay in cache
 #: (measured here: 0.69 M deployments/s at 2^18 links, N = 3, K = 100, against 0.33 at 2^22)
 CHUNK_LINKS = 2**18
 
 
-class SlotUtility:
-    """U(D, t) of waypoint deployments ``[..., N]``, batched, chunked to bounded memory."""
+#: what a planner plans with in a city (``algo.channel_model``): the statistical sigmoid, as a
+#: practitioner without a city map would (textbook), or the city itself (true: an upper reference)
+CHANNEL_MODELS = ("textbook", "true")
 
-    def __init__(self, graph: WaypointGraph, scenario: Scenario, channel: ChannelConfig):
+
+def planning_city(channel_model: str, task):
+    """The city a planner plans on: the task's with ``channel_model=true``, else None (the sigmoid).
+    Without a city (``channel.los_model=sigmoid``) both are the same model."""
+    return city_of(task.channel, task.scenario) if channel_model == "true" else None
+
+
+class SlotUtility:
+    """U(D, t) of waypoint deployments ``[..., N]``, batched, chunked to bounded memory.
+
+    ``city``: the links' true LoS states (None: the sigmoid's mean channel, the model)."""
+
+    def __init__(self, graph: WaypointGraph, scenario: Scenario, channel: ChannelConfig, city=None):
         self.scenario, self.channel = scenario, channel
-        self.table = CandidateGainTable(graph.waypoints, scenario.users, scenario.cfg.altitude_m, channel)
+        self.table = CandidateGainTable(graph.waypoints, scenario.users, scenario.cfg.altitude_m, channel, city)
         self.weights = tier_weights(scenario.priority, channel)
         self.horizon = scenario.cfg.horizon
         self.num_uavs = scenario.cfg.num_uavs
