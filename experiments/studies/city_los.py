@@ -25,6 +25,7 @@ import torch
 from rl_uav.physics.channel import LOS_PRESETS, los_probability
 from rl_uav.physics.city import ENVIRONMENTS, elevation_sample
 
+MARKER = "city_los"  # the table's place in docs/findings/cities.md
 HERE = Path(__file__).resolve().parents[1] / "results" / "city_los"
 TOLERANCE = 0.05  # the issue's: each bin's LoS fraction within 0.05 of the sigmoid
 
@@ -74,6 +75,16 @@ def table(records: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def put_between_markers(page: Path, marker: str, text: str) -> None:
+    """Replace what lies between ``<!-- marker:begin -->`` and ``<!-- marker:end -->`` in ``page``."""
+    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    body = page.read_text()
+    if begin not in body or end not in body:
+        raise SystemExit(f"--docs: {page} has no {begin} ... {end} markers")
+    head, rest = body.split(begin, 1)
+    page.write_text(head + begin + "\n" + text + rest[rest.index(end):])
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--cities", type=int, default=200)
@@ -81,6 +92,7 @@ def main(argv=None) -> int:
     p.add_argument("--altitude", type=float, default=100.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=HERE)
+    p.add_argument("--docs", type=Path, default=None, help="also put the table into this page, between its markers")
     p.add_argument("--table-only", action="store_true", help="rewrite table.md from the records in --out")
     args = p.parse_args(argv)
     for name, value, lo in (("--cities", args.cities, 1), ("--links", args.links, 1), ("--altitude", args.altitude, 2)):
@@ -102,6 +114,8 @@ def main(argv=None) -> int:
         path.write_text(json.dumps(records) + "\n")
     text = table(records)
     (args.out / "table.md").write_text(text)
+    if args.docs is not None:
+        put_between_markers(args.docs, MARKER, text)
     print(text)
     return 0
 
