@@ -49,6 +49,8 @@ ENVIRONMENTS: dict[str, tuple[float, float, float]] = {
 
 #: the shadowing lattice's cells are at most this many (4-D: UAV x, y, user x, y), 64 MiB of floats
 MAX_SHADOW_CELLS = 2**24
+#: sets of points whose LoS states a city keeps (the graph's, the condenser's pool, a few more)
+LOS_CACHE_ENTRIES = 8
 #: links tested per chunk (times the boxes each meets): bounds the temporaries
 CHUNK_TESTS = 2**22
 
@@ -229,6 +231,8 @@ class City:
             users_xy = users_xy.unsqueeze(0)
         key = _points_key(uav_xy, users_xy, altitude_m)
         if key not in self._los_cache:
+            if len(self._los_cache) >= LOS_CACHE_ENTRIES:  # resampled layouts make new user sets every reset
+                self._los_cache.pop(next(iter(self._los_cache)))
             sn, k = users_xy.shape[:2]
             c = uav_xy.shape[0]
             user = torch.cat([users_xy.double(), torch.full((sn, k, 1), self.user_height_m, dtype=torch.float64)], -1)

@@ -27,7 +27,7 @@ class Planner(Learner):
         self.task = task
         self.graph = task.graph
         # in a city: the textbook sigmoid unless algo.channel_model=true (planning_city)
-        self.utility = utility or SlotUtility(task.graph, task.scenario, task.channel, planning_city(cfg.channel_model, task))
+        self.utility = utility or SlotUtility(task.graph, task.scenario, task.channel, planning_city(getattr(cfg, "channel_model", "textbook"), task))
 
     @property
     def trains(self) -> bool:
