@@ -170,7 +170,7 @@ def test_shadowing_is_a_fixed_correlated_field():
     ("city.environment", "moon", "channel.city.environment must be one of"),
     ("city.shadowing_sigma_db", -1.0, "channel.city.shadowing_sigma_db must be in [0, 30]"),
     ("city.decorrelation_m", 0.0, "channel.city.decorrelation_m must be in (0, inf]"),
-    ("city.condensers", "maybe", "channel.city.condensers must be one of textbook, true"),
+    ("city.condensers", "maybe", "channel.city.condensers must be one of textbook, city"),
 ])
 def test_bad_city_fields_are_one_line_naming_the_field(field, value, message):
     cfg = ChannelConfig(los_model="city")
@@ -238,7 +238,7 @@ def test_planners_with_the_textbook_model_never_read_the_city(small_task):
     textbook = plans(small_task, "textbook")
     assert plans(swapped, "textbook") == textbook  # another city: the same plans, the same planned utility
     # given the city they plan on it, so the swap shows (the test can fail)
-    assert plans(swapped, "true") != plans(small_task, "true")
+    assert plans(swapped, "city") != plans(small_task, "city")
 
 
 def test_learners_features_come_from_the_model_and_rewards_from_the_city(small_task):
@@ -264,7 +264,7 @@ def test_condensers_build_on_the_sigmoid_unless_the_city_is_known(small_task):
     sig = condense(sc, replace(ch, los_model="sigmoid"), cfg)[0]
     textbook = condense(sc, ch, cfg)[0]
     assert torch.equal(sig.waypoints, textbook.waypoints)
-    known = replace(ch, city=CityConfig(condensers="true"))
+    known = replace(ch, city=CityConfig(condensers="city"))
     assert not torch.equal(condense(sc, known, cfg)[0].waypoints, sig.waypoints)
     # and the cache key: a graph built on the sigmoid is the sigmoid's graph, whatever the city
     assert ch.graph_key() == replace(ch, los_model="sigmoid").graph_key() == ChannelConfig(fading="none").graph_key()

@@ -28,4 +28,4 @@ city:                 # used with los_model=city
   shadowing_sigma_db: 0.0   # log-normal shadowing, exponentially correlated; 0 = none
   decorrelation_m: 50.0
   shadowing_cell_m: 25.0
-  condensers: textbook      # stage 1 builds its graph on the sigmoid; true = on the city
+  condensers: textbook      # stage 1 builds its graph on the sigmoid; city = on the city

@@ -8,7 +8,7 @@ Settings: ``city`` = the paper scenario (Table 1) over an urban city (``channel.
 ``city_mobile`` = the migration preset over the same kind of city. Graph: ``kmeans`` (channel-blind,
 so the graph is the same whatever the planners know). Each planner (static_best, the clairvoyant
 tracker with H = 10, the oracle) plans twice: with the statistical sigmoid (``textbook``, what a
-practitioner without a city map has) and with the city (``true``, an upper reference); both are
+practitioner without a city map has) and with the city (``city``, an upper reference); both are
 scored by the same faded greedy rollouts on the city. Records: one row per (setting, seed,
 planner, model) with the time-averaged utility, total and priority throughput; table.md is made
 from them alone.
@@ -44,7 +44,7 @@ PLANNERS = {
     "tracker": (Tracker, lambda m: TrackerConfig(horizon=10, channel_model=m)),
     "oracle": (Oracle, lambda m: OracleConfig(channel_model=m)),
 }
-MODELS = ("textbook", "true")
+MODELS = ("textbook", "city")
 
 
 def measure(setting: str, seed: int, ev: EvalConfig, log=print) -> list[dict]:
@@ -70,23 +70,23 @@ def table(records: dict) -> str:
     scenario seeds), and the ratio model / city (mean, min, max over the seeds)."""
     rows = records["rows"]
     lines = [
-        f"Time-averaged weighted utility [Mbps] on the true city, scenario seeds {records['seeds']}, graph {records['graph']}, "
+        f"Time-averaged weighted utility [Mbps] on the true city, graph {records['graph']}, "
         f"{records['eval']['fading_draws']} fading draws x {records['eval']['starts']} starts: planned with the textbook "
-        "sigmoid vs with the city; ratio = textbook / true (mean [min, max] over seeds).",
+        "sigmoid vs with the city; ratio = textbook / city (mean [min, max] over seeds).",
         "",
-        "| setting | planner | textbook | true city | ratio |",
-        "|---|---|---|---|---|",
+        "| setting | planner | scenario seeds | textbook | city | ratio |",
+        "|---|---|---|---|---|---|",
     ]
     for setting in records["settings"]:
         for planner in PLANNERS:
             by = {m: {r["scenario_seed"]: r["utility"] for r in rows if r["setting"] == setting and r["planner"] == planner
                       and r["channel_model"] == m} for m in MODELS}
-            seeds = sorted(set(by["textbook"]) & set(by["true"]))
+            seeds = sorted(set(by["textbook"]) & set(by["city"]))
             if not seeds:
                 continue
-            ratios = [by["textbook"][s] / by["true"][s] for s in seeds]
-            lines.append(f"| {setting} | {planner} | {statistics.mean(by['textbook'][s] for s in seeds):.2f} | "
-                         f"{statistics.mean(by['true'][s] for s in seeds):.2f} | "
+            ratios = [by["textbook"][s] / by["city"][s] for s in seeds]
+            lines.append(f"| {setting} | {planner} | {', '.join(map(str, seeds))} | {statistics.mean(by['textbook'][s] for s in seeds):.2f} | "
+                         f"{statistics.mean(by['city'][s] for s in seeds):.2f} | "
                          f"{statistics.mean(ratios):.3f} [{min(ratios):.3f}, {max(ratios):.3f}] |")
     return "\n".join(lines) + "\n"
 

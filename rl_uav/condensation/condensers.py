@@ -94,8 +94,8 @@ class CondenseContext:
         area = scenario.cfg.area_m
         self.pool = torch.rand(cfg.n0, 2, generator=self.generator) * area
         self._optimum = None
-        # in a city the graph is built on the statistical sigmoid unless channel.city.condensers=true
-        known = channel.los_model == "city" and channel.city.condensers == "true"
+        # in a city the graph is built on the statistical sigmoid unless channel.city.condensers=city
+        known = channel.los_model == "city" and channel.city.condensers == "city"
         self.city = city_of(channel, scenario) if known else None
 
     @cached_property

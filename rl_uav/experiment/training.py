@@ -94,7 +94,7 @@ def scheme_of(cfg: DictConfig) -> str:
     if scheme:
         return str(scheme)
     algo = str(cfg.algo.name)
-    if cfg.algo.get("channel_model") == "true" and cfg.channel.get("los_model") == "city":
+    if cfg.algo.get("channel_model") == "city" and cfg.channel.get("los_model") == "city":
         algo += "+city_map"  # a planner given the true city (an upper reference), not the textbook model
     return f"{algo}@{cfg.graph.name}"
 

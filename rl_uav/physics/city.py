@@ -65,7 +65,7 @@ class CityConfig:
     shadowing_sigma_db: float = 0.0  # 0: no shadowing
     decorrelation_m: float = 50.0  # d_c of the exponential correlation
     shadowing_cell_m: float = 25.0  # the shadowing lattice's cell (<< d_c keeps the lattice faithful)
-    # stage 1: whether the condensers build their graph on the true city (true) or on the
+    # stage 1: whether the condensers build their graph on the true city (city) or on the
     # statistical sigmoid, as a practitioner without a city map would (textbook)
     condensers: str = "textbook"
 
@@ -81,7 +81,7 @@ class CityConfig:
         check_range(f"{prefix}.shadowing_sigma_db", self.shadowing_sigma_db, 0, 30)
         check_range(f"{prefix}.decorrelation_m", self.decorrelation_m, 0, None, lo_open=True)
         check_range(f"{prefix}.shadowing_cell_m", self.shadowing_cell_m, 0, None, lo_open=True)
-        check_choice(f"{prefix}.condensers", self.condensers, ["textbook", "true"])
+        check_choice(f"{prefix}.condensers", self.condensers, ["textbook", "city"])
         return self
 
     def environment_of(self, los_preset: str) -> str:

@@ -26,7 +26,7 @@ class Planner(Learner):
         super().__init__(cfg, task.env_info(), seed)
         self.task = task
         self.graph = task.graph
-        # in a city: the textbook sigmoid unless algo.channel_model=true (planning_city)
+        # in a city: the textbook sigmoid unless algo.channel_model=city (planning_city)
         self.utility = utility or SlotUtility(task.graph, task.scenario, task.channel, planning_city(getattr(cfg, "channel_model", "textbook"), task))
 
     @property

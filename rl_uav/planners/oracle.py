@@ -25,7 +25,7 @@ from rl_uav.planners.utility import CHANNEL_MODELS, best_subsets
 class OracleConfig:
     name: str = "oracle"
     exhaustive_limit: int = 20_000_000  # C(M + N - 1, N) above this: greedy additions + swaps per snapshot
-    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (true)
+    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (city)
 
     def validate(self, prefix: str = "algo") -> OracleConfig:
         check_finite_fields(self, prefix)

@@ -28,7 +28,7 @@ class StaticBestConfig:
     name: str = "static_best"
     start: str = "fixed"  # fixed: fly from the fixed starts | deployment: hold from slot 0
     exhaustive_limit: int = 20_000_000  # C(M + N - 1, N) above this: greedy additions + swaps
-    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (true)
+    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (city)
 
     def validate(self, prefix: str = "algo") -> StaticBestConfig:
         check_finite_fields(self, prefix)

@@ -41,7 +41,7 @@ class TrackerConfig:
     max_rounds: int = 10  # coordinate-ascent rounds per plan
     init: str = "static_best"  # static_best: start the search from the flight to static_best | hover
     exhaustive_limit: int = 20_000_000  # init=static_best: its search (exhaustive up to C(M, N) = this)
-    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (true)
+    channel_model: str = "textbook"  # in a city: plan on the sigmoid (textbook) or on the city (city)
 
     def validate(self, prefix: str = "algo") -> TrackerConfig:
         check_finite_fields(self, prefix)

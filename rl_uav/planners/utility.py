@@ -3,7 +3,7 @@ deployment in any slot, searches over deployments, and hop distances on the grap
 
 In a city (``channel.los_model=city``) a planner knows the statistical model only
 (``algo.channel_model=textbook``, the default): its U is the sigmoid's, while the rollouts
-that score it run on the city. With ``algo.channel_model=true`` it plans on the city itself.
+that score it run on the city. With ``algo.channel_model=city`` it plans on the city itself.
 
 U(D, t) is the weighted utility T of Section 2 (w_pr sum R_pri + w_nr sum R_nr, Mbps)
 of UAVs at waypoints D during slot t, on the mean channel (no fading draw), with the
@@ -29,14 +29,14 @@ CHUNK_LINKS = 2**18
 
 
 #: what a planner plans with in a city (``algo.channel_model``): the statistical sigmoid, as a
-#: practitioner without a city map would (textbook), or the city itself (true: an upper reference)
-CHANNEL_MODELS = ("textbook", "true")
+#: practitioner without a city map would (textbook), or the city itself (city: an upper reference)
+CHANNEL_MODELS = ("textbook", "city")
 
 
 def planning_city(channel_model: str, task):
-    """The city a planner plans on: the task's with ``channel_model=true``, else None (the sigmoid).
+    """The city a planner plans on: the task's with ``channel_model=city``, else None (the sigmoid).
     Without a city (``channel.los_model=sigmoid``) both are the same model."""
-    return city_of(task.channel, task.scenario) if channel_model == "true" else None
+    return city_of(task.channel, task.scenario) if channel_model == "city" else None
 
 
 class SlotUtility:
