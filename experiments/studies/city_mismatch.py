@@ -47,14 +47,18 @@ PLANNERS = {
 MODELS = ("textbook", "city")
 
 
-def measure(setting: str, seed: int, ev: EvalConfig, log=print) -> list[dict]:
+def measure(setting: str, seed: int, ev: EvalConfig, planners=tuple(PLANNERS), done=frozenset(), log=print) -> list[dict]:
+    """Rows of ``planners`` on one scenario seed; (planner, model) pairs in ``done`` are skipped."""
     scenario = make_scenario(replace(SETTINGS[setting], seed=seed).validate())
     channel = ChannelConfig(los_model="city").validate()
     graph = graph_for(scenario, channel, GraphConfig(name="kmeans").validate(scenario.cfg.num_uavs), log=lambda *_: None)
     rows = []
-    for name, (cls, make_cfg) in PLANNERS.items():
+    for name in planners:
+        cls, make_cfg = PLANNERS[name]
         task = Task(scenario, channel, graph if cls.hop_limited else without_hop_limit(graph))
         for model in MODELS:
+            if (name, model) in done:
+                continue
             t0 = time.perf_counter()
             planner = cls(make_cfg(model).validate(), task, 0)
             scored = policy_evaluation(task, planner, ev, 0)["time_avg"]
@@ -109,6 +113,8 @@ def main(argv=None) -> int:
     p.add_argument("--starts", type=int, default=4)
     p.add_argument("--out", type=Path, default=HERE)
     p.add_argument("--docs", type=Path, default=None, help="also put the table into this page, between its markers")
+    p.add_argument("--planners", default=",".join(PLANNERS))
+    p.add_argument("--append", action="store_true", help="keep the rows already in --out's records and add the missing ones")
     p.add_argument("--table-only", action="store_true")
     args = p.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -129,13 +135,26 @@ def main(argv=None) -> int:
         except ValueError:
             print(f"--seeds must be whole numbers separated by commas, got {args.seeds!r}", file=sys.stderr)
             return 2
+        planners = [s for s in args.planners.split(",") if s]
+        bad = [s for s in planners if s not in PLANNERS]
+        if bad:
+            print(f"--planners must be from {', '.join(PLANNERS)}, got {bad[0]!r}", file=sys.stderr)
+            return 2
         ev = EvalConfig(fading_draws=args.fading_draws, starts=args.starts).validate()
+        eval_record = {"fading_draws": ev.fading_draws, "starts": ev.starts}
         rows = []
-        for setting in settings:
+        if args.append and path.is_file():
+            old = json.loads(path.read_text())
+            if old["eval"] != eval_record:
+                print(f"--append: {path} was made with eval {old['eval']}, not {eval_record}", file=sys.stderr)
+                return 2
+            rows = old["rows"]
+            settings = list(dict.fromkeys(old["settings"] + settings))
+        for setting in list(dict.fromkeys(settings)):
             for seed in seeds:
-                rows += measure(setting, seed, ev)
-                records = {"settings": settings, "seeds": seeds, "graph": "kmeans", "eval": {"fading_draws": ev.fading_draws, "starts": ev.starts},
-                           "rows": rows}
+                done = {(r["planner"], r["channel_model"]) for r in rows if r["setting"] == setting and r["scenario_seed"] == seed}
+                rows += measure(setting, seed, ev, planners, frozenset(done))
+                records = {"settings": settings, "graph": "kmeans", "eval": eval_record, "rows": rows}
                 path.write_text(json.dumps(records, indent=1) + "\n")  # kept after every seed: a cut run keeps its rows
     text = table(records)
     (args.out / "table.md").write_text(text)
