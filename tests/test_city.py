@@ -278,3 +278,19 @@ def test_city_for_is_seeded_by_the_scenario_seed_and_offset():
     c = city_for(CityConfig(seed_offset=1), "urban", 500.0, 3)
     fresh = City("urban", 500.0, torch.Generator().manual_seed(4))
     assert torch.equal(c.heights, fresh.heights) and torch.equal(c.origin, fresh.origin)
+
+
+def test_scheme_labels_say_when_a_planner_was_given_the_city():
+    from omegaconf import OmegaConf
+
+    from rl_uav.experiment.training import scheme_of
+
+    cfg = OmegaConf.create({"scheme": None, "algo": {"name": "static_best", "channel_model": "city"}, "graph": {"name": "grid"},
+                            "channel": {"los_model": "city"}})
+    assert scheme_of(cfg) == "static_best+city_map@grid"
+    cfg.scheme = "static_best"
+    assert scheme_of(cfg) == "static_best+city_map"
+    cfg.algo.channel_model = "textbook"
+    assert scheme_of(cfg) == "static_best"
+    cfg.algo.channel_model, cfg.channel.los_model = "city", "sigmoid"  # no city: the model is the channel
+    assert scheme_of(cfg) == "static_best"

@@ -149,8 +149,10 @@ def main(argv=None) -> int:
                 print(f"--append: {path} was made with eval {old['eval']}, not {eval_record}", file=sys.stderr)
                 return 2
             rows = old["rows"]
+        requested = settings
+        if rows:
             settings = list(dict.fromkeys(old["settings"] + settings))
-        for setting in list(dict.fromkeys(settings)):
+        for setting in requested:
             for seed in seeds:
                 done = {(r["planner"], r["channel_model"]) for r in rows if r["setting"] == setting and r["scenario_seed"] == seed}
                 rows += measure(setting, seed, ev, planners, frozenset(done))

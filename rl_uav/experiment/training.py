@@ -90,13 +90,12 @@ def finished_results(cfg: DictConfig, out: Path) -> dict | None:
 
 def scheme_of(cfg: DictConfig) -> str:
     """The named scheme (``+experiment=<scheme>``), else ``<algo>@<graph>``."""
+    # a planner given the true city (an upper reference), not the textbook model, says so
+    city_map = "+city_map" if cfg.algo.get("channel_model") == "city" and cfg.channel.get("los_model") == "city" else ""
     scheme = cfg.get("scheme")
     if scheme:
-        return str(scheme)
-    algo = str(cfg.algo.name)
-    if cfg.algo.get("channel_model") == "city" and cfg.channel.get("los_model") == "city":
-        algo += "+city_map"  # a planner given the true city (an upper reference), not the textbook model
-    return f"{algo}@{cfg.graph.name}"
+        return f"{scheme}{city_map}"
+    return f"{cfg.algo.name}{city_map}@{cfg.graph.name}"
 
 
 def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path, resume_state: dict | None = None, log=print) -> dict:
