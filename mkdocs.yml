@@ -42,6 +42,7 @@ nav:
       - Planners and yardsticks: concepts/planners.md
       - Comparing runs: concepts/reporting.md
       - Statistics: concepts/statistics.md
+      - Cities: concepts/cities.md
   - Reference:
       - Configuration: reference/configuration.md
       - Experiments and results: reference/experiments.md
@@ -54,3 +55,4 @@ nav:
       - One policy for any layout: findings/generalist.md
       - "The generalist: options dropped": findings/generalist_dropped_options.md
       - At scale: findings/scale.md
+      - Cities the planners do not know: findings/cities.md

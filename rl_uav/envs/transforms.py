@@ -37,7 +37,7 @@ class TeacherLabels(Transform):
         self.deployment: torch.Tensor | None = None  # [B, N]: each environment's teacher deployment
 
     def graph_env(self):
-        """The ``GraphEnv`` under this transform (its layouts' gain table and tier weights)."""
+        """The ``GraphEnv`` under this transform (its layouts' gain table of the statistical model, as a planner without a city map plans, and tier weights)."""
         return self.parent.base_env
 
     def _reset(self, tensordict: TensorDictBase | None, tensordict_reset: TensorDictBase) -> TensorDictBase:
@@ -46,12 +46,12 @@ class TeacherLabels(Transform):
         if self.deployment is None:
             self.deployment = torch.zeros(b, env.num_agents, dtype=torch.long)
             if not env.resample:  # the scenario's own layout: one deployment for all environments, all run
-                self.deployment[:] = self.teacher.deployments(env.table, torch.zeros(1, dtype=torch.long), env.weights)
+                self.deployment[:] = self.teacher.deployments(env.model_table, torch.zeros(1, dtype=torch.long), env.weights)
         if env.resample:  # snapshot b of the table is environment b's layout, drawn at this reset
             which = torch.ones(b, dtype=torch.bool)
             if tensordict is not None and "_reset" in tensordict.keys():
                 which = tensordict.get("_reset").reshape(b)
-            self.deployment[which] = self.teacher.deployments(env.table, which.nonzero().squeeze(-1), env.weights)
+            self.deployment[which] = self.teacher.deployments(env.model_table, which.nonzero().squeeze(-1), env.weights)
         return self.labelled(tensordict_reset)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
@@ -17,6 +18,7 @@ from omegaconf import DictConfig, OmegaConf
 from rl_uav.atomic import atomic_write
 from rl_uav.errors import ConfigError
 from rl_uav.learners.generalist import GeneralistConfig
+from rl_uav.physics.city import CityConfig
 
 CHECKPOINT = "checkpoints/last.pt"
 
@@ -58,6 +60,8 @@ def fingerprint(cfg: DictConfig) -> str:
 #: written without them: a checkpoint that lacks one is of a configuration that has this value
 #: (gnn_ac's: its options' defaults, listed by its config)
 ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32,
+                ("algo", "channel_model"): "textbook",
+                ("channel", "los_model"): "sigmoid", ("channel", "city"): asdict(CityConfig()),
                 **{("algo", name): getattr(GeneralistConfig, name) for name in GeneralistConfig.added_fields}}
 #: config fields removed, with the value whose runs today's code repeats: a checkpoint that holds
 #: one at that value is of this configuration
