@@ -172,7 +172,7 @@ def test_bad_users_csv_at_the_command_line_is_one_line(content, message, run, tm
 def test_hydra_composition_errors_are_one_line(run, tmp_path):
     r = run("rl_uav.evaluate", "channel=nosuch", cwd=tmp_path)
     assert r.returncode == 2
-    assert r.stderr.strip().splitlines() == ["error: channel=nosuch: channel has no option 'nosuch'; choose one of default"]
+    assert r.stderr.strip().splitlines() == ["error: channel=nosuch: channel has no option 'nosuch'; choose one of city, default"]
     r = run("rl_uav.evaluate", "channel.nosuch=1", cwd=tmp_path)
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
