@@ -144,7 +144,7 @@ def test_yardsticks_run_as_named_schemes_and_report_beside_the_learners(tmp_path
     rep = run("rl_uav.report", str(tmp_path / "y"), cwd=tmp_path)
     assert rep.returncode == 0, rep.stderr[-2000:]
     md = (tmp_path / "y" / "results.md").read_text()
-    for name in ("extra: static_best", "extra: static_best held from slot 0", "extra: tracker", "extra: oracle"):
+    for name in ("extra: static_best", "extra: static_best held from slot 0", "extra: tracker (clairvoyant)", "extra: oracle"):
         assert f"| {name} |" in md
     # the learner, with its own algo.state, is judged against the yardsticks of its scenario
     against = md.split("## Against the yardsticks")[1].split("\n## ")[0]

@@ -18,6 +18,15 @@ horizon).
   below ``static_best`` in mean-channel utility, and every re-plan is at least as good
   as keeping the old plan; ``hover`` starts from staying put (a weaker local search).
 
+``forecast``: what the plans believe about the users' future.
+- ``clairvoyant`` (default): the users' true future positions (the scenario's snapshots): an
+  upper reference, not a deployable system.
+- ``hold``: causal; users stay where they were seen in the current slot.
+- ``velocity``: causal; each user keeps the velocity of its last two seen slots (hold in
+  slot 0), clipped to the area.
+A causal tracker's ``init=static_best`` is the best deployment for the users as last seen
+(the cycle's static_best would read the future), so it never reads a slot beyond the current one.
+
 Decisions use the mean channel, so they do not depend on the fading draw.
 """
 
@@ -30,6 +39,10 @@ import torch
 from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
 from rl_uav.planners.static_best import StaticBest, StaticBestConfig
+from rl_uav.physics import CandidateGainTable
+from rl_uav.planners.utility import SlotUtility
+
+FORECASTS = ["clairvoyant", "hold", "velocity"]
 
 
 @dataclass
@@ -40,6 +53,7 @@ class TrackerConfig:
     max_rounds: int = 10  # coordinate-ascent rounds per plan
     init: str = "static_best"  # static_best: start the search from the flight to static_best | hover
     exhaustive_limit: int = 20_000_000  # init=static_best: its search (exhaustive up to C(M, N) = this)
+    forecast: str = "clairvoyant"  # the users' future: clairvoyant (true) | hold | velocity (causal)
 
     def validate(self, prefix: str = "algo") -> TrackerConfig:
         check_finite_fields(self, prefix)
@@ -48,6 +62,7 @@ class TrackerConfig:
         check_range(f"{prefix}.max_rounds", self.max_rounds, 1, 10_000)
         check_choice(f"{prefix}.init", self.init, ["static_best", "hover"])
         check_range(f"{prefix}.exhaustive_limit", self.exhaustive_limit, 1, 10**15)
+        check_choice(f"{prefix}.forecast", self.forecast, FORECASTS)
         return self
 
 
@@ -58,10 +73,41 @@ class Tracker(Planner):
         super().__init__(cfg, task, seed, utility)
         self.warm: dict[tuple, torch.Tensor] = {}  # (slot, joint position) -> the plan made for it one slot earlier
         self.static = None
-        if cfg.init == "static_best":
+        self.seen: dict[int, tuple] = {}  # causal: snapshot seen -> (its hold utility, the static init on it)
+        if cfg.init == "static_best" and cfg.forecast == "clairvoyant":
             self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit), task, seed, self.utility)
 
     def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
+        if self.cfg.forecast == "clairvoyant":
+            return self.plan(waypoint, slot)
+        # causal: this decision plans on a utility built from the slots seen so far only
+        truth, static = self.utility, self.static
+        self.utility, self.static = self.forecast_utility(slot)
+        try:
+            return self.plan(waypoint, slot)
+        finally:
+            self.utility, self.static = truth, static
+
+    def forecast_utility(self, slot: int) -> tuple:
+        """(the utility of the forecast users for slots slot + 1.., the static init on the users seen now)."""
+        truth, sc = self.utility, self.task.scenario
+        now = int(sc.snapshot_index(slot))
+        if now not in self.seen:
+            hold = ForecastUtility(truth, sc.users[now].unsqueeze(0), slot)
+            init = None
+            if self.cfg.init == "static_best":
+                init = StaticBest(StaticBestConfig(exhaustive_limit=self.cfg.exhaustive_limit), self.task, 0, hold)
+            self.seen[now] = (hold, init)
+        hold, init = self.seen[now]
+        if self.cfg.forecast == "hold" or slot == 0:
+            return ForecastUtility.moved(hold, slot), init
+        h = max(1, min(self.cfg.horizon, self.info.horizon - slot))
+        here, before = sc.users[now], sc.users[int(sc.snapshot_index(slot - 1))]
+        steps = torch.arange(1, h + 1, dtype=here.dtype).view(h, 1, 1)
+        ahead = (here + steps * (here - before)).clamp(0.0, sc.cfg.area_m)  # [H, K, 2]
+        return ForecastUtility(truth, ahead, slot), init
+
+    def plan(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
         h = min(self.cfg.horizon, self.info.horizon - slot)
         if h < 1:  # past the horizon (a rollout longer than T): hover
             return waypoint
@@ -186,4 +232,30 @@ class Tracker(Planner):
         return nb.gather(1, pick.unsqueeze(1)), best
 
     def summary(self) -> dict:
-        return {"horizon": self.cfg.horizon, "init": self.cfg.init, "plans_cached": len(self.warm)}
+        return {"horizon": self.cfg.horizon, "init": self.cfg.init, "forecast": self.cfg.forecast, "plans_cached": len(self.warm)}
+
+
+class ForecastUtility(SlotUtility):
+    """U(D, t) against forecast users ``[F, K, 2]`` made at slot ``made_at``: slot
+    made_at + 1 + i uses forecast i (the last one beyond F), so a causal planner's
+    utility holds only what it has seen. Shares the truth's channel, weights and waypoints."""
+
+    def __init__(self, truth: SlotUtility, users: torch.Tensor, made_at: int):
+        self.scenario, self.channel, self.weights = truth.scenario, truth.channel, truth.weights
+        self.table = CandidateGainTable(truth.table.candidates, users, truth.scenario.cfg.altitude_m, truth.channel)
+        self.horizon, self.num_uavs = truth.horizon, truth.num_uavs
+        self.made_at = made_at
+        self.searches: dict = {}
+
+    @classmethod
+    def moved(cls, forecast: ForecastUtility, made_at: int) -> ForecastUtility:
+        """The same forecast users and table (and its searches), read from slot ``made_at``."""
+        out = object.__new__(cls)
+        out.__dict__.update(forecast.__dict__, made_at=made_at)
+        return out
+
+    def snapshot(self, slot):
+        last = self.table.num_snapshots - 1
+        if isinstance(slot, int):
+            return min(max(slot - self.made_at - 1, 0), last)
+        return (torch.as_tensor(slot) - self.made_at - 1).clamp(0, last)

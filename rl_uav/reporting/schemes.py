@@ -25,7 +25,13 @@ SCHEMES = {
     # yardsticks that need no learning (rl_uav.planners), on the RA-QAGC graph by default
     "static_best": ("extra: static_best", "static_best", "ra_qagc"),
     "static_best_hold": ("extra: static_best held from slot 0", "static_best", "ra_qagc"),
-    "tracker": ("extra: tracker", "tracker", "ra_qagc"),
+    # it reads the users' future positions: an upper reference, not a deployable system
+    "tracker": ("extra: tracker (clairvoyant)", "tracker", "ra_qagc"),
+    # causal trackers: they forecast from the slots seen so far only (deployable)
+    "tracker_hold": ("extra: tracker (causal, hold)", "tracker", "ra_qagc"),
+    "tracker_velocity": ("extra: tracker (causal, velocity)", "tracker", "ra_qagc"),
+    # the benchmark's zero: uniformly random legal moves (not the paper's random positions)
+    "random_moves": ("extra: random legal moves", "random_moves", "ra_qagc"),
     "oracle": ("extra: oracle", "oracle", "ra_qagc"),
 }
 ORDER = list(SCHEMES)
