@@ -1,0 +1,163 @@
+"""``python -m rl_uav.benchmark +experiment=NAME suite=v1 budget=full|smoke``: one scheme, one score.
+
+Runs every task x reported scenario seed x learning seed of the scheme (``+algo=NAME``: a
+learner with no experiment config, on the task's reference graph) through
+``python -m rl_uav.train -m`` (any Hydra launcher: ``launcher=[hydra/launcher=local]``), and
+the normalisers (random legal moves, static_best) on the same seeds, each job once: runs
+already in the store, a committed leaderboard or ``imports`` with the same task hash are
+reused. Then writes the scorecard (``scorecard.md``/``.json``, ``profile.png``, ``tb/``)
+and prints one JSON line.
+
+    python -m rl_uav.benchmark +experiment=ra_qagc suite=v1 budget=smoke
+    python -m rl_uav.benchmark +algo=my_learner suite=v1 budget=full launcher=[hydra/launcher=local]
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from rl_uav.benchmark import jobs, records, scorecard
+from rl_uav.benchmark.imports import import_runs
+from rl_uav.benchmark.score import scheme_id as scheme_row
+from rl_uav.benchmark.suite import NORMALISERS, YARDSTICKS, Suite, compose_train, parse_suite, task_hash
+from rl_uav.errors import ConfigError, check_choice
+from rl_uav.experiment.cli import hydra_app
+
+#: what the command line's scheme arguments become (the benchmark composes no scheme itself:
+#: each task's jobs compose it with the task's overrides)
+ALIASES = {"+experiment": "scheme", "experiment": "scheme", "+algo": "learner", "algo": "learner"}
+
+
+def rewrite_argv(argv: list[str]) -> list[str]:
+    out = []
+    for a in argv:
+        key, eq, value = a.partition("=")
+        out.append(f"{ALIASES[key]}={value}" if eq and key in ALIASES else a)
+    return out
+
+
+def chosen_scheme(cfg: DictConfig) -> jobs.Scheme:
+    if (cfg.scheme is None) == (cfg.learner is None):
+        raise ConfigError("scheme", "must be given once: +experiment=NAME (conf/experiment/) or +algo=NAME")
+    return jobs.Scheme(str(cfg.scheme), "experiment") if cfg.scheme is not None else jobs.Scheme(str(cfg.learner), "algo")
+
+
+def scheme_id(task, scheme: jobs.Scheme, overrides: list[str]) -> str:
+    """The row name its records will carry (``named_scheme`` of its results, a yardstick by its name)."""
+    from rl_uav.reporting.schemes import named_scheme
+
+    if scheme.kind == "experiment" and scheme.name in YARDSTICKS:
+        return scheme.name
+    cfg = compose_train(overrides)
+    return named_scheme({"scheme": cfg.get("scheme"), "algo": str(cfg.algo.name), "graph": str(cfg.graph.name), "eval_policy": str(cfg.eval.policy)})
+
+
+def plan(suite: Suite, scheme: jobs.Scheme, references: bool) -> list[dict]:
+    """Every (task, scheme) group to run: its overrides, row name and seed pairs (all checked before anything runs)."""
+    groups = []
+    for task in suite.tasks:
+        h = task_hash(task)
+        names = list(dict.fromkeys([*NORMALISERS, *(YARDSTICKS if references else ()), scheme.name if scheme.kind == "experiment" else None]))
+        members = [jobs.Scheme(n, "experiment") for n in names if n is not None]
+        if scheme.kind == "algo":
+            members.append(scheme)
+        for s in members:
+            overrides = jobs.job_overrides(task, s)
+            groups.append({"task": task, "hash": h, "scheme": s, "overrides": overrides, "id": scheme_id(task, s, overrides),
+                           "pairs": [(a, b) for a in task.scenario_seeds for b in task.learning_seeds]})
+    return groups
+
+
+def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str], progress: bool) -> None:
+    from tqdm import tqdm
+
+    todo = []
+    for g in groups:
+        missing = [p for p in g["pairs"] if (g["hash"], g["id"], *p) not in known]
+        if missing:
+            todo.append((g, missing))
+    total = sum(len(m) for _, m in todo)
+    bar = tqdm(total=total, desc="benchmark jobs", unit="job", disable=not progress or total == 0, file=sys.stderr)
+    for g, missing in todo:
+        base = bar.n
+        sweep_dir = store / g["hash"] / g["scheme"].label
+
+        def poll(g=g, missing=missing, base=base, sweep_dir=sweep_dir):
+            done = sum((jobs.run_dir(store, g["hash"], g["scheme"], s, l) / "results.json").is_file() for s, l in missing)
+            bar.update(base + done - bar.n)
+
+        bar.set_postfix_str(f"{g['task'].name}: {g['scheme'].label}")
+        for ss, ls in jobs.sweeps(missing):
+            jobs.launch(g["overrides"], sweep_dir, ss, ls, launcher, on_poll=poll)
+    bar.close()
+
+
+def collect(groups: list[dict], store: Path, version: str) -> list[dict]:
+    out = []
+    for g in groups:
+        for s, l in g["pairs"]:
+            run = jobs.run_dir(store, g["hash"], g["scheme"], s, l)
+            got = records.read_run(run)
+            if got is not None:
+                from rl_uav.benchmark.suite import allowed_graph
+
+                out.append(records.record(run, got[0], version, g["task"].name, g["hash"], allowed_graph(g["task"], got[1])))
+    return out
+
+
+def leaderboard_records(root: Path) -> list[dict]:
+    """Every committed leaderboard's runs (any suite version: a task whose hash is unchanged reuses them)."""
+    return records.merge(*[records.read_jsonl_gz(p) for p in sorted(root.glob("*/runs.jsonl.gz"))]) if root.is_dir() else []
+
+
+@hydra_app("benchmark")
+def main(cfg: DictConfig) -> None:
+    check_choice("budget", cfg.budget, ["full", "smoke"])
+    smoke = cfg.budget == "smoke"
+    scheme = chosen_scheme(cfg)
+    suite = parse_suite(OmegaConf.to_container(cfg.suite, resolve=True), smoke)
+    store, board = Path(cfg.store), Path(cfg.leaderboard)
+    groups = plan(suite, scheme, bool(cfg.references))
+    tasks = [{"name": t.name, "hash": task_hash(t), "reference_graph": t.reference_graph, "runs_expected": t.runs_expected} for t in suite.tasks]
+    imported = import_runs([Path(p) for p in cfg.imports], suite) if cfg.imports else []
+    known_records = records.merge(leaderboard_records(board), imported)
+    ref = {t["hash"]: t["reference_graph"] for t in tasks}
+    known = {(r["task_hash"], scheme_row(r, ref), r["scenario_seed"], r["seed"]) for r in known_records}
+    try:
+        run_groups(groups, known, store, list(cfg.launcher), bool(cfg.progress))
+    except jobs.JobFailed as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)
+    mine = collect(groups, store, suite.version)
+    pooled = records.merge(known_records, mine)
+    focus = next(g["id"] for g in groups if g["scheme"] == scheme)
+    card = scorecard.build(pooled, tasks, suite.version, smoke=smoke, focus=focus)
+    if focus not in card["rows"]:
+        raise ConfigError("scheme", f"{scheme.label} has no scored run (no normaliser runs for its seeds?)")
+    out = Path(cfg.out) if cfg.out else store / "scorecards" / f"{suite.version}-{cfg.budget}" / scheme.label
+    path = scorecard.write(card, out, focus)
+    if cfg.publish and not smoke:
+        from rl_uav.benchmark import leaderboard
+
+        hashes = {t["hash"] for t in tasks}
+        leaderboard.publish(board / suite.version, [r for r in pooled if r["task_hash"] in hashes], suite.version)
+    row = card["rows"][focus]
+    agg = row["aggregate"]
+
+    def num(x):
+        return None if x is None or (isinstance(x, float) and math.isnan(x)) else round(x, 4)
+
+    print(json.dumps({"scheme": focus, "suite": suite.version, "budget": cfg.budget, "comparable": not smoke,
+                      "aggregate_iqm": num(agg["iqm"]), "low": num(agg["low"]), "high": num(agg["high"]), "runs": agg["n"],
+                      "provisional": row["provisional"], "tasks": {t: num(c["iqm"]) for t, c in row["tasks"].items()},
+                      "scorecard": str(path)}))
+
+
+if __name__ == "__main__":
+    sys.argv = rewrite_argv(sys.argv)
+    main()

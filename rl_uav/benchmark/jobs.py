@@ -1,0 +1,96 @@
+"""The jobs of one scheme on one task, and running them through ``python -m rl_uav.train -m``.
+
+Every job's run dir is ``<store>/<task hash>/<scheme>/s<scenario seed>_l<learning seed>``:
+keyed by the task's hash, so a new suite version whose task is unchanged finds its
+finished jobs there (``train.resume=auto`` skips them), and a changed task starts afresh.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from rl_uav.benchmark.suite import YARDSTICKS, Task, allowed_graph, compose_train, episodes_for
+from rl_uav.errors import ConfigError
+
+SUBDIR = "s${scenario.seed}_l${seed}"
+
+
+class JobFailed(RuntimeError):
+    """A training job exited non-zero (its log says why)."""
+
+
+@dataclass(frozen=True)
+class Scheme:
+    """``+experiment=<name>`` (a named scheme) or ``+algo=<name>`` (a learner on the task's reference graph)."""
+
+    name: str
+    kind: str  # experiment | algo
+
+    @property
+    def label(self) -> str:
+        return self.name if self.kind == "experiment" else f"algo_{self.name}"
+
+    def overrides(self, task: Task) -> list[str]:
+        if self.kind == "algo":  # no experiment config: the task fixes the graph
+            return [f"+algo={self.name}", f"graph={task.reference_graph}"]
+        out = [f"+experiment={self.name}"]
+        if self.name in YARDSTICKS:  # yardsticks run on the reference graph, at the task's settings
+            out.append(f"graph={task.reference_graph}")
+        return out
+
+
+def job_overrides(task: Task, scheme: Scheme) -> list[str]:
+    """Everything but the seeds and the bookkeeping, checked against the task's rules."""
+    base = task.train_overrides() + scheme.overrides(task) + [f"train.episodes={episodes_for(task)}"]
+    cfg = compose_train(base)
+    if allowed_graph(task, cfg) is None:
+        raise ConfigError("graph", f"of {scheme.label} is not one task {task.name} allows ({', '.join(task.graphs)})", cfg.graph.name)
+    algo = str(cfg.algo.name)
+    settings = task.yardsticks.get(algo, {})
+    return base + [f"algo.{k}={v}" for k, v in settings.items()]
+
+
+def run_dir(store: Path, task_hash: str, scheme: Scheme, scenario_seed: int, seed: int) -> Path:
+    return store / task_hash / scheme.label / f"s{scenario_seed}_l{seed}"
+
+
+def sweeps(pairs: list[tuple[int, int]]) -> list[tuple[list[int], list[int]]]:
+    """The missing (scenario seed, seed) pairs as few cartesian sweeps: one when they form a
+    product, else one per scenario seed."""
+    ss, ls = sorted({s for s, _ in pairs}), sorted({l for _, l in pairs})
+    if len(pairs) == len(ss) * len(ls):
+        return [(ss, ls)] if pairs else []
+    return [([s], sorted(l for s2, l in pairs if s2 == s)) for s in ss]
+
+
+def launch(overrides: list[str], sweep_dir: Path, scenario_seeds: list[int], seeds: list[int], launcher: list[str],
+           on_poll=None) -> None:
+    """One ``python -m rl_uav.train -m`` over the seeds; ``on_poll()`` is called every second
+    while it runs (the progress bar counts finished jobs). Its output goes to a log beside the runs."""
+    sweep_dir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "rl_uav.train", "-m", *overrides,
+           f"scenario.seed={','.join(map(str, scenario_seeds))}", f"seed={','.join(map(str, seeds))}",
+           "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={sweep_dir}", f"hydra.sweep.subdir={SUBDIR}", *launcher]
+    env = dict(os.environ)
+    env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: the launcher fans jobs out over the cores
+    env.setdefault("MKL_NUM_THREADS", "1")
+    log = sweep_dir / "benchmark.log"
+    with open(log, "a") as out:
+        out.write("$ " + " ".join(cmd) + "\n")
+        out.flush()
+        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
+        while proc.poll() is None:
+            time.sleep(1.0)
+            if on_poll:
+                on_poll()
+    if on_poll:
+        on_poll()
+    if proc.returncode != 0:
+        tail = [line for line in log.read_text().splitlines() if line.startswith("error:")]
+        why = f": {tail[-1]}" if tail else ""
+        raise JobFailed(f"training jobs in {sweep_dir} exited {proc.returncode}{why} (log: {log})")

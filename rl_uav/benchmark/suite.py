@@ -1,0 +1,197 @@
+"""A benchmark suite (``conf/suite/<version>.yaml``): its tasks, their hashes and their jobs.
+
+A task fixes everything a score depends on but the scheme: the overrides of
+``conf/train.yaml`` (scenario, channel, slots), the graphs a scheme may use, the
+reference graph of the normalisers, the seeds, the training budget in env steps and the
+yardsticks' settings. Its *hash* covers all of that but the seeds, on the resolved
+configuration (so ``scenario=paper`` and the same values typed out hash alike), and a
+trace's users by the file's content, not its path.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+from omegaconf import DictConfig, OmegaConf
+
+from rl_uav.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+#: the conf/ folder the suites live in (installed: the package's rl_uav/conf)
+CONF = Path(__file__).resolve().parents[1] / "conf" if (Path(__file__).resolve().parents[1] / "conf").is_dir() else ROOT / "conf"
+#: the score's zero and unit, run on every task's reference graph for every reported seed pair
+NORMALISERS = ("random_moves", "static_best")
+#: yardsticks (planners): scored on the task's reference graph, with the task's settings
+YARDSTICKS = ("random_moves", "static_best", "static_best_hold", "oracle", "tracker", "tracker_hold", "tracker_velocity")
+#: what a task holds (besides the two keys every reader of the suite file relies on)
+TASK_KEYS = {"overrides", "reference_graph", "graphs", "scenario_seeds", "learning_seeds", "tuning_scenario_seeds",
+             "budget_env_steps", "yardsticks", "smoke"}
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    overrides: tuple[str, ...]
+    reference_graph: str
+    graphs: tuple[str, ...]
+    scenario_seeds: tuple[int, ...]
+    learning_seeds: tuple[int, ...]
+    tuning_scenario_seeds: tuple[int, ...]
+    budget_env_steps: int
+    yardsticks: dict = field(hash=False)
+    smoke: bool = False
+
+    @property
+    def runs_expected(self) -> int:
+        return len(self.scenario_seeds) * len(self.learning_seeds)
+
+    def train_overrides(self) -> list[str]:
+        """The task's overrides, a relative CSV path made absolute (it is resolved against
+        the working directory, else the repository)."""
+        out = []
+        for o in self.overrides:
+            key, _, value = o.partition("=")
+            if key.endswith("users_csv") and value and not Path(value).is_absolute():
+                path = Path(value) if Path(value).is_file() else ROOT / value
+                o = f"{key}={path.resolve()}"
+            out.append(o)
+        return out
+
+
+@dataclass(frozen=True)
+class Suite:
+    version: str
+    tasks: tuple[Task, ...]
+
+    def task(self, name: str) -> Task:
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        raise ConfigError("task", f"must be one of {', '.join(t.name for t in self.tasks)}", name)
+
+
+def _ints(name: str, value, at_least: int = 0) -> tuple[int, ...]:
+    if not isinstance(value, list) or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in value):
+        raise ConfigError(name, "must be a list of whole numbers >= 0", value)
+    if len(value) < at_least:
+        raise ConfigError(name, f"must hold at least {at_least} seed(s)", value)
+    return tuple(value)
+
+
+def parse_suite(raw: dict, smoke: bool = False) -> Suite:
+    """The suite from its YAML (as a plain dict); ``smoke``: one seed pair, the smoke budget and settings."""
+    version = raw.get("version")
+    if not isinstance(version, str) or not version:
+        raise ConfigError("suite.version", "must be a name, e.g. v1", version)
+    tasks_raw = raw.get("tasks")
+    if not isinstance(tasks_raw, dict) or not tasks_raw:
+        raise ConfigError("suite.tasks", "must map task names to their settings", tasks_raw)
+    tasks = []
+    for name, t in tasks_raw.items():
+        p = f"suite.tasks.{name}"
+        unknown = set(t) - TASK_KEYS
+        if unknown:
+            raise ConfigError(f"{p}.{sorted(unknown)[0]}", f"is not a task setting; allowed: {', '.join(sorted(TASK_KEYS))}")
+        if not isinstance(t.get("overrides"), list) or not all(isinstance(o, str) for o in t["overrides"]):
+            raise ConfigError(f"{p}.overrides", "must be a list of Hydra override strings", t.get("overrides"))
+        budget = t.get("budget_env_steps")
+        if not isinstance(budget, int) or isinstance(budget, bool) or budget < 1:
+            raise ConfigError(f"{p}.budget_env_steps", "must be a whole number of env steps >= 1", budget)
+        graphs = tuple(t.get("graphs") or ())
+        if t.get("reference_graph") not in graphs:
+            raise ConfigError(f"{p}.reference_graph", f"must be one of the task's graphs ({', '.join(graphs)})", t.get("reference_graph"))
+        yardsticks = dict(t.get("yardsticks") or {})
+        overrides = list(t["overrides"])
+        scenario_seeds = _ints(f"{p}.scenario_seeds", t.get("scenario_seeds"), 1)
+        learning_seeds = _ints(f"{p}.learning_seeds", t.get("learning_seeds"), 1)
+        if smoke:
+            s = t.get("smoke") or {}
+            budget = int(s.get("budget_env_steps", budget))
+            overrides += list(s.get("overrides") or [])
+            yardsticks = {k: {**yardsticks.get(k, {}), **v} for k, v in {**yardsticks, **(s.get("yardsticks") or {})}.items()}
+            scenario_seeds, learning_seeds = scenario_seeds[:1], learning_seeds[:1]
+        tasks.append(Task(name, tuple(overrides), t["reference_graph"], graphs, scenario_seeds, learning_seeds,
+                          _ints(f"{p}.tuning_scenario_seeds", t.get("tuning_scenario_seeds", [])),
+                          budget, yardsticks, smoke))
+    return Suite(version, tuple(tasks))
+
+
+def load_suite(name: str, smoke: bool = False) -> Suite:
+    path = CONF / "suite" / f"{name}.yaml"
+    if not path.is_file():
+        have = sorted(p.stem for p in (CONF / "suite").glob("*.yaml"))
+        raise ConfigError("suite", f"must be one of {', '.join(have)}", name)
+    return parse_suite(OmegaConf.to_container(OmegaConf.load(path), resolve=True), smoke)
+
+
+def compose_train(overrides: list[str]) -> DictConfig:
+    """``conf/train.yaml`` composed with ``overrides``, as ``python -m rl_uav.train`` would."""
+    return _compose(tuple(overrides))
+
+
+@lru_cache(maxsize=512)
+def _compose(overrides: tuple[str, ...]) -> DictConfig:
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+
+    from rl_uav.experiment.configs import register
+
+    register()
+    try:
+        if GlobalHydra.instance().is_initialized():
+            return compose("train", overrides=list(overrides))
+        with initialize_config_module("rl_uav.conf", version_base="1.3"):
+            return compose("train", overrides=list(overrides))
+    except HydraException as e:
+        raise ConfigError("overrides", f"do not compose ({str(e).strip().splitlines()[0]})", " ".join(overrides)) from None
+
+
+def file_sha256(path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def env_key(cfg: DictConfig) -> dict:
+    """What a task fixes of a run's resolved config, seeds excluded: scenario, channel,
+    evaluation protocol and the training budget in env steps."""
+    c = OmegaConf.to_container(cfg, resolve=True)
+    scenario = {k: v for k, v in c["scenario"].items() if k != "seed"}
+    if scenario.get("users_csv"):
+        scenario["users_csv"] = file_sha256(scenario["users_csv"]) if Path(scenario["users_csv"]).is_file() else scenario["users_csv"]
+    return {"scenario": scenario, "channel": c["channel"], "eval": c["eval"],
+            "env_steps": int(c["train"]["episodes"]) * int(c["scenario"]["horizon"])}
+
+
+def graph_key(cfg: DictConfig) -> dict:
+    return OmegaConf.to_container(cfg.graph, resolve=True)
+
+
+def episodes_for(task: Task) -> int:
+    """The budget in episodes: env steps / slots per episode (rounded up)."""
+    horizon = int(compose_train(task.train_overrides()).scenario.horizon)
+    return -(-task.budget_env_steps // horizon)
+
+
+def task_config(task: Task) -> DictConfig:
+    return compose_train(task.train_overrides() + [f"train.episodes={episodes_for(task)}"])
+
+
+def task_hash(task: Task) -> str:
+    """12 hex digits of the sha256 of the task's settings, seeds excluded."""
+    allowed = {g: graph_key(compose_train(task.train_overrides() + [f"graph={g}"])) for g in task.graphs}
+    body = {"env": env_key(task_config(task)), "graphs": allowed, "reference_graph": task.reference_graph,
+            "yardsticks": task.yardsticks, "smoke": task.smoke}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def allowed_graph(task: Task, cfg: DictConfig) -> str | None:
+    """The task's graph name that ``cfg``'s graph is, or None when it is none of them."""
+    mine = graph_key(cfg)
+    for g in task.graphs:
+        if graph_key(compose_train(task.train_overrides() + [f"graph={g}"])) == mine:
+            return g
+    return None
