@@ -8,6 +8,7 @@ defaults:
 budget: full          # full: the suite's seeds and budgets | smoke: one seed pair, a small budget ("smoke: not comparable")
 scheme: null          # set by +experiment=NAME
 learner: null         # set by +algo=NAME
+tasks: []            # only these tasks (default: every task of the suite); the aggregate is then over them
 references: false     # true: also run every reference line (oracle, trackers, static_best_hold) on every task
 store: benchmark_runs # run dirs: <store>/<task hash>/<scheme>/s<scenario seed>_l<seed>
 out: null             # the scorecard's folder; null: <store>/scorecards/<suite>-<budget>/<scheme>

@@ -73,27 +73,45 @@ def plan(suite: Suite, scheme: jobs.Scheme, references: bool) -> list[dict]:
     return groups
 
 
-def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str], progress: bool) -> None:
-    from tqdm import tqdm
-
-    todo = []
+def batches(groups: list[dict], known: set) -> list[tuple[list[dict], list]]:
+    """The groups' missing jobs as launches: the named schemes of one task that share every
+    override but their ``+experiment`` choice, and miss the same seed pairs, go in one sweep."""
+    by: dict = {}
     for g in groups:
         missing = [p for p in g["pairs"] if (g["hash"], g["id"], *p) not in known]
         if missing:
-            todo.append((g, missing))
-    total = sum(len(m) for _, m in todo)
-    bar = tqdm(total=total, desc="benchmark jobs", unit="job", disable=not progress or total == 0, file=sys.stderr)
-    for g, missing in todo:
-        base = bar.n
-        sweep_dir = store / g["hash"] / g["scheme"].label
+            rest = tuple(o for o in g["overrides"] if not o.startswith("+experiment="))
+            by.setdefault((g["hash"], g["scheme"].kind, rest, tuple(missing)), []).append(g)
+    out = []
+    for (_, kind, _, missing), members in by.items():
+        if kind == "experiment" and len(members) > 1:
+            out.append((members, list(missing)))
+        else:
+            out += [([g], list(missing)) for g in members]
+    return out
 
-        def poll(g=g, missing=missing, base=base, sweep_dir=sweep_dir):
-            done = sum((jobs.run_dir(store, g["hash"], g["scheme"], s, l) / "results.json").is_file() for s, l in missing)
+
+def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str], progress: bool) -> None:
+    from tqdm import tqdm
+
+    todo = batches(groups, known)
+    total = sum(len(members) * len(missing) for members, missing in todo)
+    bar = tqdm(total=total, desc="benchmark jobs", unit="job", disable=not progress or total == 0, file=sys.stderr)
+    for members, missing in todo:
+        base = bar.n
+
+        def poll(members=members, missing=missing, base=base):
+            done = sum((jobs.run_dir(store, g["hash"], g["scheme"], s, l) / "results.json").is_file() for g in members for s, l in missing)
             bar.update(base + done - bar.n)
 
-        bar.set_postfix_str(f"{g['task'].name}: {g['scheme'].label}")
+        task_dir = store / members[0]["hash"]
+        bar.set_postfix_str(f"{members[0]['task'].name}: {', '.join(g['scheme'].label for g in members)}")
+        if len(members) > 1:
+            overrides, subdir = jobs.merged([g["overrides"] for g in members]), jobs.SCHEME_SUBDIR
+        else:
+            overrides, subdir = members[0]["overrides"], f"{members[0]['scheme'].label}/{jobs.SUBDIR}"
         for ss, ls in jobs.sweeps(missing):
-            jobs.launch(g["overrides"], sweep_dir, ss, ls, launcher, on_poll=poll)
+            jobs.launch(overrides, task_dir, subdir, ss, ls, launcher, on_poll=poll)
     bar.close()
 
 
@@ -121,6 +139,8 @@ def main(cfg: DictConfig) -> None:
     smoke = cfg.budget == "smoke"
     scheme = chosen_scheme(cfg)
     suite = parse_suite(OmegaConf.to_container(cfg.suite, resolve=True), smoke)
+    if cfg.tasks:
+        suite = Suite(suite.version, tuple(suite.task(str(t)) for t in cfg.tasks))
     store, board = Path(cfg.store), Path(cfg.leaderboard)
     groups = plan(suite, scheme, bool(cfg.references))
     tasks = [{"name": t.name, "hash": task_hash(t), "reference_graph": t.reference_graph, "runs_expected": t.runs_expected} for t in suite.tasks]

@@ -18,6 +18,8 @@ from rl_uav.benchmark.suite import YARDSTICKS, Task, allowed_graph, compose_trai
 from rl_uav.errors import ConfigError
 
 SUBDIR = "s${scenario.seed}_l${seed}"
+#: the sub dir of a sweep over several named schemes: each job's own scheme (conf/experiment sets it)
+SCHEME_SUBDIR = "${scheme}/" + SUBDIR
 
 
 class JobFailed(RuntimeError):
@@ -68,14 +70,25 @@ def sweeps(pairs: list[tuple[int, int]]) -> list[tuple[list[int], list[int]]]:
     return [([s], sorted(l for s2, l in pairs if s2 == s)) for s in ss]
 
 
-def launch(overrides: list[str], sweep_dir: Path, scenario_seeds: list[int], seeds: list[int], launcher: list[str],
+def merged(overrides: list[list[str]]) -> list[str] | None:
+    """Several named schemes' overrides as one sweep (``+experiment=a,b``) when they differ in
+    the ``+experiment`` choice only, else None."""
+    rest = [[o for o in ov if not o.startswith("+experiment=")] for ov in overrides]
+    names = [next((o.split("=", 1)[1] for o in ov if o.startswith("+experiment=")), None) for ov in overrides]
+    if None in names or any(r != rest[0] for r in rest):
+        return None
+    return [f"+experiment={','.join(names)}", *rest[0]]
+
+
+def launch(overrides: list[str], sweep_dir: Path, subdir: str, scenario_seeds: list[int], seeds: list[int], launcher: list[str],
            on_poll=None) -> None:
-    """One ``python -m rl_uav.train -m`` over the seeds; ``on_poll()`` is called every second
-    while it runs (the progress bar counts finished jobs). Its output goes to a log beside the runs."""
+    """One ``python -m rl_uav.train -m`` over the seeds, its jobs in ``sweep_dir/subdir``;
+    ``on_poll()`` is called every second while it runs (the progress bar counts finished
+    jobs). Its output goes to a log in ``sweep_dir``."""
     sweep_dir.mkdir(parents=True, exist_ok=True)
     cmd = [sys.executable, "-m", "rl_uav.train", "-m", *overrides,
            f"scenario.seed={','.join(map(str, scenario_seeds))}", f"seed={','.join(map(str, seeds))}",
-           "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={sweep_dir}", f"hydra.sweep.subdir={SUBDIR}", *launcher]
+           "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={sweep_dir}", f"hydra.sweep.subdir={subdir}", *launcher]
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: the launcher fans jobs out over the cores
     env.setdefault("MKL_NUM_THREADS", "1")

@@ -74,7 +74,7 @@ def aggregate_iqm(per_task: dict, reps: int = stats.REPS, seed: int = stats.SEED
     columns = [np.concatenate([np.asarray(v, float) for v in per_task[t].values()]) for t in sorted(per_task)]
     pooled = np.concatenate(columns)
     point = float(stats.iqm(pooled))
-    if len(pooled) < 2:
+    if max(len(c) for c in columns) < 2:  # one run per task: nothing to resample
         return {"iqm": point, "low": float("nan"), "high": float("nan"), "n": int(len(pooled)), "tasks": len(columns)}
     rng = np.random.default_rng(seed)
     boot = np.concatenate([c[rng.integers(0, len(c), size=(reps, len(c)))] for c in columns], axis=1)  # [R, n]

@@ -1,0 +1,162 @@
+"""The benchmark: suites and task hashes, the normalised score, the scorecard's statistics
+(against rliable), pooling, the CLI end to end on the tiny suite, and the committed leaderboard."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from rl_uav.benchmark import records, score, scorecard
+from rl_uav.benchmark.leaderboard import DEFAULT, differences
+from rl_uav.benchmark.leaderboard import main as leaderboard_main
+from rl_uav.benchmark.suite import load_suite, task_hash
+from tests.conftest import ROOT, cli_env
+
+
+def matrix_records(scores_by_scheme: dict, task_hashes: dict, seeds_per_scenario: int = 3) -> list[dict]:
+    """Records whose normalised scores are the given ``[runs, tasks]`` matrices: random_moves
+    at U = 10 and static_best at U = 20 on every seed pair, each scheme's U = 10 + 10 s."""
+    out = []
+    tasks = list(task_hashes)
+    runs = next(iter(scores_by_scheme.values())).shape[0]
+    for j, task in enumerate(tasks):
+        for i in range(runs):
+            s, l = divmod(i, seeds_per_scenario)
+            base = {"task": task, "task_hash": task_hashes[task], "graph": "ref", "scenario_seed": s, "seed": l, "wall_seconds": 1.0}
+            out.append({**base, "scheme": "random_moves", "utility": 10.0})
+            out.append({**base, "scheme": "static_best", "utility": 20.0})
+            for scheme, m in scores_by_scheme.items():
+                out.append({**base, "scheme": scheme, "utility": 10.0 + 10.0 * float(m[i, j])})
+    return out
+
+
+def card_of(recs: list[dict], task_hashes: dict, runs: int, focus=None) -> dict:
+    tasks = [{"name": t, "hash": h, "reference_graph": "ref", "runs_expected": runs} for t, h in task_hashes.items()]
+    return scorecard.build(recs, tasks, "test", focus=focus)
+
+
+def test_random_moves_scores_zero_and_static_best_one_by_construction():
+    hashes = {"a": "h1", "b": "h2"}
+    card = card_of(matrix_records({"x": np.full((6, 2), 0.5)}, hashes), hashes, 6)
+    for t in hashes:
+        assert card["rows"]["random_moves"]["tasks"][t]["iqm"] == 0.0
+        assert card["rows"]["static_best"]["tasks"][t]["iqm"] == 1.0
+    assert score.normalised(15.0, 10.0, 20.0) == 0.5
+    assert np.isnan(score.normalised(15.0, 20.0, 20.0))  # no span: no score, never a division by zero
+
+
+def test_iqm_and_probability_of_improvement_equal_rliables_on_the_same_score_matrix():
+    from rliable import metrics
+
+    rng = np.random.default_rng(4)
+    x, y = rng.normal(0.8, 0.3, size=(15, 3)), rng.normal(0.6, 0.3, size=(15, 3))
+    hashes = {"a": "h1", "b": "h2", "c": "h3"}
+    card = card_of(matrix_records({"x": x, "y": y}, hashes, 3), hashes, 15, focus="x")
+    # the records store U = 10 + 10 s, so the scores come back through the normalisers with rounding only
+    assert card["rows"]["x"]["aggregate"]["iqm"] == pytest.approx(metrics.aggregate_iqm(x), abs=1e-9)
+    assert card["rows"]["y"]["aggregate"]["iqm"] == pytest.approx(metrics.aggregate_iqm(y), abs=1e-9)
+    for j, t in enumerate(hashes):
+        assert card["rows"]["x"]["tasks"][t]["iqm"] == pytest.approx(metrics.aggregate_iqm(x[:, j : j + 1]), abs=1e-9)
+    assert card["improvement"]["y"]["poi"] == pytest.approx(metrics.probability_of_improvement(x, y), abs=1e-9)
+    low, high = card["rows"]["x"]["aggregate"]["low"], card["rows"]["x"]["aggregate"]["high"]
+    assert low < card["rows"]["x"]["aggregate"]["iqm"] < high
+
+
+def test_pooling_two_result_sets_with_different_task_hashes_is_refused_in_one_line(tmp_path, capsys):
+    one = matrix_records({"x": np.full((3, 1), 0.5)}, {"paper": "aaaaaaaaaaaa"})
+    two = matrix_records({"x": np.full((3, 1), 0.7)}, {"paper": "bbbbbbbbbbbb"})
+    with pytest.raises(records.PoolRefused, match="aaaaaaaaaaaa and bbbbbbbbbbbb"):
+        records.check_poolable(one + two)
+    records.write_jsonl_gz(tmp_path / "v1" / "runs.jsonl.gz", records.merge(one, two))
+    assert leaderboard_main(["--root", str(tmp_path), "--suite", "v1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "task paper" in err and "aaaaaaaaaaaa" in err and "bbbbbbbbbbbb" in err
+
+
+def test_a_row_with_fewer_runs_than_the_suite_asks_is_provisional():
+    hashes = {"a": "h1"}
+    card = card_of(matrix_records({"x": np.full((3, 1), 0.5)}, hashes), hashes, 15)
+    assert card["rows"]["x"]["provisional"]
+    assert "3/15 provisional" in scorecard.leaderboard_table(card)
+    assert not card_of(matrix_records({"x": np.full((15, 1), 0.5)}, hashes), hashes, 15)["rows"]["x"]["provisional"]
+
+
+def test_suite_v1_fixes_every_task_and_its_hash_ignores_the_seeds_only():
+    import dataclasses
+
+    suite = load_suite("v1")
+    assert [t.name for t in suite.tasks] == ["paper", "paper_mobile", "migration", "walk", "vehicle", "trace", "scale10"]
+    paper = suite.task("paper")
+    assert paper.budget_env_steps == 5000 * 50 and paper.reference_graph in paper.graphs
+    for t in suite.tasks:
+        assert len(t.learning_seeds) >= 3 and not set(t.tuning_scenario_seeds) & set(t.scenario_seeds)
+        assert len(t.scenario_seeds) >= 5 or t.name == "trace"  # a trace's file fixes its users
+    h = task_hash(paper)
+    assert task_hash(dataclasses.replace(paper, scenario_seeds=(7, 8), learning_seeds=(9,))) == h
+    assert task_hash(dataclasses.replace(paper, budget_env_steps=1000)) != h
+    assert task_hash(dataclasses.replace(paper, overrides=("scenario=paper", "channel.w_pr=2.0"))) != h
+    assert task_hash(load_suite("v1", smoke=True).task("paper")) != h  # smoke runs never pool with full ones
+
+
+def run_benchmark(*args, timeout=600):
+    """A real subprocess (the SIGKILL test needs its pid)."""
+    cmd = [sys.executable, "-m", "rl_uav.benchmark", *args]
+    return subprocess.Popen(cmd, cwd=ROOT, env=cli_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def scores_only(card: dict) -> dict:
+    """The scorecard without wall times (which differ between two runs of the same jobs)."""
+    return {s: {t: {k: v for k, v in c.items() if k != "wall_seconds"} for t, c in row["tasks"].items()} | {"agg": row["aggregate"]}
+            for s, row in card["rows"].items()}
+
+
+@pytest.mark.slow
+def test_smoke_on_the_tiny_suite_end_to_end_and_resumed_after_sigkill_to_the_same_scorecard(tmp_path):
+    common = ["+experiment=static_best", "suite=tiny", "budget=smoke", f"leaderboard={tmp_path / 'none'}", "progress=false"]
+    clean = run_benchmark(*common, f"store={tmp_path / 'a'}")
+    out, err = clean.communicate(timeout=600)
+    assert clean.returncode == 0, err[-3000:]
+    line = json.loads(out.strip().splitlines()[-1])
+    assert line["budget"] == "smoke" and line["comparable"] is False
+    card = json.loads((tmp_path / "a" / "scorecards" / "tiny-smoke" / "static_best" / "scorecard.json").read_text())
+    assert "smoke: not comparable" in (tmp_path / "a" / "scorecards" / "tiny-smoke" / "static_best" / "scorecard.md").read_text()
+    # by running them: the normalisers score exactly 0 and 1 on their own runs, on both tasks
+    for t in ("still", "moving"):
+        assert card["rows"]["random_moves"]["tasks"][t]["iqm"] == 0.0
+        assert card["rows"]["static_best"]["tasks"][t]["iqm"] == 1.0
+    assert (tmp_path / "a" / "scorecards" / "tiny-smoke" / "static_best" / "profile.png").is_file()
+    assert list((tmp_path / "a" / "scorecards" / "tiny-smoke" / "static_best" / "tb").glob("events.*"))
+
+    killed = run_benchmark(*common, f"store={tmp_path / 'b'}")
+    deadline = time.time() + 500
+    while not list((tmp_path / "b").rglob("results.json")) and time.time() < deadline and killed.poll() is None:
+        time.sleep(0.5)
+    assert killed.poll() is None, "the benchmark finished before it could be killed"
+    os.killpg(killed.pid, signal.SIGKILL)  # the benchmark and the training jobs it started, as a crash would
+    killed.communicate()
+    resumed = run_benchmark(*common, f"store={tmp_path / 'b'}")
+    out, err = resumed.communicate(timeout=600)
+    assert resumed.returncode == 0, err[-3000:]
+    again = json.loads((tmp_path / "b" / "scorecards" / "tiny-smoke" / "static_best" / "scorecard.json").read_text())
+    assert scores_only(again) == scores_only(card)
+
+
+@pytest.mark.parametrize("args, field", [(["+experiment=ra_qagc", "budget=huge"], "budget"),
+                                         (["suite=tiny"], "scheme"),
+                                         (["+experiment=no_such_scheme", "suite=tiny"], "overrides")])
+def test_bad_input_is_one_line_and_exit_2(run, args, field, tmp_path):
+    r = run("rl_uav.benchmark", *args, f"store={tmp_path}", timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    lines = [x for x in r.stderr.strip().splitlines() if x.startswith("error:")]
+    assert len(lines) == 1 and field in lines[0] and "Traceback" not in r.stderr
+
+
+def test_the_committed_leaderboard_regenerates_from_its_runs_without_a_difference():
+    folder = DEFAULT / "v1"
+    assert (folder / "runs.jsonl.gz").is_file()
+    assert differences(folder, "v1") == []
