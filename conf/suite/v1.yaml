@@ -24,18 +24,28 @@ tasks:
   paper_mobile:   # Table 1's hotspots circling once per episode (the paper's Fig. 6)
     <<: *task
     overrides: [scenario=paper_mobile]
+    # a 10-slot horizon cost 6-8 min a run here on moving users (under load): 3 slots, 3 rounds
+    yardsticks: {tracker: {horizon: 3, max_rounds: 3, init: static_best}}
   migration:      # crowds walking between venues and back (30 s slots)
     <<: *task
     overrides: [scenario=migration]
+    # a 10-slot horizon cost 6-8 min a run here on moving users (under load): 3 slots, 3 rounds
+    yardsticks: {tracker: {horizon: 3, max_rounds: 3, init: static_best}}
   walk:           # pedestrians, random waypoint at 1.5 m/s
     <<: *task
     overrides: [scenario=walk]
+    # a 10-slot horizon cost 6-8 min a run here on moving users (under load): 3 slots, 3 rounds
+    yardsticks: {tracker: {horizon: 3, max_rounds: 3, init: static_best}}
   vehicle:        # vehicles, random waypoint at 10 m/s
     <<: *task
     overrides: [scenario=vehicle]
+    # a 10-slot horizon cost 6-8 min a run here on moving users (under load): 3 slots, 3 rounds
+    yardsticks: {tracker: {horizon: 3, max_rounds: 3, init: static_best}}
   trace:          # the shipped trace (examples/trace.csv: 40 users over 50 slots)
     <<: *task
     overrides: [scenario=trace, scenario.users_csv=examples/trace.csv]
+    # a 10-slot horizon cost 6-8 min a run here on moving users (under load): 3 slots, 3 rounds
+    yardsticks: {tracker: {horizon: 3, max_rounds: 3, init: static_best}}
     # the file fixes the users, so a scenario seed changes nothing: one scenario, 15 learning seeds
     scenario_seeds: [0]
     learning_seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14]
