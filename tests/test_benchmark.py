@@ -62,7 +62,7 @@ def test_iqm_and_probability_of_improvement_equal_rliables_on_the_same_score_mat
     assert card["rows"]["y"]["aggregate"]["iqm"] == pytest.approx(metrics.aggregate_iqm(y), abs=1e-9)
     for j, t in enumerate(hashes):
         assert card["rows"]["x"]["tasks"][t]["iqm"] == pytest.approx(metrics.aggregate_iqm(x[:, j : j + 1]), abs=1e-9)
-    assert card["improvement"]["y"]["poi"] == pytest.approx(metrics.probability_of_improvement(x, y), abs=1e-9)
+    assert card["improvement"]["x"]["y"]["poi"] == pytest.approx(metrics.probability_of_improvement(x, y), abs=1e-9)
     low, high = card["rows"]["x"]["aggregate"]["low"], card["rows"]["x"]["aggregate"]["high"]
     assert low < card["rows"]["x"]["aggregate"]["iqm"] < high
 

@@ -63,14 +63,14 @@ def regenerate(folder: Path, version: str, out: Path | None = None, figure: bool
     runs = records.read_jsonl_gz(folder / "runs.jsonl.gz")
     if not runs:
         raise ConfigError("leaderboard", "has no runs.jsonl.gz with runs", str(folder))
-    card = scorecard.build(runs, tasks_of(version, runs), version)
+    tasks = tasks_of(version, runs)
+    card = scorecard.build(runs, tasks, version, focus="*")
     (out / "scorecards").mkdir(parents=True, exist_ok=True)
     (out / "leaderboard.md").write_text(markdown(card))
     for s in card["order"]:
-        one = scorecard.build(runs, card["tasks"], version, focus=s)
-        (out / "scorecards" / f"{scheme_file(s)}.md").write_text(scorecard.scheme_markdown(one, s))
-        (out / "scorecards" / f"{scheme_file(s)}.json").write_text(scorecard.to_json({k: v for k, v in one.items() if k != "rows"}
-                                                                                   | {"row": one["rows"][s]}))
+        one = {k: v for k, v in card.items() if k not in ("rows", "improvement")} | {"row": card["rows"][s], "improvement": card["improvement"][s]}
+        (out / "scorecards" / f"{scheme_file(s)}.md").write_text(scorecard.scheme_markdown(card, s))
+        (out / "scorecards" / f"{scheme_file(s)}.json").write_text(scorecard.to_json(one))
     if figure:
         (out / "figures").mkdir(parents=True, exist_ok=True)
         scorecard.profile_figure(card).savefig(out / "figures" / "profile.png", dpi=120)

@@ -34,9 +34,10 @@ def label(scheme: str) -> str:
     return scheme
 
 
-def build(records: list[dict], tasks: list[dict], version: str, smoke: bool = False, focus: str | None = None) -> dict:
+def build(records: list[dict], tasks: list[dict], version: str, smoke: bool = False, focus=None) -> dict:
     """The scorecard of every scheme in ``records`` on ``tasks`` (dicts: name, hash,
-    reference_graph, runs_expected); ``focus``: the scheme whose PoI over every other row is given."""
+    reference_graph, runs_expected); ``focus``: the scheme (a list, or "*": every row) whose PoI
+    over every other row is given (``improvement``: focus -> other -> PoI)."""
     hashes = {t["hash"] for t in tasks}
     records = [r for r in records if r["task_hash"] in hashes]
     check_poolable(records)
@@ -58,9 +59,9 @@ def build(records: list[dict], tasks: list[dict], version: str, smoke: bool = Fa
     order = sorted(rows, key=lambda s: (-rows[s]["aggregate"]["iqm"], s))
     card = {"suite": version, "smoke": smoke, "comparable": not smoke, "tasks": tasks, "order": order, "rows": rows,
             "taus": score.TAUS.tolist(), "unscored_runs": len(records) - sum(c["n"] for r in rows.values() for c in r["tasks"].values())}
-    if focus is not None and focus in rows:
-        card["focus"] = focus
-        card["improvement"] = {other: score.improvement(scored[focus], scored[other]) for other in order if other != focus}
+    focus = order if focus == "*" else [focus] if isinstance(focus, str) else list(focus or [])
+    card["improvement"] = {f: {other: score.improvement(scored[f], scored[other]) for other in order if other != f}
+                           for f in focus if f in rows}
     return card
 
 
@@ -108,9 +109,9 @@ def scheme_markdown(card: dict, scheme: str) -> str:
     agg = row["aggregate"]
     out += ["", f"Aggregate IQM over {agg['tasks']} task(s): **{_ci(agg)}** ({agg['n']} runs; stratified bootstrap)"
             + (" — provisional" if row["provisional"] else ""), ""]
-    if card.get("focus") == scheme and card.get("improvement"):
+    if card["improvement"].get(scheme):
         out += ["| P(this > entry) | 95% CI | tasks |", "|---|---|---|"]
-        for other, p in card["improvement"].items():
+        for other, p in card["improvement"][scheme].items():
             out.append(f"| over {card['rows'][other]['label']} | {_num(p['poi'])} [{_num(p['low'])}, {_num(p['high'])}] | {p['tasks']} |")
         out.append("")
     return "\n".join(out)

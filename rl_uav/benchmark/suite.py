@@ -177,21 +177,37 @@ def episodes_for(task: Task) -> int:
 
 
 def task_config(task: Task) -> DictConfig:
-    return compose_train(task.train_overrides() + [f"train.episodes={episodes_for(task)}"])
+    """The task's resolved ``conf/train.yaml`` (default graph, no scheme) with its budget in episodes."""
+    cfg = compose_train(task.train_overrides()).copy()
+    cfg.train.episodes = episodes_for(task)
+    return cfg
 
 
+def graph_file(name: str) -> str:
+    path = CONF / "graph" / f"{name}.yaml"
+    return file_sha256(path) if path.is_file() else "missing"
+
+
+@lru_cache(maxsize=64)
 def task_hash(task: Task) -> str:
-    """12 hex digits of the sha256 of the task's settings, seeds excluded."""
-    allowed = {g: graph_key(compose_train(task.train_overrides() + [f"graph={g}"])) for g in task.graphs}
-    body = {"env": env_key(task_config(task)), "graphs": allowed, "reference_graph": task.reference_graph,
-            "yardsticks": task.yardsticks, "smoke": task.smoke}
+    """12 hex digits of the sha256 of the task's settings, seeds excluded (the allowed graphs
+    by their config files' content: one composition per task)."""
+    body = {"env": env_key(task_config(task)), "graphs": {g: graph_file(g) for g in task.graphs},
+            "reference_graph": task.reference_graph, "yardsticks": task.yardsticks, "smoke": task.smoke}
     return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def allowed_graph(task: Task, cfg: DictConfig) -> str | None:
-    """The task's graph name that ``cfg``'s graph is, or None when it is none of them."""
+    """The task's graph name that ``cfg``'s graph is (composed with the task's overrides:
+    only the graphs whose ``name`` matches are composed), or None when it is none of them."""
     mine = graph_key(cfg)
     for g in task.graphs:
-        if graph_key(compose_train(task.train_overrides() + [f"graph={g}"])) == mine:
+        if _graph_name(g) == mine.get("name") and graph_key(compose_train(task.train_overrides() + [f"graph={g}"])) == mine:
             return g
     return None
+
+
+@lru_cache(maxsize=64)
+def _graph_name(g: str):
+    path = CONF / "graph" / f"{g}.yaml"
+    return OmegaConf.load(path).get("name") if path.is_file() else None
