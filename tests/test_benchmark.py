@@ -160,3 +160,19 @@ def test_the_committed_leaderboard_regenerates_from_its_runs_without_a_differenc
     folder = DEFAULT / "v1"
     assert (folder / "runs.jsonl.gz").is_file()
     assert differences(folder, "v1") == []
+
+
+def test_the_readme_region_gets_the_generated_aggregate_table_and_the_rest_is_kept(tmp_path):
+    import shutil
+
+    (tmp_path / "v1").mkdir()
+    shutil.copy(DEFAULT / "v1" / "runs.jsonl.gz", tmp_path / "v1" / "runs.jsonl.gz")
+    readme = tmp_path / "README.md"
+    readme.write_text("# intro\n<!-- leaderboard:v1 -->\nold table\n<!-- leaderboard:v1 -->\n## after\n")
+    assert leaderboard_main(["--root", str(tmp_path), "--readme", str(readme)]) == 0
+    text = readme.read_text()
+    table = (tmp_path / "v1" / "leaderboard.md").read_text().split("\n\n")[3]  # the aggregate table of leaderboard.md
+    assert "old table" not in text and text.startswith("# intro\n") and text.endswith("## after\n")
+    assert table.strip() in text and table.count("\n") >= 3
+    readme.write_text("no markers\n")
+    assert leaderboard_main(["--root", str(tmp_path), "--readme", str(readme)]) == 2
