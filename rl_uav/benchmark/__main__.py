@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 from rl_uav.benchmark import jobs, records, scorecard
 from rl_uav.benchmark.imports import import_runs
 from rl_uav.benchmark.score import scheme_id as scheme_row
-from rl_uav.benchmark.suite import NORMALISERS, YARDSTICKS, Suite, compose_train, parse_suite, task_hash
+from rl_uav.benchmark.suite import NORMALISERS, YARDSTICKS, Suite, allowed_graph, compose_train, parse_suite, task_hash
 from rl_uav.errors import ConfigError, check_choice
 from rl_uav.experiment.cli import hydra_app
 
@@ -122,8 +122,6 @@ def collect(groups: list[dict], store: Path, version: str) -> list[dict]:
             run = jobs.run_dir(store, g["hash"], g["scheme"], s, l)
             got = records.read_run(run)
             if got is not None:
-                from rl_uav.benchmark.suite import allowed_graph
-
                 out.append(records.record(run, got[0], version, g["task"].name, g["hash"], allowed_graph(g["task"], got[1])))
     return out
 

@@ -85,9 +85,9 @@ def leaderboard_table(card: dict) -> str:
     head += "|---|---|---|" + "---|" * len(names) + "\n"
     lines = []
     for s in card["order"]:
-        row = row_ = card["rows"][s]
+        row = card["rows"][s]
         n = row["aggregate"]["n"]
-        runs = f"{n}" if not row_["provisional"] else f"{n}/{expected_all} provisional"
+        runs = f"{n}" if not row["provisional"] else f"{n}/{expected_all} provisional"
         per = [(_num(row["tasks"][t]["iqm"]) if t in row["tasks"] else "-") for t in names]
         lines.append(f"| {row['label']} | {_ci(row['aggregate'])} | {runs} | " + " | ".join(per) + " |")
     return head + "\n".join(lines) + "\n"
