@@ -83,8 +83,10 @@ def batches(groups: list[dict], known: set) -> list[tuple[list[dict], list]]:
             rest = tuple(o for o in g["overrides"] if not o.startswith("+experiment="))
             by.setdefault((g["hash"], g["scheme"].kind, rest, tuple(missing)), []).append(g)
     out = []
-    for (_, kind, _, missing), members in by.items():
-        if kind == "experiment" and len(members) > 1:
+    for (_, kind, rest, missing), members in by.items():
+        # a sweep over +experiment composes its first config without one, so an algo.* override
+        # (the yardsticks' settings) has no algo to set: those schemes run one sweep each
+        if kind == "experiment" and len(members) > 1 and not any(o.startswith("algo.") for o in rest):
             out.append((members, list(missing)))
         else:
             out += [([g], list(missing)) for g in members]
