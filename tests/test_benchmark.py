@@ -176,3 +176,15 @@ def test_the_readme_region_gets_the_generated_aggregate_table_and_the_rest_is_ke
     assert table.strip() in text and table.count("\n") >= 3
     readme.write_text("no markers\n")
     assert leaderboard_main(["--root", str(tmp_path), "--readme", str(readme)]) == 2
+
+
+def test_a_new_suite_version_keeps_the_hash_of_an_unchanged_task_and_changes_a_changed_ones():
+    from omegaconf import OmegaConf
+
+    from rl_uav.benchmark.suite import CONF, parse_suite
+
+    raw = OmegaConf.to_container(OmegaConf.load(CONF / "suite" / "tiny.yaml"), resolve=True)
+    v2 = {**raw, "version": "tiny2", "tasks": {**raw["tasks"], "moving": {**raw["tasks"]["moving"], "budget_env_steps": 800}}}
+    old, new = parse_suite(raw), parse_suite(v2)
+    assert task_hash(new.task("still")) == task_hash(old.task("still"))  # its runs (store dirs, leaderboard records) are reused
+    assert task_hash(new.task("moving")) != task_hash(old.task("moving"))  # run afresh
