@@ -9,6 +9,7 @@ budget: full          # full: the suite's seeds and budgets | smoke: one seed pa
 scheme: null          # set by +experiment=NAME
 learner: null         # set by +algo=NAME
 tasks: []            # only these tasks (default: every task of the suite); the aggregate is then over them
+run: true            # false: run nothing, score the runs already there (store, leaderboard, imports)
 references: false     # true: also run every reference line (oracle, trackers, static_best_hold) on every task
 store: benchmark_runs # run dirs: <store>/<task hash>/<scheme>/s<scenario seed>_l<seed>
 out: null             # the scorecard's folder; null: <store>/scorecards/<suite>-<budget>/<scheme>

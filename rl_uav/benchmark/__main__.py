@@ -149,7 +149,8 @@ def main(cfg: DictConfig) -> None:
     ref = {t["hash"]: t["reference_graph"] for t in tasks}
     known = {(r["task_hash"], scheme_row(r, ref), r["scenario_seed"], r["seed"]) for r in known_records}
     try:
-        run_groups(groups, known, store, list(cfg.launcher), bool(cfg.progress))
+        if cfg.run:
+            run_groups(groups, known, store, list(cfg.launcher), bool(cfg.progress))
     except jobs.JobFailed as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
