@@ -117,14 +117,15 @@ def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str],
     bar.close()
 
 
-def collect(groups: list[dict], store: Path, version: str) -> list[dict]:
+def collect(suite: Suite, store: Path) -> list[dict]:
+    """The records of every finished run in the store under this suite's task hashes (any scheme)."""
     out = []
-    for g in groups:
-        for s, l in g["pairs"]:
-            run = jobs.run_dir(store, g["hash"], g["scheme"], s, l)
-            got = records.read_run(run)
+    for task in suite.tasks:
+        h = task_hash(task)
+        for results in sorted((store / h).glob("*/s*_l*/results.json")):
+            got = records.read_run(results.parent)
             if got is not None:
-                out.append(records.record(run, got[0], version, g["task"].name, g["hash"], allowed_graph(g["task"], got[1])))
+                out.append(records.record(results.parent, got[0], suite.version, task.name, h, allowed_graph(task, got[1])))
     return out
 
 
@@ -154,7 +155,7 @@ def main(cfg: DictConfig) -> None:
     except jobs.JobFailed as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
-    mine = collect(groups, store, suite.version)
+    mine = collect(suite, store)
     pooled = records.merge(known_records, mine)
     focus = next(g["id"] for g in groups if g["scheme"] == scheme)
     card = scorecard.build(pooled, tasks, suite.version, smoke=smoke, focus=focus)
