@@ -46,7 +46,7 @@ class SlotUtility:
     ``city``: the links' true LoS states (None: the sigmoid's mean channel, the model)."""
 
     def __init__(self, graph: WaypointGraph, scenario: Scenario, channel: ChannelConfig, city=None):
-        self.scenario, self.channel = scenario, channel
+        self.scenario, self.channel, self.city = scenario, channel, city
         self.table = CandidateGainTable(graph.waypoints, scenario.users, scenario.cfg.altitude_m, channel, city)
         self.weights = tier_weights(scenario.priority, channel)
         self.horizon = scenario.cfg.horizon
