@@ -28,6 +28,7 @@ validation:
 nav:
   - Home: index.md
   - Getting started: getting_started.md
+  - The benchmark: benchmark.md
   - Your own algorithm: learner_api.md
   - Integrations (TorchRL, BenchMARL, PettingZoo): integrations.md
   - "Performance: threads, locks, progress": performance.md

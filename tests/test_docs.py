@@ -163,7 +163,7 @@ def test_every_committed_result_folder_has_its_reproduce_script_and_a_findings_p
 
 def test_experiment_scripts_share_code_through_the_package_not_sys_path():
     scripts = sorted((ROOT / "experiments").rglob("*.py"))
-    assert {p.parent.name for p in scripts} == {"reproduce", "bench", "studies"}
+    assert {p.parent.name for p in scripts} == {"reproduce", "bench", "studies", "integrations"}
     for script in scripts:
         assert "sys.path" not in script.read_text(), script
 

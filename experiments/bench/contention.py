@@ -76,7 +76,6 @@ def main(argv=None) -> int:
     if args.episodes < 1 or args.repeats < 1 or any(n < 0 for n in args.neighbours):
         print("error: --episodes and --repeats must be >= 1 and --neighbours >= 0", file=sys.stderr)
         return 2
-    sys.path.insert(0, str(ROOT))
     from rl_uav.threads import available_cores
 
     cores = available_cores()

@@ -24,6 +24,7 @@ import torch
 
 from rl_uav.physics.channel import LOS_PRESETS, los_probability
 from rl_uav.physics.city import ENVIRONMENTS, elevation_sample
+from rl_uav.reporting.cities import los_table
 
 MARKER = "city_los"  # the table's place in docs/findings/cities.md
 HERE = Path(__file__).resolve().parents[1] / "results" / "city_los"
@@ -47,37 +48,9 @@ def measure(environment: str, cities: int, links: int, altitude_m: float, seed: 
     }
 
 
-def table(records: dict) -> str:
-    """The Markdown table of the records: per environment and bin, the city's LoS fraction,
-    the sigmoid's, their difference, and whether it is within the tolerance."""
-    envs = records["environments"]
-    lines = [
-        f"LoS fraction per elevation bin: {records['cities']} cities per environment, "
-        f"{records['links']} links per city and bin, UAV at {records['altitude_m']:g} m, users in the streets "
-        f"(city / sigmoid / difference; `*` outside +-{records['tolerance']:g}).",
-        "",
-        "| elevation [deg] | " + " | ".join(e["environment"] for e in envs) + " |",
-        "|---|" + "---|" * len(envs),
-    ]
-    for i, (lo, hi) in enumerate(envs[0]["bins_deg"]):
-        cells = []
-        for e in envs:
-            frac = e["los_links"][i] / e["links_per_bin"]
-            diff = frac - e["sigmoid_mean"][i]
-            flag = "*" if abs(diff) > records["tolerance"] else ""
-            cells.append(f"{frac:.3f} / {e['sigmoid_mean'][i]:.3f} / {diff:+.3f}{flag}")
-        lines.append(f"| {lo:g}-{hi:g} | " + " | ".join(cells) + " |")
-    within = [sum(abs(e["los_links"][i] / e["links_per_bin"] - e["sigmoid_mean"][i]) <= records["tolerance"]
-                  for i in range(len(e["bins_deg"]))) for e in envs]
-    worst = [max(abs(e["los_links"][i] / e["links_per_bin"] - e["sigmoid_mean"][i]) for i in range(len(e["bins_deg"]))) for e in envs]
-    lines.append("| bins within tolerance | " + " | ".join(f"{w} of {len(envs[0]['bins_deg'])}" for w in within) + " |")
-    lines.append("| largest difference | " + " | ".join(f"{w:.3f}" for w in worst) + " |")
-    return "\n".join(lines) + "\n"
-
-
 def put_between_markers(page: Path, marker: str, text: str) -> None:
-    """Replace what lies between ``<!-- marker:begin -->`` and ``<!-- marker:end -->`` in ``page``."""
-    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    """Replace what lies in the generated region ``marker`` of ``page``."""
+    begin, end = f"<!-- generated:{marker} -->", "<!-- /generated -->"  # the docs' generated regions (rl_uav.reporting.docs)
     body = page.read_text()
     if begin not in body or end not in body:
         raise SystemExit(f"--docs: {page} has no {begin} ... {end} markers")
@@ -112,7 +85,7 @@ def main(argv=None) -> int:
         records = {"cities": args.cities, "links": args.links, "altitude_m": args.altitude, "seed": args.seed,
                    "tolerance": TOLERANCE, "seconds": time.perf_counter() - t0, "environments": envs}
         path.write_text(json.dumps(records) + "\n")
-    text = table(records)
+    text = los_table(records)
     (args.out / "table.md").write_text(text)
     if args.docs is not None:
         put_between_markers(args.docs, MARKER, text)

@@ -30,6 +30,7 @@ from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+from rl_uav.reporting.cities import mismatch_table
 from rl_uav.planners import Oracle, OracleConfig, StaticBest, StaticBestConfig, Tracker, TrackerConfig, without_hop_limit
 
 MARKER = "city_mismatch"  # the table's place in docs/findings/cities.md
@@ -69,35 +70,9 @@ def measure(setting: str, seed: int, ev: EvalConfig, planners=tuple(PLANNERS), d
     return rows
 
 
-def table(records: dict) -> str:
-    """Per setting and planner: the utility planned with the model and with the city (mean over
-    scenario seeds), and the ratio model / city (mean, min, max over the seeds)."""
-    rows = records["rows"]
-    lines = [
-        f"Time-averaged weighted utility [Mbps] on the true city, graph {records['graph']}, "
-        f"{records['eval']['fading_draws']} fading draws x {records['eval']['starts']} starts: planned with the textbook "
-        "sigmoid vs with the city; ratio = textbook / city (mean [min, max] over seeds).",
-        "",
-        "| setting | planner | scenario seeds | textbook | city | ratio |",
-        "|---|---|---|---|---|---|",
-    ]
-    for setting in records["settings"]:
-        for planner in PLANNERS:
-            by = {m: {r["scenario_seed"]: r["utility"] for r in rows if r["setting"] == setting and r["planner"] == planner
-                      and r["channel_model"] == m} for m in MODELS}
-            seeds = sorted(set(by["textbook"]) & set(by["city"]))
-            if not seeds:
-                continue
-            ratios = [by["textbook"][s] / by["city"][s] for s in seeds]
-            lines.append(f"| {setting} | {planner} | {', '.join(map(str, seeds))} | {statistics.mean(by['textbook'][s] for s in seeds):.2f} | "
-                         f"{statistics.mean(by['city'][s] for s in seeds):.2f} | "
-                         f"{statistics.mean(ratios):.3f} [{min(ratios):.3f}, {max(ratios):.3f}] |")
-    return "\n".join(lines) + "\n"
-
-
 def put_between_markers(page: Path, marker: str, text: str) -> None:
-    """Replace what lies between ``<!-- marker:begin -->`` and ``<!-- marker:end -->`` in ``page``."""
-    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    """Replace what lies in the generated region ``marker`` of ``page``."""
+    begin, end = f"<!-- generated:{marker} -->", "<!-- /generated -->"  # the docs' generated regions (rl_uav.reporting.docs)
     body = page.read_text()
     if begin not in body or end not in body:
         raise SystemExit(f"--docs: {page} has no {begin} ... {end} markers")
@@ -158,7 +133,7 @@ def main(argv=None) -> int:
                 rows += measure(setting, seed, ev, planners, frozenset(done))
                 records = {"settings": settings, "graph": "kmeans", "eval": eval_record, "rows": rows}
                 path.write_text(json.dumps(records, indent=1) + "\n")  # kept after every seed: a cut run keeps its rows
-    text = table(records)
+    text = mismatch_table(records)
     (args.out / "table.md").write_text(text)
     if args.docs is not None:
         put_between_markers(args.docs, MARKER, text)

@@ -159,6 +159,13 @@ def env_key(cfg: DictConfig) -> dict:
     """What a task fixes of a run's resolved config, seeds excluded: scenario, channel,
     evaluation protocol and the training budget in env steps."""
     c = OmegaConf.to_container(cfg, resolve=True)
+    # an option added later at the value that repeats the runs made without it changes no
+    # task: leaving it out keeps the task's hash, so the old records still pool with new ones
+    from rl_uav.experiment.checkpoints import ADDED_FIELDS
+
+    for (group, name), value in ADDED_FIELDS.items():
+        if group in ("scenario", "channel", "eval") and name in c[group] and c[group][name] == value:
+            del c[group][name]
     scenario = {k: v for k, v in c["scenario"].items() if k != "seed"}
     if scenario.get("users_csv"):
         scenario["users_csv"] = file_sha256(scenario["users_csv"]) if Path(scenario["users_csv"]).is_file() else scenario["users_csv"]

@@ -341,6 +341,25 @@ def _doc(cls: type) -> str:
     return " ".join(doc.split("\n\n")[0].split())
 
 
+def _leaderboard(root: Path, version: str) -> str:
+    """The benchmark's aggregate table, from the committed leaderboard's runs.jsonl.gz."""
+    from rl_uav.benchmark import records, scorecard
+    from rl_uav.benchmark.leaderboard import tasks_of
+
+    runs = records.read_jsonl_gz(root / "experiments" / "leaderboard" / version / "runs.jsonl.gz")
+    card = scorecard.build(runs, tasks_of(version, runs), version, focus="*")
+    return scorecard.leaderboard_table(card).rstrip("\n") + (
+        f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`; "
+        "the full leaderboard with every task's scorecard: `experiments/leaderboard/v1/leaderboard.md`.")
+
+
+def _city_table(root: Path, study: str) -> str:
+    from rl_uav.reporting.cities import los_table, mismatch_table
+
+    records = json.loads((root / "experiments" / "results" / study / "records.json").read_text())
+    return (los_table if study == "city_los" else mismatch_table)(records).rstrip("\n")
+
+
 # ---- the registry ------------------------------------------------------------------------------
 
 PAPER_METRICS = ("time_avg.total_mbps", "time_avg.priority_mbps")  # the paper prints total and priority throughput
@@ -362,9 +381,11 @@ def _setting_rows(*settings: str) -> Callable[[str], bool]:
 
 
 GENERATORS: dict[str, Callable[[Path], str]] = {
-    "leaderboard": placeholder("*The leaderboard summary is generated here from the benchmark's committed results "
-                               "once the benchmark's generator is merged.*"),
+    "leaderboard": lambda root: _leaderboard(root, "v1"),
     "config-reference": lambda root: config_reference(root),
+    # the city studies (their records: experiments/results/city_los/, city_mismatch/)
+    "city_los": lambda root: _city_table(root, "city_los"),
+    "city_mismatch": lambda root: _city_table(root, "city_mismatch"),
     # the paper comparison (ten scenario seeds)
     "paper10-headline": ResultsTable("paper10", HEADLINE, paper=True,
                                      note="Scenario seeds 0-9; *paper*: the figures the paper reports."),
