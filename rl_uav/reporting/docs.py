@@ -390,6 +390,10 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "paper10-headline": ResultsTable("paper10", HEADLINE, paper=True,
                                      note="Scenario seeds 0-9; *paper*: the figures the paper reports."),
     "paper10-claims": ReportSection("paper10", "The paper's conclusions under each setting"),
+    # the headline pair rerun with every job's record (runs.jsonl.gz): the auditable part of paper10
+    "paper10_headline": ResultsTable("paper10_headline", HEADLINE, paper=True,
+                                     note="Learning seeds 0-2 x scenario seeds 0-9, default settings, rerun with every job's record."),
+    "paper10_headline-claims": ReportSection("paper10_headline", "The paper's conclusions under each setting"),
     "paper10-yardsticks": ReportSection("paper10", "Against the yardsticks", columns=("scheme", "runs", "of static_best", "of tracker")),
     "paper10-robustness": ResultsTable("paper10", THROUGHPUT, settings=ROBUST, schemes=PAPER_SCHEMES),
     "paper10-cost": ResultsTable("paper10", COST, interval=False,
