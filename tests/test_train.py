@@ -93,7 +93,7 @@ def test_train_end_to_end_writes_events_results_checkpoint_and_figures(tmp_path,
 def test_missing_algo_is_one_line(run, tmp_path):
     r = run("rl_uav.train", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2
-    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|gnn_ac|static|vdn|mappo|static_best|tracker|oracle>"
+    assert r.stderr.strip() == "error: algo is required: add +algo=<iql|dqn|gnn_ac|static|vdn|mappo|static_best|tracker|oracle|random_moves>"
 
 
 def test_the_forked_cli_runner_gives_what_a_real_subprocess_gives(run, tmp_path):
@@ -124,7 +124,7 @@ def test_algo_name_must_match_its_group(run, tmp_path):
     r = run("rl_uav.train", "+algo=iql", "algo.name=dqn", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
     assert r.returncode == 2 and r.stderr.strip().startswith("error: algo.name is dqn but the algo group is iql")
     r = run("rl_uav.train", "+algo=iql", "algo.name=sarsa", f"hydra.run.dir={tmp_path}", cwd=tmp_path)
-    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, vdn, mappo, static_best, tracker, oracle, got 'sarsa'"
+    assert r.returncode == 2 and r.stderr.strip() == "error: algo.name must be one of iql, dqn, gnn_ac, static, vdn, mappo, static_best, tracker, oracle, random_moves, got 'sarsa'"
 
 
 def test_bad_algo_value_is_one_line(run, tmp_path):
