@@ -24,6 +24,7 @@ import torch
 
 from rl_uav.physics.channel import LOS_PRESETS, los_probability
 from rl_uav.physics.city import ENVIRONMENTS, elevation_sample
+from rl_uav.reporting.docs import put_between_markers
 from rl_uav.reporting.cities import los_table
 
 MARKER = "city_los"  # the table's place in docs/findings/cities.md
@@ -46,16 +47,6 @@ def measure(environment: str, cities: int, links: int, altitude_m: float, seed: 
         "sigmoid_mean": los_probability(theta, a, b).mean((0, 2)).tolist(),
         "los_per_city": los.sum(2).T.tolist(),  # [bin][city]
     }
-
-
-def put_between_markers(page: Path, marker: str, text: str) -> None:
-    """Replace what lies in the generated region ``marker`` of ``page``."""
-    begin, end = f"<!-- generated:{marker} -->", "<!-- /generated -->"  # the docs' generated regions (rl_uav.reporting.docs)
-    body = page.read_text()
-    if begin not in body or end not in body:
-        raise SystemExit(f"--docs: {page} has no {begin} ... {end} markers")
-    head, rest = body.split(begin, 1)
-    page.write_text(head + begin + "\n" + text + rest[rest.index(end):])
 
 
 def main(argv=None) -> int:

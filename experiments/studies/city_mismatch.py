@@ -30,6 +30,7 @@ from rl_uav.experiment.evaluation import policy_evaluation
 from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task
 from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+from rl_uav.reporting.docs import put_between_markers
 from rl_uav.reporting.cities import mismatch_table
 from rl_uav.planners import Oracle, OracleConfig, StaticBest, StaticBestConfig, Tracker, TrackerConfig, without_hop_limit
 
@@ -68,16 +69,6 @@ def measure(setting: str, seed: int, ev: EvalConfig, planners=tuple(PLANNERS), d
                          "seconds": time.perf_counter() - t0})
             log(f"{setting} seed {seed} {name} {model}: utility {scored['utility']:.2f} ({rows[-1]['seconds']:.0f} s)")
     return rows
-
-
-def put_between_markers(page: Path, marker: str, text: str) -> None:
-    """Replace what lies in the generated region ``marker`` of ``page``."""
-    begin, end = f"<!-- generated:{marker} -->", "<!-- /generated -->"  # the docs' generated regions (rl_uav.reporting.docs)
-    body = page.read_text()
-    if begin not in body or end not in body:
-        raise SystemExit(f"--docs: {page} has no {begin} ... {end} markers")
-    head, rest = body.split(begin, 1)
-    page.write_text(head + begin + "\n" + text + rest[rest.index(end):])
 
 
 def main(argv=None) -> int:

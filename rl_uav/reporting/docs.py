@@ -341,6 +341,16 @@ def _doc(cls: type) -> str:
     return " ".join(doc.split("\n\n")[0].split())
 
 
+def put_between_markers(page: Path, marker: str, text: str) -> None:
+    """Replace what lies in the generated region ``marker`` of ``page`` (a study script's ``--docs``)."""
+    begin, end = f"<!-- generated:{marker} -->", "<!-- /generated -->"
+    body = page.read_text()
+    if begin not in body or end not in body:
+        raise SystemExit(f"--docs: {page} has no {begin} ... {end} markers")
+    head, rest = body.split(begin, 1)
+    page.write_text(head + begin + "\n" + text + rest[rest.index(end):])
+
+
 def _leaderboard(root: Path, version: str) -> str:
     """The benchmark's aggregate table, from the committed leaderboard's runs.jsonl.gz."""
     from rl_uav.benchmark import records, scorecard
