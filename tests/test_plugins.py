@@ -168,7 +168,10 @@ def test_the_installed_example_runs_through_the_smoke_benchmark(tmp_path):
         pytest.skip("rl_uav.benchmark is not in this checkout (the benchmark helper's module)")
     site = installed_example(tmp_path)
     env = dict(cli_env(), PYTHONPATH=str(site))
-    r = subprocess.run([sys.executable, "-m", "rl_uav.benchmark", "budget=smoke", "+algo=bandit", f"hydra.run.dir={tmp_path / 'bench'}"],
-                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    # the tiny test suite (two tasks of 30 users and 10 slots): what a plugin author's smoke run does, in seconds
+    r = subprocess.run([sys.executable, "-m", "rl_uav.benchmark", "suite=tiny", "budget=smoke", "+algo=bandit", f"store={tmp_path / 'bench'}",
+                        f"leaderboard={tmp_path / 'no_leaderboard'}", "progress=false"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
     assert r.returncode == 0, r.stderr[-3000:]
-    assert "bandit" in r.stdout + "".join(p.read_text() for p in (tmp_path / "bench").rglob("*.json"))
+    line = json.loads(r.stdout.strip().splitlines()[-1])  # the scorecard's one JSON line
+    assert "bandit" in json.dumps(line)
+    assert "smoke" in json.dumps(line)
