@@ -60,6 +60,8 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
                 check_seed(ov.value())
             except ConfigError as e:
                 return f"error: {e}"
+    if any(ov.key_or_group == "hydra.searchpath" for ov in parsed):
+        return None  # config folders of the user's own: only the full composition sees their options
     if any(ov.key_or_group == "algo" and not ov.is_sweep_override() and str(ov.value()) in _plugin_names() for ov in parsed):
         return None  # a plug-in's algo config is stored when its package loads: the full composition judges it
     schemas = cached_schemas()
@@ -85,7 +87,11 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
         cause = ex.__cause__
         judged = isinstance(ex, MissingConfigException) or "No match in the defaults list" in str(ex) or (
             cause is not None and getattr(cause, "full_key", None) and getattr(cause, "object_type", None) is not None)
-        return composition_summary(ex, overrides) if judged else None
+        line = composition_summary(ex, overrides) if judged else None
+        if line and ": algo has no option " in line and "; choose one of " in line:  # the installed plug-ins are options too
+            head, listed = line.rsplit("; choose one of ", 1)
+            line = f"{head}; choose one of {', '.join(sorted({*listed.split(', '), *_plugin_names()}))}"
+        return line
     except Exception:
         return None  # not a group choice's fault: the full composition says what is wrong
     return None
