@@ -135,10 +135,13 @@ def prose(text: str) -> str:
     return "".join(docs.FENCE.split(text)[::2])
 
 
-def test_no_page_points_to_tmp_or_to_the_shared_folder():
+# a scratch folder, a developer machine's path, or the developers' notes beside the checkout (a user has none)
+OUTSIDE = re.compile(r"/tmp/|/work/|\.\./sh[a]red")
+
+
+def test_no_page_points_outside_the_repository():
     for page in pages():
-        text = page.read_text()
-        assert "/tmp/" not in text and "/work/shared" not in text and "../shared" not in text, page
+        assert not OUTSIDE.search(page.read_text()), page
 
 
 @pytest.mark.parametrize("page", ["README.md", *sorted(str(p.relative_to(ROOT)) for p in (ROOT / "docs" / "findings").glob("*.md"))])
