@@ -254,13 +254,16 @@ def test_a_multirun_rerun_with_resume_auto_takes_over_a_killed_jobs_stale_lock(r
     ("train.nosuch=1", "error: train.nosuch=1: train has no key 'nosuch'; its keys are episodes, num_envs, "),
     ("train.episodes=abc", "error: train.episodes=abc: train.episodes must be int, got 'abc'"),
     ("algo.alpha=x", "error: algo.alpha=x: algo.alpha must be float, got 'x'"),
+    ("scenario.num_users=-3", "error: scenario.num_users must be in [1, 1000000], got -3"),  # out of range
+    ("algo.alpha=2", "error: algo.alpha must be in (0, 1], got 2"),
+    ("seed=3 train.episodes=-5", "error: train.episodes must be in [0, 1000000000], got -5"),
 ])
 def test_once_a_run_loaded_the_schemas_a_bad_key_or_type_is_answered_before_torch_loads(override, message, tmp_path):
     from rl_uav.experiment.configs import register
     from rl_uav.experiment.preflight import cached_schemas, remember_schemas
 
     env = dict(cli_env(), XDG_CACHE_HOME=str(tmp_path / "cache"))
-    code = ("import sys, runpy; sys.argv = ['rl_uav.train', '+algo=iql', %r]\n"
+    code = ("import sys, runpy; sys.argv = ['rl_uav.train', '+algo=iql', *%r.split()]\n"
             "try:\n    runpy.run_module('rl_uav.train', run_name='__main__')\n"
             "except SystemExit as e:\n    print('torch' in sys.modules, e.code)\n") % override
     os.environ["XDG_CACHE_HOME"] = env["XDG_CACHE_HOME"]

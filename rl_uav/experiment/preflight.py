@@ -8,9 +8,14 @@ against the packaged YAML files with empty stand-ins for the schemas, and the to
 ``seed`` is range-checked. Once any run has loaded the real schemas, their fields
 (names, simple types, defaults) are kept in a small cache keyed by the package's own
 files (:func:`remember_schemas`), and the stand-ins are built from it: then unknown keys
-and wrong types are answered before torch loads too. A mistake is one line and exit 2;
-what only the real code can judge (ranges, cross-field checks) is checked afterwards by
-the full composition and the schemas' own checks, in the same one-line form.
+and wrong types are answered before torch loads too. The cache also keeps each schema's
+constant ranges, read from its ``validate`` method's source (:func:`constant_bounds`:
+``check_range(f"{prefix}.x", self.x, 0, 1)`` with literal bounds, unconditional or
+guarded only by ``self.x is not None``), so an out-of-range value is answered before
+torch too, with the message the schema's own check prints. A mistake is one line and
+exit 2; what only the real code can judge (ranges that depend on other fields or on the
+context, cross-field checks) is checked afterwards by the full composition and the
+schemas' own checks, in the same one-line form.
 """
 
 from __future__ import annotations
@@ -78,7 +83,7 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
 
     expose_launcher_plugin()  # hydra/launcher=batched is a choice too
     try:
-        _compose_each(config_name, trials, schemas)
+        composed = _compose_each(config_name, trials, schemas)
     except HydraException as ex:
         from hydra.errors import MissingConfigException
         from rl_uav.experiment.cli import composition_summary
@@ -94,7 +99,111 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
         return line
     except Exception:
         return None  # not a group choice's fault: the full composition says what is wrong
+    if schemas is not None:
+        for cfg in composed:
+            line = bounds_error(cfg, schemas)
+            if line:
+                return line
     return None
+
+
+def bounds_error(cfg, schemas: dict) -> str | None:
+    """One ``error: ...`` line for the first value of a composed config outside its schema's
+    cached constant bounds (the top-level groups: ``scenario``, ``algo``, ...), else None."""
+    from omegaconf import OmegaConf
+
+    from rl_uav.errors import ConfigError, check_range
+
+    bounds = {s["class"]: s.get("bounds", {}) for s in schemas.values()}
+    for group in cfg:
+        node = cfg.get(group)
+        if not OmegaConf.is_dict(node) or not bounds.get(getattr(OmegaConf.get_type(node), "__name__", None)):
+            continue
+        for field_name, (lo, hi, lo_open, hi_open) in bounds[OmegaConf.get_type(node).__name__].items():
+            try:
+                value = node.get(field_name)
+            except Exception:  # an interpolation only the full composition resolves
+                continue
+            if value is None or isinstance(value, bool) or not isinstance(value, (int, float)):
+                continue  # None is the schema's own business (e.g. "from the CSV"); types were checked
+            try:
+                check_range(f"{group}.{field_name}", value, lo, hi, lo_open=lo_open, hi_open=hi_open)
+            except ConfigError as e:
+                return f"error: {e}"
+    return None
+
+
+def constant_bounds(cls) -> dict[str, list]:
+    """``{field: [lo, hi, lo_open, hi_open]}`` of the range checks in ``cls.validate`` that hold
+    whatever the context: ``check_range(f"{prefix}.x", self.x, LO, HI, ...)`` with literal bounds
+    (numbers, None, ``2**63 - 1``), as a statement of the method's body, or under
+    ``if self.x is not None`` (alone or as the first term of an ``or``). A bound that reads
+    another field or the context (``n_swap <= num_uavs``) is left to the real check."""
+    import ast
+    import inspect
+    import textwrap
+
+    try:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(cls.validate)))
+    except (OSError, TypeError, SyntaxError, AttributeError):
+        return {}
+    func = tree.body[0]
+    if not isinstance(func, ast.FunctionDef):
+        return {}
+
+    def literal(node):
+        if isinstance(node, ast.Constant) and (node.value is None or (isinstance(node.value, (int, float)) and not isinstance(node.value, bool))):
+            return node.value
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub):
+            return -literal(node.operand)
+        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Pow, ast.Mult, ast.Add, ast.Sub)):
+            a, b = literal(node.left), literal(node.right)
+            ops = {ast.Pow: lambda: a**b, ast.Mult: lambda: a * b, ast.Add: lambda: a + b, ast.Sub: lambda: a - b}
+            return ops[type(node.op)]()
+        raise ValueError("not a literal")
+
+    def checked(stmt) -> tuple[str, list] | None:
+        call = stmt.value if isinstance(stmt, ast.Expr) else None
+        if not (isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and call.func.id == "check_range" and len(call.args) >= 2):
+            return None
+        name, value = call.args[0], call.args[1]
+        if not (isinstance(name, ast.JoinedStr) and len(name.values) == 2 and isinstance(name.values[0], ast.FormattedValue)
+                and isinstance(name.values[0].value, ast.Name) and name.values[0].value.id == "prefix"
+                and isinstance(name.values[1], ast.Constant) and str(name.values[1].value).startswith(".")):
+            return None
+        field_name = name.values[1].value[1:]
+        if not (isinstance(value, ast.Attribute) and isinstance(value.value, ast.Name) and value.value.id == "self" and value.attr == field_name):
+            return None
+        try:
+            lo, hi = (literal(a) for a in (list(call.args[2:4]) + [ast.Constant(None)] * 2)[:2])
+            opens = {k.arg: literal(k.value) if not isinstance(k.value, ast.Constant) else k.value.value for k in call.keywords}
+        except (ValueError, TypeError, KeyError):
+            return None
+        if set(opens) - {"lo_open", "hi_open"} or not all(isinstance(v, bool) for v in opens.values()):
+            return None
+        return field_name, [lo, hi, opens.get("lo_open", False), opens.get("hi_open", False)]
+
+    def guards(test, field_name: str) -> bool:
+        """``self.<field> is not None`` (or it ``or`` anything): the check runs whenever a value is given."""
+        if isinstance(test, ast.BoolOp) and isinstance(test.op, ast.Or):
+            test = test.values[0]
+        return (isinstance(test, ast.Compare) and len(test.ops) == 1 and isinstance(test.ops[0], ast.IsNot)
+                and isinstance(test.comparators[0], ast.Constant) and test.comparators[0].value is None
+                and isinstance(test.left, ast.Attribute) and isinstance(test.left.value, ast.Name)
+                and test.left.value.id == "self" and test.left.attr == field_name)
+
+    out = {}
+    for stmt in func.body:
+        if isinstance(stmt, ast.If) and not stmt.orelse:
+            for inner in stmt.body:
+                got = checked(inner)
+                if got and guards(stmt.test, got[0]):
+                    out.setdefault(*got)
+        else:
+            got = checked(stmt)
+            if got:
+                out.setdefault(*got)
+    return out
 
 
 def _plugin_names() -> set[str]:
@@ -135,9 +244,9 @@ def _groups() -> set[str]:
     return found
 
 
-def _compose_each(config_name: str, trials: list[list[str]], schemas: dict | None = None) -> None:
-    """Hydra's composition of each trial's overrides, the schemas stand-ins (built from the
-    cache where there is one, else empty), removed after: the full composition stores the real ones."""
+def _compose_each(config_name: str, trials: list[list[str]], schemas: dict | None = None) -> list:
+    """Hydra's composition of each trial's overrides (returned), the schemas stand-ins (built from
+    the cache where there is one, else empty), removed after: the full composition stores the real ones."""
     from hydra import compose, initialize_config_module
     from hydra.core.config_store import ConfigStore
     from hydra.core.global_hydra import GlobalHydra
@@ -153,10 +262,12 @@ def _compose_each(config_name: str, trials: list[list[str]], schemas: dict | Non
             if f"{name}.yaml" not in node:
                 store.store(group=group, name=name, node=stand_ins.get((group, name), {}))
                 added.append((node, f"{name}.yaml", node[f"{name}.yaml"]))
+        composed = []
         for overrides in trials:
             GlobalHydra.instance().clear()
             with initialize_config_module(config_module="rl_uav.conf", version_base="1.3"):
-                compose(config_name, overrides=overrides)
+                composed.append(compose(config_name, overrides=overrides))
+        return composed
     finally:
         GlobalHydra.instance().clear()
         for node, name, stand_in in added:
@@ -300,7 +411,8 @@ def remember_schemas() -> None:
                     hints = typing.get_type_hints(cls)
                     defaults = OmegaConf.to_container(value.node, resolve=False)
                     schemas[f"{prefix}{key[:-5]}"] = {"class": cls.__name__, "fields": [
-                        [f.name, _type_name(hints.get(f.name)), defaults.get(f.name)] for f in dataclasses.fields(cls)]}
+                        [f.name, _type_name(hints.get(f.name)), defaults.get(f.name)] for f in dataclasses.fields(cls)],
+                        "bounds": constant_bounds(cls)}
 
         walk(ConfigStore.instance().repo, "")
         path.parent.mkdir(parents=True, exist_ok=True)
