@@ -14,6 +14,7 @@ first command after an install or an edit of the package, which pays torch's imp
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import subprocess
@@ -38,6 +39,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--src", type=Path, help="put this checkout's rl_uav first on the path (a before/after comparison)")
+    parser.add_argument("--jsonl", type=Path, help="also write the table here, one JSON line per command (overwritten)")
     parser.add_argument("--cold", action="store_true", help="an empty schema cache for every command (the first command after an edit)")
     args = parser.parse_args(argv)
     env = dict(os.environ, PYTHONWARNINGS="ignore", HYDRA_FULL_ERROR="0")
@@ -47,6 +49,7 @@ def main(argv=None) -> int:
     print(f"1-min load {load:.2f}; {args.repeats} runs per command, median wall time; schema cache {'cold' if args.cold else 'warm'}\n")
     print("| what | command | seconds | exit | stderr lines | first line |")
     print("|---|---|---|---|---|---|")
+    rows = []
     with tempfile.TemporaryDirectory() as tmp:
         if not args.cold:  # one refusal that loads the schemas leaves the cache, as any run does
             subprocess.run([sys.executable, "-m", "rl_uav.train", "+algo=iql", "train.nosuch=1"], cwd=tmp, env=env, capture_output=True, timeout=600)
@@ -61,6 +64,11 @@ def main(argv=None) -> int:
             lines = done.stderr.strip().splitlines()
             first = (lines[0] if lines else "").replace("|", "\\|")[:110]
             print(f"| {what} | `{' '.join(overrides)}` | {statistics.median(times):.2f} | {done.returncode} | {len(lines)} | {first} |")
+            rows.append({"what": what, "command": " ".join(overrides), "cache": "cold" if args.cold else "warm", "seconds": statistics.median(times),
+                         "exit": done.returncode, "lines": len(lines), "load_before": round(load, 2), "repeats": args.repeats,
+                         "first_line": lines[0] if lines else ""})
+    if args.jsonl:
+        args.jsonl.write_text("".join(json.dumps(r) + "\n" for r in rows))
     return 0
 
 

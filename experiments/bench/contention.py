@@ -70,7 +70,7 @@ def main(argv=None) -> int:
     parser.add_argument("--policies", nargs="+", default=["old", "new"], choices=["old", "new"])
     parser.add_argument("--timeout", type=float, default=1800.0, help="seconds per job")
     parser.add_argument("--cache-dir", default=str(ROOT / ".rl_uav_cache"), help="stage 1's cache (built by the first run)")
-    parser.add_argument("--json", type=Path, help="also write the table's numbers here")
+    parser.add_argument("--jsonl", type=Path, help="also write the table here, one JSON line per row (overwritten)")
     parser.add_argument("job", nargs="*", default=["+algo=iql"], help="the job's overrides (default: +algo=iql)")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.repeats < 1 or any(n < 0 for n in args.neighbours):
@@ -85,10 +85,11 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         run_job(args, "new", Path(tmp) / "warm")  # builds stage 1's cache outside the timed runs
         seconds: dict[tuple[str, int], float] = {}
+        spread: dict[tuple[str, int], tuple[float, float]] = {}
         for n in args.neighbours:
             for policy in args.policies:
                 times = [beside(n, lambda i=i: run_job(args, policy, Path(tmp) / f"{policy}-{n}-{i}")) for i in range(args.repeats)]
-                seconds[policy, n] = statistics.median(times)
+                seconds[policy, n], spread[policy, n] = statistics.median(times), (min(times), max(times))
     header = f"| neighbours | ideal | " + " | ".join(f"{p} [s] | {p} slowdown" for p in args.policies)
     header += " | new / ideal |" if "new" in args.policies else " |"
     print("\n" + header)
@@ -96,18 +97,23 @@ def main(argv=None) -> int:
     rows = []
     for n in args.neighbours:
         ideal = 1 + n / cores
-        cells, row = [], {"neighbours": n, "ideal": ideal}
+        cells = []
+        row = {"job": " ".join(args.job), "episodes": args.episodes, "cores": cores, "load_before": round(load, 2),
+               "repeats": args.repeats, "neighbours": n, "ideal": ideal}
         for p in args.policies:
             alone = seconds.get((p, 0), seconds[p, min(args.neighbours)])
             slowdown = seconds[p, n] / alone
             row[f"{p}_seconds"], row[f"{p}_slowdown"] = seconds[p, n], slowdown
+            row[f"{p}_range"] = "{:.2f}-{:.2f}".format(*spread[p, n])
             cells.append(f"{seconds[p, n]:.2f} | {slowdown:.2f}x")
         line = f"| {n} | {ideal:.2f}x | " + " | ".join(cells)
-        line += f" | {row['new_slowdown'] / ideal:.2f} |" if "new" in args.policies else " |"
+        if "new" in args.policies:
+            row["new_over_ideal"] = row["new_slowdown"] / ideal
+        line += f" | {row['new_over_ideal']:.2f} |" if "new" in args.policies else " |"
         print(line)
         rows.append(row)
-    if args.json:
-        args.json.write_text(json.dumps({"cores": cores, "load_before": load, "episodes": args.episodes, "job": args.job, "rows": rows}, indent=1))
+    if args.jsonl:
+        args.jsonl.write_text("".join(json.dumps(r) + "\n" for r in rows))
     return 0
 
 

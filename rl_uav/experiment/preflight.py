@@ -349,6 +349,10 @@ def _stand_ins(schemas: dict) -> dict[tuple[str, str], type]:
     return made
 
 
+#: what a cache file holds: 2 = fields and constant bounds
+_CACHE_FORMAT = 2
+
+
 def _cache_path() -> Path | None:
     """``<cache>/rl_uav/schemas-<key>.json``, the key a hash of the package's source and config files
     (their sizes and times), so an edited schema is never checked against its old fields."""
@@ -357,7 +361,8 @@ def _cache_path() -> Path | None:
     import rl_uav
 
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    digest = hashlib.sha256(rl_uav.__version__.encode())
+    # the cache's format is in the key: a process still running older code writes under another key
+    digest = hashlib.sha256(f"{rl_uav.__version__};format {_CACHE_FORMAT}".encode())
     roots = [Path(rl_uav.__file__).parent]
     try:
         from importlib.resources import files
