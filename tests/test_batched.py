@@ -231,3 +231,40 @@ def test_sigkill_mid_batch_then_resume_auto_equals_uninterrupted(tmp_path, run):
     for name in reference:
         assert results_of(resumed[name]) == results_of(reference[name])
         assert_same_checkpoint(checkpoint_of(resumed[name]), checkpoint_of(reference[name]))
+
+
+def test_seed_free_planners_of_a_batched_sweep_equal_their_separate_jobs(tmp_path, run):
+    """The model-based planners share their searches and decisions across the learning seeds
+    of one process (``Planner.seed_free``); each job's results.json is still its separate job's."""
+    args = ["+experiment=tracker,oracle,static_best", "scenario=paper_mobile", *(a for a in TINY if not a.startswith("algo.")), "seed=0,1,2"]
+    basic = job_dirs(multirun(run, tmp_path, "basic", *args))
+    batched = job_dirs(multirun(run, tmp_path, "batched", "hydra/launcher=batched", *args))
+    assert len(basic) == 9 and basic.keys() == batched.keys()
+    for name in basic:
+        assert results_of(basic[name]) == results_of(batched[name]), name
+
+
+def test_planners_of_one_task_share_one_utility_and_plan_each_state_once(monkeypatch):
+    from rl_uav.condensation import GraphConfig, condense
+    from rl_uav.experiment.training import Task
+    from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+    from rl_uav.planners import RandomMoves, RandomMovesConfig, Tracker, TrackerConfig
+
+    scenario = make_scenario(ScenarioConfig(num_users=30, horizon=6, mobility="hotspot_cycle"))
+    channel = ChannelConfig()
+    graph, _ = condense(scenario, channel, GraphConfig(name="kmeans", n0=300, n_cand=30, m=12, cache_dir=None))
+    task = Task(scenario, channel, graph)
+    a, b = (Tracker(TrackerConfig(horizon=2, max_rounds=2), task, seed) for seed in (0, 1))
+    assert a.utility is b.utility  # the same task's content: one gain table, one set of searches
+    planned = []
+    real = Tracker.next_waypoints
+    monkeypatch.setattr(Tracker, "next_waypoints", lambda self, w, s: planned.append(s) or real(self, w, s))
+    states = graph.deployment.view(1, -1)
+    first = a.decide(states, 0)
+    assert planned == [0] and torch.equal(b.decide(states, 0), first) and planned == [0]  # b reused a's plan
+    assert b.warm.keys() == a.warm.keys() != set()  # with the warm starts a's planning left
+    other = Tracker(TrackerConfig(horizon=3, max_rounds=2), task, 0)  # another config: its own decisions
+    other.decide(states, 0)
+    assert planned == [0, 0]
+    r = RandomMoves(RandomMovesConfig(), task, 0)  # draws from its seed: never shares
+    assert not r.seed_free and r.utility is not a.utility

@@ -13,13 +13,20 @@ import torch
 from tensordict import TensorDictBase
 
 from rl_uav.learners.base import Learner
-from rl_uav.planners.utility import SlotUtility, planning_city
+from rl_uav.planners.utility import SlotUtility, planning_city, shared_utility, tensor_digest
 
 
 class Planner(Learner):
     #: False: the planner may jump anywhere (the oracle); the experiment then runs it on
     #: the same waypoints with every pair connected
     hop_limited = True
+    #: True: the decisions depend on the task, the config and the state only, never on the run's
+    #: seed (the built-in model-based planners). The runs of one process that plan on the same
+    #: task (a batched multirun's learning seeds) then share their searches and decisions, made
+    #: once: the same moves each run would make alone, since each run meets the same states
+    #: (the fixed starts, the same decisions) and only its fading draws differ. A plug-in
+    #: planner that draws from its seed leaves it False.
+    seed_free = False
 
     def __init__(self, cfg, task, seed: int, utility: SlotUtility | None = None):
         """``utility``: one to share with other planners on the same task (and its searches)."""
@@ -27,7 +34,8 @@ class Planner(Learner):
         self.task = task
         self.graph = task.graph
         # in a city: the textbook sigmoid unless algo.channel_model=city (planning_city)
-        self.utility = utility or SlotUtility(task.graph, task.scenario, task.channel, planning_city(getattr(cfg, "channel_model", "textbook"), task))
+        city = planning_city(getattr(cfg, "channel_model", "textbook"), task)
+        self.utility = utility or (shared_utility if self.seed_free else SlotUtility)(task.graph, task.scenario, task.channel, city)
 
     @property
     def trains(self) -> bool:
@@ -48,9 +56,25 @@ class Planner(Learner):
             raise ValueError(f"{type(self).__name__}: the parallel episodes must step in lockstep (one slot for all)")
         # rollouts in the same state take the same decision: plan once per distinct state
         states, inverse = torch.unique(waypoint, dim=0, return_inverse=True)
-        target = self.next_waypoints(states, int(slots[0]))[inverse]
+        target = self.decide(states, int(slots[0]))[inverse]
         td.set(("agents", "action"), action_towards(agents.get("neighbours"), agents.get("action_mask"), target))
         return td
+
+
+    def decide(self, states: torch.Tensor, slot: int) -> torch.Tensor:
+        """``next_waypoints``, made once per (planner, config, graph, slot, states) on a shared
+        utility when the planner is seed-free (see ``seed_free``)."""
+        if not self.seed_free:
+            return self.next_waypoints(states, slot)
+        key = self.decision_key(states, slot)
+        if key not in self.utility.searches:
+            self.utility.searches[key] = self.next_waypoints(states, slot)
+        return self.utility.searches[key].clone()
+
+    def decision_key(self, states: torch.Tensor, slot: int) -> tuple:
+        if not hasattr(self, "_graph_key"):
+            self._graph_key = tensor_digest(self.graph.neighbours, self.graph.mask, text=f"{type(self).__qualname__};{self.cfg!r}")
+        return ("decisions", self._graph_key, slot, tensor_digest(states))
 
 
 def action_towards(neighbours: torch.Tensor, mask: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

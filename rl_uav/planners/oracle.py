@@ -10,7 +10,6 @@ everything else; its time average is (1/T) sum_t U(D_t*, t) >= every hop-limited
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
 
 import torch
 
@@ -50,11 +49,16 @@ def best_per_snapshot(utility, num_waypoints: int, limit: int) -> tuple[torch.Te
 class Oracle(Planner):
     config_class = OracleConfig
     hop_limited = False
+    seed_free = True  # plans on the mean channel of the task: the same decisions in every run
 
-    @cached_property
+    @property
     def searched(self) -> tuple[torch.Tensor, torch.Tensor, str]:
-        """(the best deployment of every snapshot [S, N], its U [S], the search used)."""
-        return best_per_snapshot(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)
+        """(the best deployment of every snapshot [S, N], its U [S], the search used); searched once
+        per utility, so the runs that share it (``Planner.seed_free``) share the search."""
+        key = ("oracle", self.graph.num_waypoints, self.cfg.exhaustive_limit)
+        if key not in self.utility.searches:
+            self.utility.searches[key] = best_per_snapshot(self.utility, self.graph.num_waypoints, self.cfg.exhaustive_limit)
+        return self.utility.searches[key]
 
     def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
         best = self.searched[0][self.utility.snapshot(slot + 1)]

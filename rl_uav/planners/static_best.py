@@ -58,6 +58,7 @@ def _search(utility, num_waypoints: int, limit: int) -> tuple[torch.Tensor, floa
 
 class StaticBest(Planner):
     config_class = StaticBestConfig
+    seed_free = True  # plans on the mean channel of the task: the same decisions in every run
 
     @property
     def deployment(self) -> torch.Tensor:

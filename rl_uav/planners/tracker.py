@@ -70,6 +70,7 @@ class TrackerConfig:
 
 class Tracker(Planner):
     config_class = TrackerConfig
+    seed_free = True  # plans on the mean channel of the task: the same decisions in every run
 
     def __init__(self, cfg: TrackerConfig, task, seed: int, utility=None):
         super().__init__(cfg, task, seed, utility)
@@ -78,6 +79,18 @@ class Tracker(Planner):
         self.seen: dict[int, tuple] = {}  # causal: snapshot seen -> (its hold utility, the static init on it)
         if cfg.init == "static_best" and cfg.forecast == "clairvoyant":
             self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit, channel_model=cfg.channel_model), task, seed, self.utility)
+
+    def decide(self, states: torch.Tensor, slot: int) -> torch.Tensor:
+        """A shared decision also brings the warm starts its planning left (what this run's own
+        planning would have left), so the run's later plans and its summary are its own."""
+        memo, key = self.utility.searches, self.decision_key(states, slot)
+        if key in memo:
+            self.warm.update(memo[(*key, "warm")])
+            return super().decide(states, slot)
+        before = dict(self.warm)
+        out = super().decide(states, slot)
+        memo[(*key, "warm")] = {k: v for k, v in self.warm.items() if before.get(k) is not v}
+        return out
 
     def next_waypoints(self, waypoint: torch.Tensor, slot: int) -> torch.Tensor:
         if self.cfg.forecast == "clairvoyant":

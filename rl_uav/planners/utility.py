@@ -13,7 +13,9 @@ same faded greedy rollouts as every learner.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 
 import torch
 
@@ -38,6 +40,38 @@ def planning_city(channel_model: str, task):
     """The city a planner plans on: the task's with ``channel_model=city``, else None (the sigmoid).
     Without a city (``channel.los_model=sigmoid``) both are the same model."""
     return city_of(task.channel, task.scenario) if channel_model == "city" else None
+
+
+def tensor_digest(*tensors: torch.Tensor, text: str = "") -> str:
+    """A content hash of tensors (dtype, shape and bytes) and a text."""
+    h = hashlib.sha256(text.encode())
+    for t in tensors:
+        t = t.detach().contiguous().cpu()
+        h.update(f"{t.dtype}{tuple(t.shape)};".encode())
+        h.update(t.numpy().tobytes() if t.dtype != torch.bfloat16 else t.float().numpy().tobytes())
+    return h.hexdigest()
+
+
+#: the utilities of the tasks this process planned on lately (content hash -> SlotUtility): the
+#: jobs of one batched multirun that differ only in their learning seed plan on the same task, and
+#: a seed-free planner's searches and decisions (``Planner.seed_free``) are then made once for all
+_SHARED: OrderedDict[str, "SlotUtility"] = OrderedDict()
+_SHARED_KEEP = 4  # each holds its task's gain table: a few, not every scenario of a sweep
+
+
+def shared_utility(graph: WaypointGraph, scenario: Scenario, channel: ChannelConfig, city=None) -> "SlotUtility":
+    """The SlotUtility of this task, made once per process for the same content: the waypoints,
+    the users (every snapshot) and their tiers, the scenario's and channel's settings (which fix the
+    city, when there is one) and whether it plans on the city."""
+    key = tensor_digest(graph.waypoints, scenario.users, scenario.priority,
+                        text=f"{scenario.cfg!r};{channel!r};{'city' if city is not None else 'model'}")
+    if key in _SHARED:
+        _SHARED.move_to_end(key)
+        return _SHARED[key]
+    made = _SHARED[key] = SlotUtility(graph, scenario, channel, city)
+    while len(_SHARED) > _SHARED_KEEP:
+        _SHARED.popitem(last=False)
+    return made
 
 
 class SlotUtility:
