@@ -181,19 +181,23 @@ class JsonLinesTable:
     path: str
     columns: tuple[tuple[str, str], ...]
     measured: str  # where and how: the machine, the command and the load it ran under
+    more: tuple[str, ...] = ()  # further files of the same bench, their rows after the first's
 
     def source(self) -> str:
         return self.path
 
     def __call__(self, root: Path) -> str:
-        file = root / self.path
-        if not file.is_file():
-            raise DocsError(f"{self.path}: no such committed record")
-        records = [json.loads(line) for line in file.read_text().splitlines() if line.strip()]
+        records = []
+        for path in (self.path, *self.more):
+            file = root / path
+            if not file.is_file():
+                raise DocsError(f"{path}: no such committed record")
+            records += [json.loads(line) for line in file.read_text().splitlines() if line.strip()]
         out = ["| " + " | ".join(h for _, h in self.columns) + " |", "|" + "---|" * len(self.columns)]
         for r in records:
             out.append("| " + " | ".join(self._cell(r, k) for k, _ in self.columns) + " |")
-        return "\n".join(out + ["", f"{self.measured} From `{self.path}` by `{COMMAND}`."])
+        files = ", ".join(f"`{p}`" for p in (self.path, *self.more))
+        return "\n".join(out + ["", f"{self.measured} From {files} by `{COMMAND}`."])
 
     @staticmethod
     def _cell(r: dict, key: str) -> str:
@@ -204,7 +208,7 @@ class JsonLinesTable:
             return "-"
         if isinstance(v, float):
             return f"{v:.4g}"
-        return str(v)
+        return str(v).replace("|", "\\|")  # a pipe inside a cell (an error message's "a|b") is text
 
 
 def placeholder(text: str) -> Callable[[Path], str]:
@@ -381,6 +385,11 @@ THROUGHPUT = (("time_avg.total_mbps", "total, time-avg [Mbps]"), ("time_avg.prio
 COST = (("train_seconds", "training [s]"), ("env_steps_per_second", "env-steps/s"))
 ROBUST = ("channel.alpha_ol=0.8", "channel.alpha_ol=1.0", "channel.interference=co_channel", "graph.chains=1", "graph.prescreen=global")
 PAPER_SCHEMES = ("ra_qagc", "gc_kmeans", "kmeans", "gc_snrp", "random")
+CONTENTION = (("job", "job"), ("neighbours", "busy neighbours"), ("ideal", "ideal slowdown"), ("old_seconds", "torch defaults [s]"),
+              ("old_slowdown", "slowdown"), ("new_seconds", "thread policy [s]"), ("new_range", "its range [s]"),
+              ("new_slowdown", "slowdown"), ("new_over_ideal", "policy / ideal"), ("load_before", "load before"))
+BAD_INPUT = (("what", "mistake"), ("command", "command"), ("cache", "schema cache"), ("seconds", "answered in [s]"),
+             ("exit", "exit"), ("lines", "lines"), ("first_line", "the answer"))
 FLEET = (("scheme", "scheme"), ("N", "N"), ("K", "K"), ("M", "M"), ("stage1_s", "stage 1 [s]"),
          ("train_s_per_episode", "train [s/episode]"), ("setup_s", "setup [s]"), ("eval_steps_per_s", "eval [env-steps/s]"),
          ("peak_rss_mb", "peak RSS [MB]"))
@@ -438,6 +447,22 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                              "`python experiments/bench/bench_fleet.py --schemes vdn,igcvis` after the "
                                              "observations stopped copying each waypoint's gain slice every step, with 3 to 4 "
                                              "other jobs on the 2 cores (more than the run above, so small sizes read slower)."),
+    # the busy laptop (docs/performance.md)
+    "busy-contention-iql": JsonLinesTable(f"{RESULTS}/busy_laptop/contention_iql.jsonl", CONTENTION,
+                                          "`python experiments/bench/contention.py --episodes 300 --neighbours 0 1 2 4 --repeats 3` "
+                                          "(`experiments/reproduce/busy_laptop.sh`): the median of 3 runs per cell and the range of the "
+                                          "policy's 3, on the project's 2-core CPU machine with no other job during the bench (the "
+                                          "last column is the 1-min load average as it started, which still counted a job stopped "
+                                          "just before)."),
+    "busy-contention-deep": JsonLinesTable(f"{RESULTS}/busy_laptop/contention_jutap.jsonl", CONTENTION,
+                                           "One run of each deep scheme (40 episodes), the median of 2 per cell, alone and beside 2 "
+                                           "busy loops, from the same script.",
+                                           more=tuple(f"{RESULTS}/busy_laptop/contention_{s}.jsonl" for s in ("igcvis", "vdn", "mappo"))),
+    "busy-bad-input": JsonLinesTable(f"{RESULTS}/busy_laptop/bad_input_warm.jsonl", BAD_INPUT,
+                                     "`python experiments/bench/bad_input.py --repeats 3` (the median of 3, the schema cache warm: "
+                                     "any earlier run wrote it), then `--cold` (an empty cache each time: the first command after "
+                                     "an install or an edit), from the same script.",
+                                     more=(f"{RESULTS}/busy_laptop/bad_input_cold.jsonl",)),
 }
 
 
