@@ -32,6 +32,7 @@ from omegaconf import DictConfig, OmegaConf
 from torchrl.collectors import Collector
 from tqdm import tqdm
 
+from rl_uav import progress as progress_bars  # quiet where stderr is no terminal (logs, CI, pipes)
 from rl_uav.envs.runs import RunsGraphEnv
 from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, hand_over, save_checkpoint
 from rl_uav.experiment.cli import typed
@@ -148,7 +149,7 @@ def train_batch(learner: IQLRuns, env: RunsGraphEnv, tc: TrainConfig, cfgs: list
 
     budget = tc.episodes
     last_ckpt = episodes // tc.checkpoint_every
-    bar = tqdm(total=budget, initial=min(episodes, budget), unit="ep", disable=not tc.progress, dynamic_ncols=True)
+    bar = tqdm(total=budget, initial=min(episodes, budget), unit="ep", disable=not tc.progress or not progress_bars.enabled(), dynamic_ncols=True)
     sums, slot_in_episode, t_episode = [defaultdict(float) for _ in range(runs)], 0, 0.0
     schedule = learner.set_progress(episodes)
     batches = iter(collector)

@@ -24,6 +24,7 @@ from pathlib import Path
 from torchrl.collectors import Collector
 from tqdm import tqdm
 
+from rl_uav import progress as progress_bars  # quiet where stderr is no terminal (logs, CI, pipes)
 from rl_uav.experiment.checkpoints import global_rng_state, restore_global_rng, save_checkpoint
 from rl_uav.experiment.configs import TrainConfig
 from rl_uav.learners import Learner
@@ -119,7 +120,7 @@ def train(
 
     budget = tc.episodes if learner.trains else 0
     last_ckpt = progress.episodes // tc.checkpoint_every
-    bar = tqdm(total=budget, initial=min(progress.episodes, budget), unit="ep", disable=not tc.progress or budget == 0, dynamic_ncols=True)
+    bar = tqdm(total=budget, initial=min(progress.episodes, budget), unit="ep", disable=not tc.progress or not progress_bars.enabled() or budget == 0, dynamic_ncols=True)
     sums, slot_in_episode, t_episode = defaultdict(float), 0, 0.0
     schedule = learner.set_progress(progress.episodes)
     batches = iter(collector)
