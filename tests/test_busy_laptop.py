@@ -277,3 +277,25 @@ def test_once_a_run_loaded_the_schemas_a_bad_key_or_type_is_answered_before_torc
     assert r.stdout.split() == ["False", "2"], r.stdout + r.stderr
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(message), r.stderr
+
+
+def test_a_process_without_the_schemas_leaves_no_cache_and_an_incomplete_cache_is_ignored(tmp_path, monkeypatch):
+    """The benchmark's and the report's processes never register the train schemas: what they
+    would remember is empty, and empty stand-ins would refuse every valid key (a regression:
+    ``algo.reward_channel=mean`` refused as unknown after a benchmark ran)."""
+    import json
+
+    from hydra.core.config_store import ConfigStore
+
+    from rl_uav.experiment import preflight
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    with monkeypatch.context() as m:
+        m.setattr(ConfigStore.instance(), "repo", {})  # a process that registered nothing
+        preflight.remember_schemas()
+    path = preflight._cache_path()
+    assert not path.exists()
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({}))  # what such a process wrote before
+    assert preflight.cached_schemas() is None
+    assert preflight.group_choice_error("train", ["+experiment=ra_qagc", "algo.reward_channel=mean"]) is None

@@ -16,7 +16,9 @@ defaults_for_tasks: &task
   tuning_scenario_seeds: [100, 101, 102]
   budget_env_steps: 250000   # 5000 episodes x 50 slots: the paper's Q-learning budget
   yardsticks: {tracker: {horizon: 10, max_rounds: 10, init: static_best}}
-  smoke: {budget_env_steps: 1000, overrides: [eval.fading_draws=4, eval.starts=2], yardsticks: {tracker: {horizon: 1}}}
+  # smoke: the planners at their cheapest (static_best by greedy additions and swaps, recorded as
+  # search: greedy_swap; the tracker one slot ahead): a plugin author's first run, not comparable
+  smoke: {budget_env_steps: 1000, overrides: [eval.fading_draws=4, eval.starts=2], yardsticks: {tracker: {horizon: 1}, static_best: {exhaustive_limit: 1}}}
 tasks:
   paper:          # the paper's Table 1 scenario, static users
     <<: *task
@@ -58,4 +60,4 @@ tasks:
     # additions and swaps (recorded as search: greedy_swap in each run's results.json)
     budget_env_steps: 25000  # 500 episodes: what is affordable at this size today
     yardsticks: {tracker: {horizon: 1, max_rounds: 3, init: static_best}}
-    smoke: {budget_env_steps: 500, overrides: [eval.fading_draws=2, eval.starts=1], yardsticks: {tracker: {horizon: 1}}}
+    smoke: {budget_env_steps: 500, overrides: [eval.fading_draws=2, eval.starts=1], yardsticks: {tracker: {horizon: 1}, static_best: {exhaustive_limit: 1}}}

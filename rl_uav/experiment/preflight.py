@@ -378,15 +378,22 @@ def _cache_path() -> Path | None:
     return Path(base) / "rl_uav" / f"schemas-{digest.hexdigest()[:16]}.json"
 
 
+#: the schemas a cache must hold to be used (and to be written): every group's, and IQL's. A
+#: process that never registered them (``rl_uav.benchmark``, ``rl_uav.report``) leaves no cache,
+#: and a cache without them is ignored: its empty stand-ins would refuse every valid key
+_REQUIRED = ("scenario/schema", "channel/schema", "graph/schema", "train/schema", "eval/schema", "logger/schema", "algo/iql_schema")
+
+
 def cached_schemas() -> dict | None:
     """The cached schema fields of this very package, else None."""
     import json
 
     try:
         path = _cache_path()
-        return json.loads(path.read_text()) if path is not None and path.is_file() else None
+        cache = json.loads(path.read_text()) if path is not None and path.is_file() else None
     except (OSError, ValueError):
         return None
+    return cache if isinstance(cache, dict) and all(k in cache for k in _REQUIRED) else None
 
 
 def remember_schemas() -> None:
@@ -401,7 +408,7 @@ def remember_schemas() -> None:
 
     try:
         path = _cache_path()
-        if path is None or path.is_file():
+        if path is None or cached_schemas() is not None:
             return
         schemas = {}
 
@@ -420,6 +427,8 @@ def remember_schemas() -> None:
                         "bounds": constant_bounds(cls)}
 
         walk(ConfigStore.instance().repo, "")
+        if not all(k in schemas for k in _REQUIRED):
+            return  # this process did not register the schemas: nothing to remember
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".{os.getpid()}.tmp")
         tmp.write_text(json.dumps(schemas))
