@@ -236,12 +236,21 @@ def test_sigkill_mid_batch_then_resume_auto_equals_uninterrupted(tmp_path, run):
 def test_seed_free_planners_of_a_batched_sweep_equal_their_separate_jobs(tmp_path, run):
     """The model-based planners share their searches and decisions across the learning seeds
     of one process (``Planner.seed_free``); each job's results.json is still its separate job's."""
-    args = ["+experiment=tracker,oracle,static_best", "scenario=paper_mobile", *(a for a in TINY if not a.startswith("algo.")), "seed=0,1,2"]
+    common = ["scenario=paper_mobile", *(a for a in TINY if not a.startswith("algo."))]
+    args = ["+experiment=tracker,oracle,static_best", *common, "seed=0,1,2"]
     basic = job_dirs(multirun(run, tmp_path, "basic", *args))
     batched = job_dirs(multirun(run, tmp_path, "batched", "hydra/launcher=batched", *args))
     assert len(basic) == 9 and basic.keys() == batched.keys()
     for name in basic:
         assert results_of(basic[name]) == results_of(batched[name]), name
+    # the basic launcher runs its jobs in one process too (and shares as well): the reference is a
+    # job alone in its own process, one that comes after another seed in the sweep
+    for scheme, seed in [("tracker", 2), ("oracle", 1)]:
+        alone = tmp_path / f"alone_{scheme}"
+        r = run("rl_uav.train", f"+experiment={scheme}", *common, f"seed={seed}", f"hydra.run.dir={alone}", cwd=tmp_path)
+        assert r.returncode == 0, r.stderr[-3000:]
+        twin = next(d for n, d in batched.items() if f"+experiment={scheme}," in n and f",seed={seed}," in n + ",")
+        assert results_of(alone) == results_of(twin), scheme
 
 
 def test_planners_of_one_task_share_one_utility_and_plan_each_state_once(monkeypatch):

@@ -299,3 +299,23 @@ def test_a_process_without_the_schemas_leaves_no_cache_and_an_incomplete_cache_i
     path.write_text(json.dumps({}))  # what such a process wrote before
     assert preflight.cached_schemas() is None
     assert preflight.group_choice_error("train", ["+experiment=ra_qagc", "algo.reward_channel=mean"]) is None
+
+
+@pytest.mark.parametrize("overrides", [
+    ["-m", "+experiment=tracker,oracle", "algo.exhaustive_limit=5"],  # a key of the swept group
+    ["-m", "+algo=iql,vdn", "algo.gamma=0.9", "seed=0,1"],
+])
+def test_a_valid_sweep_is_not_refused_with_the_schemas_cached(overrides, tmp_path, monkeypatch):
+    """Each trial the preflight composes is a job of the sweep: the fixed keys never go without
+    the swept group they belong to (a regression: ``algo: no top-level key 'algo'``)."""
+    from rl_uav.experiment.configs import register
+    from rl_uav.experiment.preflight import cached_schemas, group_choice_error, remember_schemas
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    register()
+    remember_schemas()
+    assert cached_schemas() is not None
+    args = [a for a in overrides if a != "-m"]
+    assert group_choice_error("train", args) is None
+    bad = [a.replace("0.9", "2").replace("=5", "=0") for a in args]  # the same sweep out of range is still refused
+    assert group_choice_error("train", bad).startswith("error: algo.")

@@ -73,12 +73,20 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
     # with the cached schemas every override is checked (Hydra's own keys aside), else the group choices only
     chosen = [ov for ov in parsed if (ov.key_or_group in groups or (schemas is not None and not ov.key_or_group.startswith("hydra.")))]
     fixed = [ov.input_line for ov in chosen if not ov.is_sweep_override()]
-    trials = [fixed]
-    for ov in chosen:  # each option of a swept group, beside the fixed choices
+    swept = []  # each swept override's choices as override strings (ranges, globs: Hydra's own)
+    for ov in chosen:
         if ov.is_sweep_override():
-            values = list(ov.sweep_string_iterator()) if ov.is_choice_sweep() else []  # ranges, globs: Hydra's own
+            if not ov.is_choice_sweep():
+                return None  # a range or glob: only the full composition expands it
             prefix = "+" if ov.is_add() else "++" if ov.is_force_add() else ""
-            trials += [[*fixed, f"{prefix}{ov.key_or_group}={v}"] for v in values]
+            swept.append([f"{prefix}{ov.key_or_group}={v}" for v in ov.sweep_string_iterator()])
+    # each option of each swept override, beside the fixed choices and the first option of every
+    # other swept one: a job of the sweep (never the fixed choices alone, which can lack a swept
+    # group that a fixed key needs: -m +algo=iql,vdn algo.gamma=0.9)
+    trials = [] if swept else [fixed]
+    for i, options in enumerate(swept):
+        others = [opts[0] for j, opts in enumerate(swept) if j != i]
+        trials += [[*fixed, *others, v] for v in options]
     from rl_uav.experiment.launchers import expose_launcher_plugin
 
     expose_launcher_plugin()  # hydra/launcher=batched is a choice too
@@ -114,7 +122,11 @@ def bounds_error(cfg, schemas: dict) -> str | None:
 
     from rl_uav.errors import ConfigError, check_range
 
-    bounds = {s["class"]: s.get("bounds", {}) for s in schemas.values()}
+    bounds: dict[str, dict] = {}
+    for schema in schemas.values():  # by class name, as the stand-ins are named; a name held twice
+        got = bounds.setdefault(schema["class"], schema.get("bounds", {}))  # with other bounds: neither is used
+        if got != schema.get("bounds", {}):
+            bounds[schema["class"]] = {}
     for group in cfg:
         node = cfg.get(group)
         if not OmegaConf.is_dict(node) or not bounds.get(getattr(OmegaConf.get_type(node), "__name__", None)):
@@ -424,7 +436,8 @@ def remember_schemas() -> None:
                     defaults = OmegaConf.to_container(value.node, resolve=False)
                     schemas[f"{prefix}{key[:-5]}"] = {"class": cls.__name__, "fields": [
                         [f.name, _type_name(hints.get(f.name)), defaults.get(f.name)] for f in dataclasses.fields(cls)],
-                        "bounds": constant_bounds(cls)}
+                        # a plug-in's ranges are left to its own check: this cache's key hashes rl_uav's files only
+                        "bounds": constant_bounds(cls) if cls.__module__.startswith("rl_uav.") else {}}
 
         walk(ConfigStore.instance().repo, "")
         if not all(k in schemas for k in _REQUIRED):

@@ -28,6 +28,12 @@ class Planner(Learner):
     #: planner that draws from its seed leaves it False.
     seed_free = False
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        # a subclass (a plug-in's NoisyTracker(Tracker) drawing from its seed) is seed-free only if it says so itself
+        if "seed_free" not in cls.__dict__:
+            cls.seed_free = False
+
     def __init__(self, cfg, task, seed: int, utility: SlotUtility | None = None):
         """``utility``: one to share with other planners on the same task (and its searches)."""
         super().__init__(cfg, task.env_info(), seed)
@@ -73,7 +79,8 @@ class Planner(Learner):
 
     def decision_key(self, states: torch.Tensor, slot: int) -> tuple:
         if not hasattr(self, "_graph_key"):
-            self._graph_key = tensor_digest(self.graph.neighbours, self.graph.mask, text=f"{type(self).__qualname__};{self.cfg!r}")
+            kind = f"{type(self).__module__}.{type(self).__qualname__}"
+            self._graph_key = tensor_digest(self.graph.neighbours, self.graph.mask, text=f"{kind};{self.cfg!r}")
         return ("decisions", self._graph_key, slot, tensor_digest(states))
 
 

@@ -38,6 +38,7 @@ import torch
 
 from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.planners.base import Planner
+from rl_uav.planners.utility import tensor_digest
 from rl_uav.planners.static_best import StaticBest, StaticBestConfig
 from rl_uav.physics import CandidateGainTable
 from rl_uav.planners.utility import CHANNEL_MODELS, SlotUtility
@@ -79,6 +80,13 @@ class Tracker(Planner):
         self.seen: dict[int, tuple] = {}  # causal: snapshot seen -> (its hold utility, the static init on it)
         if cfg.init == "static_best" and cfg.forecast == "clairvoyant":
             self.static = StaticBest(StaticBestConfig(exhaustive_limit=cfg.exhaustive_limit, channel_model=cfg.channel_model), task, seed, self.utility)
+
+    def decision_key(self, states: torch.Tensor, slot: int) -> tuple:
+        """The warm starts the planning of these states would begin from are part of the decision:
+        they hold the history of the run's rollouts (a shared decision needs the same history)."""
+        warm = [self.warm.get((slot, tuple(row))) for row in states.tolist()]
+        held = [w for w in warm if w is not None]
+        return (*super().decision_key(states, slot), tensor_digest(*held, text=str([w is not None for w in warm])))
 
     def decide(self, states: torch.Tensor, slot: int) -> torch.Tensor:
         """A shared decision also brings the warm starts its planning left (what this run's own

@@ -56,7 +56,14 @@ def tensor_digest(*tensors: torch.Tensor, text: str = "") -> str:
 #: jobs of one batched multirun that differ only in their learning seed plan on the same task, and
 #: a seed-free planner's searches and decisions (``Planner.seed_free``) are then made once for all
 _SHARED: OrderedDict[str, "SlotUtility"] = OrderedDict()
-_SHARED_KEEP = 4  # each holds its task's gain table: a few, not every scenario of a sweep
+#: what the kept utilities may hold (their gain tables): the newest is always kept, older ones
+#: while the total stays under this, so a big task (scale20 with moving users) keeps only itself
+_SHARED_BYTES = 256 * 2**20
+
+
+def _nbytes(utility: "SlotUtility") -> int:
+    tensors = [v for v in vars(utility.table).values() if isinstance(v, torch.Tensor)]
+    return sum(t.element_size() * t.numel() for t in tensors)
 
 
 def shared_utility(graph: WaypointGraph, scenario: Scenario, channel: ChannelConfig, city=None) -> "SlotUtility":
@@ -69,7 +76,7 @@ def shared_utility(graph: WaypointGraph, scenario: Scenario, channel: ChannelCon
         _SHARED.move_to_end(key)
         return _SHARED[key]
     made = _SHARED[key] = SlotUtility(graph, scenario, channel, city)
-    while len(_SHARED) > _SHARED_KEEP:
+    while len(_SHARED) > 1 and sum(_nbytes(u) for u in _SHARED.values()) > _SHARED_BYTES:
         _SHARED.popitem(last=False)
     return made
 
