@@ -277,3 +277,8 @@ def test_planners_of_one_task_share_one_utility_and_plan_each_state_once(monkeyp
     assert planned == [0, 0]
     r = RandomMoves(RandomMovesConfig(), task, 0)  # draws from its seed: never shares
     assert not r.seed_free and r.utility is not a.utility
+
+    class NoisyTracker(Tracker):  # a plug-in's subclass that may draw from its seed
+        pass
+
+    assert Tracker.seed_free and not NoisyTracker.seed_free and NoisyTracker(TrackerConfig(horizon=2), task, 0).utility is not a.utility
