@@ -188,7 +188,7 @@ def constant_bounds(cls) -> dict[str, list]:
             return None
         try:
             lo, hi = (literal(a) for a in (list(call.args[2:4]) + [ast.Constant(None)] * 2)[:2])
-            opens = {k.arg: literal(k.value) if not isinstance(k.value, ast.Constant) else k.value.value for k in call.keywords}
+            opens = {k.arg: k.value.value if isinstance(k.value, ast.Constant) else None for k in call.keywords}  # True/False only
         except (ValueError, TypeError, KeyError):
             return None
         if set(opens) - {"lo_open", "hi_open"} or not all(isinstance(v, bool) for v in opens.values()):
