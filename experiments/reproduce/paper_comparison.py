@@ -183,7 +183,7 @@ def run_part(name: str, overrides: list[str], args) -> int:
            "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={args.out / name}", *launcher_overrides(args)]
     print(f"[{name}] {' '.join(cmd[1:])}", flush=True)
     env = dict(os.environ)
-    if args.launcher in ("joblib", "submitit_local"):
+    if args.launcher in ("batched", "joblib", "submitit_local"):
         env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: jobs, not threads, fill the cores
     t0 = time.perf_counter()
     rc = subprocess.call(cmd, env=env)
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
     p.add_argument("--scale-interference", choices=["both", "co_channel", "inter_cell"], default="both", help="the scale parts' interference settings")
     p.add_argument("--deep-schemes", default=",".join(DEEP), help="comma-separated: the schemes of the deep, robust_deep and mobility_deep parts")
     p.add_argument("--ablation-seeds", type=count, default=3, help="learning seeds of deep_ra_qagc")
-    p.add_argument("--launcher", default="joblib", choices=["basic", "joblib", "submitit_local", "submitit_slurm", "ray"])
+    p.add_argument("--launcher", default="joblib", choices=["basic", "batched", "joblib", "submitit_local", "submitit_slurm", "ray"])
     p.add_argument("--jobs", type=count, default=max(1, os.cpu_count() or 1), help="joblib: parallel jobs")
     p.add_argument("--timeout-min", type=count, default=60, help="submitit_local: per-job limit")
     p.add_argument("--smoke", action="store_true", help="tiny budgets: checks the pipeline in minutes, numbers mean nothing")
