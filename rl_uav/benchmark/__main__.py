@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 from rl_uav.benchmark import jobs, records, scorecard
 from rl_uav.benchmark.imports import import_runs
 from rl_uav.benchmark.score import scheme_id as scheme_row
-from rl_uav.benchmark.suite import NORMALISERS, YARDSTICKS, Suite, allowed_graph, compose_train, parse_suite, task_hash
+from rl_uav.benchmark.suite import CITY_MAP, NORMALISERS, YARDSTICKS, Suite, allowed_graph, compose_train, parse_suite, task_hash, task_row
 from rl_uav.errors import ConfigError, check_choice
 from rl_uav.experiment.cli import hydra_app
 
@@ -52,7 +52,7 @@ def scheme_id(task, scheme: jobs.Scheme, overrides: list[str]) -> str:
     from rl_uav.reporting.schemes import named_scheme
 
     if scheme.kind == "experiment" and scheme.name in YARDSTICKS:
-        return scheme.name
+        return scheme.label
     cfg = compose_train(overrides)
     return named_scheme({"scheme": cfg.get("scheme"), "algo": str(cfg.algo.name), "graph": str(cfg.graph.name), "eval_policy": str(cfg.eval.policy)})
 
@@ -62,10 +62,12 @@ def plan(suite: Suite, scheme: jobs.Scheme, references: bool) -> list[dict]:
     groups = []
     for task in suite.tasks:
         h = task_hash(task)
-        names = list(dict.fromkeys([*NORMALISERS, *(YARDSTICKS if references else ()), scheme.name if scheme.kind == "experiment" else None]))
-        members = [jobs.Scheme(n, "experiment") for n in names if n is not None]
-        if scheme.kind == "algo":
-            members.append(scheme)
+        names = [*NORMALISERS, *(YARDSTICKS if references else ())]
+        members = [jobs.Scheme(n, "experiment") for n in names]
+        # in a city: the unit (static_best given the city) always, the other city-given planners as references
+        members += [jobs.Scheme(n, "experiment", city_map=True) for n in task.map_yardsticks
+                    if references or f"{n}{CITY_MAP}" == task.unit]
+        members = list(dict.fromkeys([*members, scheme]))
         for s in members:
             overrides = jobs.job_overrides(task, s)
             groups.append({"task": task, "hash": h, "scheme": s, "overrides": overrides, "id": scheme_id(task, s, overrides),
@@ -144,7 +146,7 @@ def main(cfg: DictConfig) -> None:
         suite = Suite(suite.version, tuple(suite.task(str(t)) for t in cfg.tasks))
     store, board = Path(cfg.store), Path(cfg.leaderboard)
     groups = plan(suite, scheme, bool(cfg.references))
-    tasks = [{"name": t.name, "hash": task_hash(t), "reference_graph": t.reference_graph, "runs_expected": t.runs_expected} for t in suite.tasks]
+    tasks = [task_row(t) for t in suite.tasks]
     imported = import_runs([Path(p) for p in cfg.imports], suite) if cfg.imports else []
     known_records = records.merge(leaderboard_records(board), imported)
     ref = {t["hash"]: t["reference_graph"] for t in tasks}

@@ -14,7 +14,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from rl_uav.benchmark.suite import YARDSTICKS, Task, allowed_graph, compose_train, episodes_for
+from rl_uav.benchmark.suite import CITY_MAP, YARDSTICKS, Task, allowed_graph, compose_train, episodes_for
 from rl_uav.errors import ConfigError
 
 SUBDIR = "s${scenario.seed}_l${seed}"
@@ -32,10 +32,11 @@ class Scheme:
 
     name: str
     kind: str  # experiment | algo
+    city_map: bool = False  # a yardstick planning on the true city (algo.channel_model=city)
 
     @property
     def label(self) -> str:
-        return self.name if self.kind == "experiment" else f"algo_{self.name}"
+        return (self.name + (CITY_MAP if self.city_map else "")) if self.kind == "experiment" else f"algo_{self.name}"
 
     def overrides(self, task: Task) -> list[str]:
         if self.kind == "algo":  # no experiment config: the task fixes the graph
@@ -43,6 +44,8 @@ class Scheme:
         out = [f"+experiment={self.name}"]
         if self.name in YARDSTICKS:  # yardsticks run on the reference graph, at the task's settings
             out.append(f"graph={task.reference_graph}")
+        if self.city_map:
+            out.append("algo.channel_model=city")
         return out
 
 
@@ -50,6 +53,9 @@ def job_overrides(task: Task, scheme: Scheme) -> list[str]:
     """Everything but the seeds and the bookkeeping, checked against the task's rules."""
     base = task.train_overrides() + scheme.overrides(task) + [f"train.episodes={episodes_for(task)}"]
     cfg = compose_train(base)
+    if scheme.city_map and cfg.channel.get("los_model") != "city":
+        raise ConfigError(f"suite.tasks.{task.name}.map_yardsticks", "needs a city channel (channel=city in the task's overrides)",
+                          cfg.channel.get("los_model"))
     if allowed_graph(task, cfg) is None:
         raise ConfigError("graph", f"of {scheme.label} is not one task {task.name} allows ({', '.join(task.graphs)})", cfg.graph.name)
     algo = str(cfg.algo.name)

@@ -1,10 +1,11 @@
 """The normalised score of a run and the statistics of a scorecard.
 
-s = (U - U_random_moves) / (U_static_best - U_random_moves), on the time-averaged weighted
+s = (U - U_random_moves) / (U_unit - U_random_moves), on the time-averaged weighted
 utility U (``time_avg.utility`` of results.json), where both normalisers ran on the task's
 reference graph with the run's scenario seed *and* learning seed: the same users, the
 same fixed starts and the same fading draws (the evaluation's are seeded by the learning
-seed), so a normaliser scores exactly 0 or 1 on its own runs.
+seed), so a normaliser scores exactly 0 or 1 on its own runs. The unit is ``static_best``;
+in a city task, ``static_best+city_map`` (the best held deployment planned on the true city).
 
 Per task: the IQM over runs with the two-level (scenario seeds, then runs) bootstrap
 interval of ``rl_uav.reporting.stats``. Over tasks: the IQM of all scores pooled (rliable's
@@ -22,18 +23,24 @@ import numpy as np
 from rl_uav.reporting import stats
 
 ZERO, UNIT = "random_moves", "static_best"
-#: the reference lines (planners that know the model), in the order a leaderboard lists them
+CITY_MAP = "+city_map"  # a planner given the true city (rl_uav.benchmark.suite.CITY_MAP)
+#: the reference lines (planners that know the model), in the order a leaderboard lists them;
+#: in a city the textbook-model planners, and the same planners given the city above them
 REFERENCES = ["oracle", "tracker", "tracker_velocity", "tracker_hold", "static_best", "static_best_hold", "random_moves"]
+REFERENCES = [f"{n}{CITY_MAP}" for n in REFERENCES if n != ZERO] + REFERENCES
 
 
-def normalisers(records: list[dict], reference_graph: dict[str, str]) -> dict:
-    """(task hash, scenario seed, seed) -> (U_random_moves, U_static_best), from the normaliser
-    runs on each task's reference graph (``reference_graph``: task hash -> graph name)."""
+def normalisers(records: list[dict], reference_graph: dict[str, str], units: dict[str, str] | None = None) -> dict:
+    """(task hash, scenario seed, seed) -> (U_random_moves, U_unit), from the normaliser runs on
+    each task's reference graph (``reference_graph``: task hash -> graph name; ``units``: task
+    hash -> the unit's row, ``static_best`` where not given)."""
+    units = units or {}
     found: dict = defaultdict(dict)
     for r in records:
         name = scheme_id(r, reference_graph)
-        if name in (ZERO, UNIT):
-            found[(r["task_hash"], r["scenario_seed"], r["seed"])][name] = r["utility"]
+        unit = units.get(r["task_hash"], UNIT)
+        if name in (ZERO, unit):
+            found[(r["task_hash"], r["scenario_seed"], r["seed"])][ZERO if name == ZERO else UNIT] = r["utility"]
     return {k: (v[ZERO], v[UNIT]) for k, v in found.items() if ZERO in v and UNIT in v}
 
 

@@ -16,12 +16,19 @@ from rl_uav.reporting.schemes import SCHEMES
 #: the reference lines' labels: what each knows (the unit knows the whole cycle's users)
 REFERENCE_LABELS = {
     "random_moves": "reference: random legal moves (the score's 0)",
-    "static_best": "reference: static_best, flown to (the score's 1; knows the whole cycle's users)",
+    "static_best": "reference: static_best, flown to (the score's 1 outside a city; knows the whole cycle's users)",
     "static_best_hold": "reference: static_best held from slot 0 (knows the whole cycle's users)",
     "oracle": "reference: oracle (best deployment every slot, no hop limit)",
     "tracker": "reference: tracker (clairvoyant)",
     "tracker_hold": "reference: tracker (causal, hold)",
     "tracker_velocity": "reference: tracker (causal, velocity)",
+    # in a city the planners above plan with the textbook sigmoid; these plan on the true city
+    "static_best+city_map": "reference: static_best given the city, flown to (a city's 1; knows the whole cycle's users)",
+    "static_best_hold+city_map": "reference: static_best given the city, held from slot 0",
+    "oracle+city_map": "reference: oracle given the city",
+    "tracker+city_map": "reference: tracker (clairvoyant) given the city",
+    "tracker_hold+city_map": "reference: tracker (causal, hold) given the city",
+    "tracker_velocity+city_map": "reference: tracker (causal, velocity) given the city",
 }
 SMOKE = "smoke: not comparable"
 
@@ -42,7 +49,7 @@ def build(records: list[dict], tasks: list[dict], version: str, smoke: bool = Fa
     records = [r for r in records if r["task_hash"] in hashes]
     check_poolable(records)
     ref = {t["hash"]: t["reference_graph"] for t in tasks}
-    norms = score.normalisers(records, ref)
+    norms = score.normalisers(records, ref, {t["hash"]: t.get("unit", score.UNIT) for t in tasks})
     scored = score.scores(records, norms, ref)
     wall: dict = defaultdict(lambda: defaultdict(list))
     for r in records:
@@ -98,7 +105,8 @@ def scheme_markdown(card: dict, scheme: str) -> str:
     out = [f"# Scorecard: {row['label']} (suite {card['suite']})", ""]
     if card["smoke"]:
         out += [f"**{SMOKE}** (one seed pair, the smoke budget, the planners at their cheapest)", ""]
-    out += ["s = (U - U_random_moves) / (U_static_best - U_random_moves) per run, on the task's reference graph, same seeds.", "",
+    out += ["s = (U - U_random_moves) / (U_unit - U_random_moves) per run, on the task's reference graph, same seeds; "
+            "the unit is static_best, in a city static_best given the city.", "",
             "| task | task hash | IQM score [95% CI] | runs | wall s/run |", "|---|---|---|---|---|"]
     for t in card["tasks"]:
         cell = row["tasks"].get(t["name"])

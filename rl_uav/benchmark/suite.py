@@ -29,7 +29,11 @@ NORMALISERS = ("random_moves", "static_best")
 YARDSTICKS = ("random_moves", "static_best", "static_best_hold", "oracle", "tracker", "tracker_hold", "tracker_velocity")
 #: what a task holds (besides the two keys every reader of the suite file relies on)
 TASK_KEYS = {"overrides", "reference_graph", "graphs", "scenario_seeds", "learning_seeds", "tuning_scenario_seeds",
-             "budget_env_steps", "yardsticks", "smoke"}
+             "budget_env_steps", "yardsticks", "smoke", "unit", "map_yardsticks"}
+#: the suffix of a yardstick given the true city (``algo.channel_model=city``): an upper reference
+CITY_MAP = "+city_map"
+#: the yardsticks a city task may also run with the city known (random moves plan nothing)
+MAP_YARDSTICKS = tuple(y for y in YARDSTICKS if y != "random_moves")
 
 
 @dataclass(frozen=True)
@@ -44,6 +48,11 @@ class Task:
     budget_env_steps: int
     yardsticks: dict = field(hash=False)
     smoke: bool = False
+    #: the score's 1: ``static_best``, or in a city ``static_best+city_map`` (what the best held
+    #: deployment really gets there; the textbook-model planners are then reference lines)
+    unit: str = "static_best"
+    #: yardsticks also run given the true city (rows ``<name>+city_map``): a city task's upper references
+    map_yardsticks: tuple[str, ...] = ()
 
     @property
     def runs_expected(self) -> int:
@@ -114,9 +123,16 @@ def parse_suite(raw: dict, smoke: bool = False) -> Suite:
             overrides += list(s.get("overrides") or [])
             yardsticks = {k: {**yardsticks.get(k, {}), **v} for k, v in {**yardsticks, **(s.get("yardsticks") or {})}.items()}
             scenario_seeds, learning_seeds = scenario_seeds[:1], learning_seeds[:1]
+        map_yardsticks = t.get("map_yardsticks") or []
+        if not isinstance(map_yardsticks, list) or any(y not in MAP_YARDSTICKS for y in map_yardsticks):
+            raise ConfigError(f"{p}.map_yardsticks", f"must be a list of yardsticks among {', '.join(MAP_YARDSTICKS)}", map_yardsticks)
+        unit = t.get("unit", "static_best")
+        units = ["static_best"] + ([f"static_best{CITY_MAP}"] if "static_best" in map_yardsticks else [])
+        if unit not in units:
+            raise ConfigError(f"{p}.unit", f"must be one of {', '.join(units)} (static_best+city_map needs static_best in map_yardsticks)", unit)
         tasks.append(Task(name, tuple(overrides), t["reference_graph"], graphs, scenario_seeds, learning_seeds,
                           _ints(f"{p}.tuning_scenario_seeds", t.get("tuning_scenario_seeds", [])),
-                          budget, yardsticks, smoke))
+                          budget, yardsticks, smoke, unit, tuple(map_yardsticks)))
     return Suite(version, tuple(tasks))
 
 
@@ -201,7 +217,17 @@ def task_hash(task: Task) -> str:
     by their config files' content: one composition per task)."""
     body = {"env": env_key(task_config(task)), "graphs": {g: graph_file(g) for g in task.graphs},
             "reference_graph": task.reference_graph, "yardsticks": task.yardsticks, "smoke": task.smoke}
+    # set only where it is not the default, so the tasks made before it existed keep their hashes
+    # (map_yardsticks adds reference rows and changes no score: left out, a task may gain one)
+    if task.unit != "static_best":
+        body["unit"] = task.unit
     return hashlib.sha256(json.dumps(body, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def task_row(task: Task, hash_: str | None = None) -> dict:
+    """What a scorecard needs of a task: name, hash, reference graph, unit and the runs it asks for."""
+    return {"name": task.name, "hash": hash_ or task_hash(task), "reference_graph": task.reference_graph, "unit": task.unit,
+            "runs_expected": task.runs_expected}
 
 
 def allowed_graph(task: Task, cfg: DictConfig) -> str | None:
