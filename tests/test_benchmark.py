@@ -103,6 +103,65 @@ def test_suite_v1_fixes_every_task_and_its_hash_ignores_the_seeds_only():
     assert task_hash(load_suite("v1", smoke=True).task("paper")) != h  # smoke runs never pool with full ones
 
 
+def test_suite_v2_keeps_v1s_tasks_and_adds_two_cities_scored_against_static_best_given_the_city():
+    v1, v2 = load_suite("v1"), load_suite("v2")
+    assert [t.name for t in v2.tasks] == [t.name for t in v1.tasks] + ["city", "city_mobile"]
+    for t in v1.tasks:  # their records carry over: the same hashes
+        assert task_hash(v2.task(t.name)) == task_hash(t) and v2.task(t.name).unit == "static_best"
+    for name in ("city", "city_mobile"):
+        t = v2.task(name)
+        assert "channel=city" in t.overrides and t.unit == "static_best+city_map" and "static_best" in t.map_yardsticks
+        assert len(t.scenario_seeds) >= 5 and len(t.learning_seeds) >= 3
+
+
+def test_a_city_task_scores_against_its_unit_and_the_textbook_planner_is_a_reference_line():
+    # on task "c" the unit is static_best given the city (U = 30); static_best (the textbook
+    # model's, U = 20) is then a reference line scored (20 - 10) / (30 - 10) = 0.5
+    recs = []
+    for s in range(2):
+        for l in range(3):
+            base = {"task": "c", "task_hash": "hc", "graph": "ref", "scenario_seed": s, "seed": l, "wall_seconds": 1.0}
+            recs += [{**base, "scheme": "random_moves", "utility": 10.0}, {**base, "scheme": "static_best@static_best@grid", "utility": 20.0},
+                     {**base, "scheme": "static_best+city_map", "utility": 30.0}, {**base, "scheme": "x", "utility": 25.0}]
+    tasks = [{"name": "c", "hash": "hc", "reference_graph": "ref", "unit": "static_best+city_map", "runs_expected": 6}]
+    card = scorecard.build(recs, tasks, "test")
+    assert card["rows"]["static_best+city_map"]["tasks"]["c"]["iqm"] == 1.0
+    assert card["rows"]["static_best"]["tasks"]["c"]["iqm"] == 0.5 and card["rows"]["static_best"]["reference"]
+    assert card["rows"]["x"]["tasks"]["c"]["iqm"] == 0.75 and card["rows"]["static_best+city_map"]["reference"]
+    assert "given the city" in card["rows"]["static_best+city_map"]["label"]
+    # the same records under the default unit: static_best is the 1 again
+    card = scorecard.build(recs, [{**tasks[0], "unit": "static_best"}], "test")
+    assert card["rows"]["static_best"]["tasks"]["c"]["iqm"] == 1.0 and card["rows"]["x"]["tasks"]["c"]["iqm"] == 1.5
+
+
+@pytest.mark.parametrize("change, field", [({"unit": "oracle"}, "unit"), ({"unit": "static_best+city_map", "map_yardsticks": ["oracle"]}, "unit"),
+                                           ({"map_yardsticks": ["random_moves"]}, "map_yardsticks")])
+def test_a_bad_unit_or_map_yardstick_is_refused_naming_the_field(change, field):
+    from rl_uav.benchmark.suite import parse_suite
+    from rl_uav.errors import ConfigError
+
+    task = {"overrides": ["scenario=paper"], "graphs": ["g"], "reference_graph": "g", "scenario_seeds": [0], "learning_seeds": [0],
+            "budget_env_steps": 10}
+    with pytest.raises(ConfigError, match=f"suite.tasks.t.{field}"):
+        parse_suite({"version": "x", "tasks": {"t": {**task, **change}}})
+    assert parse_suite({"version": "x", "tasks": {"t": task}}).task("t").unit == "static_best"
+
+
+def test_a_planner_given_the_city_needs_a_city_channel():
+    import dataclasses
+
+    from rl_uav.benchmark import jobs
+    from rl_uav.errors import ConfigError
+
+    paper = dataclasses.replace(load_suite("v1").task("paper"), map_yardsticks=("static_best",))
+    with pytest.raises(ConfigError, match="map_yardsticks.*channel=city"):
+        jobs.job_overrides(paper, jobs.Scheme("static_best", "experiment", city_map=True))
+    city = load_suite("v2").task("city")
+    overrides = jobs.job_overrides(city, jobs.Scheme("static_best", "experiment", city_map=True))
+    assert "algo.channel_model=city" in overrides and "graph=grid_coarse" in overrides
+    assert jobs.Scheme("static_best", "experiment", city_map=True).label == "static_best+city_map"
+
+
 def run_benchmark(*args, timeout=600):
     """A real subprocess (the SIGKILL test needs its pid)."""
     cmd = [sys.executable, "-m", "rl_uav.benchmark", *args]
