@@ -1,8 +1,8 @@
-# python -m rl_uav.benchmark +experiment=NAME suite=v1 budget=full|smoke   (or +algo=NAME: a learner on the task's reference graph)
+# python -m rl_uav.benchmark +experiment=NAME suite=v2 budget=full|smoke   (or +algo=NAME: a learner on the task's reference graph)
 # Runs every task x reported scenario seed x learning seed of one scheme through `python -m rl_uav.train -m`
 # (train.resume=auto: finished jobs are skipped), plus the normalisers it needs, and writes a scorecard.
 defaults:
-  - suite: v1
+  - suite: v2
   - _self_
 
 budget: full          # full: the suite's seeds and budgets | smoke: one seed pair, a small budget ("smoke: not comparable")

@@ -215,10 +215,16 @@ def test_bad_input_is_one_line_and_exit_2(run, args, field, tmp_path):
     assert len(lines) == 1 and field in lines[0] and "Traceback" not in r.stderr
 
 
-def test_the_committed_leaderboard_regenerates_from_its_runs_without_a_difference():
-    folder = DEFAULT / "v1"
-    assert (folder / "runs.jsonl.gz").is_file()
-    assert differences(folder, "v1") == []
+COMMITTED = sorted(p.parent.name for p in DEFAULT.glob("*/runs.jsonl.gz"))
+
+
+def test_every_suite_version_has_its_committed_leaderboard():
+    assert {"v1", "v2"} <= set(COMMITTED)
+
+
+@pytest.mark.parametrize("version", COMMITTED)
+def test_the_committed_leaderboard_regenerates_from_its_runs_without_a_difference(version):
+    assert differences(DEFAULT / version, version) == []
 
 
 def test_the_readme_region_gets_the_generated_aggregate_table_and_the_rest_is_kept(tmp_path):

@@ -74,7 +74,7 @@ def tiny_task_overrides(name: str) -> list[str]:
 
     if name == "trace":  # users and slots come from the trace file (the suite's path is relative to the repository)
         return [o for o in TINY_TASK if not o.startswith("scenario.horizon")] + [f"scenario.users_csv={ROOT / 'examples' / 'trace.csv'}"]
-    if name == "migration":  # the crowds need the whole horizon to walk between the venues and back
+    if name in ("migration", "city_mobile"):  # the crowds need the whole horizon to walk between the venues and back
         return [o for o in TINY_TASK if not o.startswith("scenario.horizon")] + ["scenario.num_users=30"]
     if name == "scale10":  # 20 waypoints over 3 km: hops long enough to connect them
         return [*TINY_TASK, "scenario.num_users=30", "scenario.v_max_mps=200"]

@@ -1,4 +1,4 @@
-"""``python -m rl_uav.benchmark +experiment=NAME suite=v1 budget=full|smoke``: one scheme, one score.
+"""``python -m rl_uav.benchmark +experiment=NAME suite=v2 budget=full|smoke``: one scheme, one score.
 
 Runs every task x reported scenario seed x learning seed of the scheme (``+algo=NAME``: a
 learner with no experiment config, on the task's reference graph) through
@@ -8,8 +8,8 @@ already in the store, a committed leaderboard or ``imports`` with the same task 
 reused. Then writes the scorecard (``scorecard.md``/``.json``, ``profile.png``, ``tb/``)
 and prints one JSON line.
 
-    python -m rl_uav.benchmark +experiment=ra_qagc suite=v1 budget=smoke
-    python -m rl_uav.benchmark +algo=my_learner suite=v1 budget=full launcher=[hydra/launcher=local]
+    python -m rl_uav.benchmark +experiment=ra_qagc suite=v2 budget=smoke
+    python -m rl_uav.benchmark +algo=my_learner suite=v2 budget=full launcher=[hydra/launcher=local]
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """The committed leaderboard, regenerated from its runs only.
 
-    python -m rl_uav.benchmark.leaderboard                 # rewrite experiments/leaderboard/v1/ from its runs.jsonl.gz
+    python -m rl_uav.benchmark.leaderboard                 # rewrite every experiments/leaderboard/<suite>/ from its runs.jsonl.gz
+    python -m rl_uav.benchmark.leaderboard --suite v2      # only v2's
     python -m rl_uav.benchmark.leaderboard --check         # exit 1 when a committed file differs from its regeneration
-    python -m rl_uav.benchmark.leaderboard --readme README.md   # also the region between <!-- leaderboard:v1 --> markers
+    python -m rl_uav.benchmark.leaderboard --suite v2 --readme README.md   # also the region between <!-- leaderboard:v2 --> markers
 
 ``experiments/leaderboard/<suite>/``: runs.jsonl.gz (every run's record), leaderboard.md,
 scorecards/<scheme>.md and .json, figures/profile.png. The task hashes are the records'
@@ -115,24 +116,36 @@ def update_readme(path: Path, card: dict, version: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m rl_uav.benchmark.leaderboard", description=__doc__.splitlines()[0])
-    ap.add_argument("--suite", default="v1")
+    ap.add_argument("--suite", default=None, help="one suite version (default: every folder of --root with a runs.jsonl.gz)")
     ap.add_argument("--root", type=Path, default=DEFAULT, help="the folder of the leaderboards (one per suite version)")
     ap.add_argument("--check", action="store_true", help="compare with the committed files instead of writing them")
     ap.add_argument("--readme", type=Path, default=None, help="a Markdown file whose marked region gets the aggregate table")
     args = ap.parse_args(argv)
-    folder = args.root / args.suite
+    versions = [args.suite] if args.suite else sorted(p.parent.name for p in args.root.glob("*/runs.jsonl.gz"))
+    if not versions:
+        print(f"error: --root {args.root} holds no <suite>/runs.jsonl.gz", file=sys.stderr)
+        return 2
+    for version in versions:
+        rc = one(args, version)
+        if rc:
+            return rc
+    return 0
+
+
+def one(args, version: str) -> int:
+    folder = args.root / version
     try:
         if args.check:
-            bad = differences(folder, args.suite)
+            bad = differences(folder, version)
             if bad:
                 print(f"error: leaderboard {folder}: {', '.join(bad)} differ from their regeneration from runs.jsonl.gz "
-                      f"(run python -m rl_uav.benchmark.leaderboard --suite {args.suite})", file=sys.stderr)
+                      f"(run python -m rl_uav.benchmark.leaderboard --suite {version})", file=sys.stderr)
                 return 1
             print(f"leaderboard {folder}: every file reproduced from runs.jsonl.gz")
             return 0
-        card = regenerate(folder, args.suite)
+        card = regenerate(folder, version)
         if args.readme:
-            update_readme(args.readme, card, args.suite)
+            update_readme(args.readme, card, version)
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

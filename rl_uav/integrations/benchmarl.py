@@ -12,7 +12,7 @@ of its own (``experiments/integrations/benchmarl_venv.sh``; docs/integrations.md
     Experiment(task=task, algorithm_config=MappoConfig.get_from_yaml(), model_config=MlpConfig.get_from_yaml(),
                critic_model_config=MlpConfig.get_from_yaml(), seed=0, config=ExperimentConfig.get_from_yaml()).run()
 
-Every suite task of ``conf/suite/v1.yaml`` is a member (its name upper-cased). The env is
+Every suite task of ``conf/suite/v2.yaml`` is a member (its name upper-cased). The env is
 :func:`rl_uav.make_env`'s GraphEnv as it is, no adapter: the models read
 ``("agents", "observation")`` (position, slot / horizon, mask), the policies mask with
 ``("agents", "action_mask")``, and the per-agent dones are the env's own.
@@ -104,7 +104,7 @@ def _task_enum() -> type[Task]:
     enum = Task("RlUavTask", members, module=__name__)
     enum.associated_class = staticmethod(lambda: RlUavClass)
     enum.get_from_yaml = _defaults_or_yaml
-    enum.__doc__ = "The suite's tasks (conf/suite/v1.yaml) as a BenchMARL Task enum."
+    enum.__doc__ = "The suite's tasks (conf/suite/v2.yaml) as a BenchMARL Task enum."
     return enum
 
 

@@ -18,7 +18,7 @@ import yaml
 
 from rl_uav.errors import ConfigError, check_range, check_seed
 
-SUITE = "v1"
+SUITE = "v2"
 
 
 @lru_cache(maxsize=None)

@@ -364,7 +364,18 @@ def _leaderboard(root: Path, version: str) -> str:
     card = scorecard.build(runs, tasks_of(version, runs), version, focus="*")
     return scorecard.leaderboard_table(card).rstrip("\n") + (
         f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`; "
-        "the full leaderboard with every task's scorecard: `experiments/leaderboard/v1/leaderboard.md`.")
+        f"the full leaderboard with every task's scorecard: `experiments/leaderboard/{version}/leaderboard.md`.")
+
+
+def _city_tasks(root: Path, version: str) -> str:
+    """The benchmark's city tasks: the model-mismatch table and the learners against the causal trackers."""
+    from rl_uav.benchmark import records
+    from rl_uav.benchmark.leaderboard import tasks_of
+    from rl_uav.reporting.cities import city_task_tables
+
+    runs = records.read_jsonl_gz(root / "experiments" / "leaderboard" / version / "runs.jsonl.gz")
+    return city_task_tables(runs, tasks_of(version, runs)).rstrip("\n") + (
+        f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`.")
 
 
 def _city_table(root: Path, study: str) -> str:
@@ -400,11 +411,12 @@ def _setting_rows(*settings: str) -> Callable[[str], bool]:
 
 
 GENERATORS: dict[str, Callable[[Path], str]] = {
-    "leaderboard": lambda root: _leaderboard(root, "v1"),
+    "leaderboard": lambda root: _leaderboard(root, "v2"),
     "config-reference": lambda root: config_reference(root),
     # the city studies (their records: experiments/results/city_los/, city_mismatch/)
     "city_los": lambda root: _city_table(root, "city_los"),
     "city_mismatch": lambda root: _city_table(root, "city_mismatch"),
+    "city-tasks": lambda root: _city_tasks(root, "v2"),
     # the paper comparison (ten scenario seeds)
     "paper10-headline": ResultsTable("paper10", HEADLINE, paper=True,
                                      note="Scenario seeds 0-9; *paper*: the figures the paper reports."),
