@@ -101,21 +101,20 @@ def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str],
     todo = batches(groups, known)
     total = sum(len(members) * len(missing) for members, missing in todo)
     bar = tqdm(total=total, desc="benchmark jobs", unit="job", disable=not progress or total == 0, file=sys.stderr)
+    sweeps, expected = [], []
     for members, missing in todo:
-        base = bar.n
-
-        def poll(members=members, missing=missing, base=base):
-            done = sum((jobs.run_dir(store, g["hash"], g["scheme"], s, l) / "results.json").is_file() for g in members for s, l in missing)
-            bar.update(base + done - bar.n)
-
         task_dir = store / members[0]["hash"]
-        bar.set_postfix_str(f"{members[0]['task'].name}: {', '.join(g['scheme'].label for g in members)}")
         if len(members) > 1:
             overrides, subdir = jobs.merged([g["overrides"] for g in members]), jobs.SCHEME_SUBDIR
         else:
             overrides, subdir = members[0]["overrides"], f"{members[0]['scheme'].label}/{jobs.SUBDIR}"
-        for ss, ls in jobs.sweeps(missing):
-            jobs.launch(overrides, task_dir, subdir, ss, ls, launcher, on_poll=poll)
+        sweeps += [jobs.sweep_argv(overrides, task_dir, subdir, ss, ls, launcher) for ss, ls in jobs.sweeps(missing)]
+        expected += [jobs.run_dir(store, g["hash"], g["scheme"], s, l) / "results.json" for g in members for s, l in missing]
+
+    def poll():
+        bar.update(sum(p.is_file() for p in expected) - bar.n)
+
+    jobs.launch(sweeps, store / "benchmark.log", on_poll=poll)
     bar.close()
 
 

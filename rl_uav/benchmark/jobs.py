@@ -86,30 +86,42 @@ def merged(overrides: list[list[str]]) -> list[str] | None:
     return [f"+experiment={','.join(names)}", *rest[0]]
 
 
-def launch(overrides: list[str], sweep_dir: Path, subdir: str, scenario_seeds: list[int], seeds: list[int], launcher: list[str],
-           on_poll=None) -> None:
-    """One ``python -m rl_uav.train -m`` over the seeds, its jobs in ``sweep_dir/subdir``;
-    ``on_poll()`` is called every second while it runs (the progress bar counts finished
-    jobs). Its output goes to a log in ``sweep_dir``."""
-    sweep_dir.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, "-m", "rl_uav.train", "-m", *overrides,
-           f"scenario.seed={','.join(map(str, scenario_seeds))}", f"seed={','.join(map(str, seeds))}",
-           "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={sweep_dir}", f"hydra.sweep.subdir={subdir}", *launcher]
+def sweep_argv(overrides: list[str], sweep_dir: Path, subdir: str, scenario_seeds: list[int], seeds: list[int], launcher: list[str]) -> list[str]:
+    """The arguments of one ``python -m rl_uav.train -m`` over the seeds, its jobs in ``sweep_dir/subdir``."""
+    return ["-m", *overrides, f"scenario.seed={','.join(map(str, scenario_seeds))}", f"seed={','.join(map(str, seeds))}",
+            "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={sweep_dir}", f"hydra.sweep.subdir={subdir}", *launcher]
+
+
+def launch(sweeps: list[list[str]], log: Path, on_poll=None) -> None:
+    """Run the sweeps (``sweep_argv`` lists) in order in one process (``rl_uav.benchmark.sweeps``:
+    the imports paid once); ``on_poll()`` is called every second while it runs (the progress
+    bar counts finished jobs). Its output is appended to ``log``."""
+    import json
+    import tempfile
+
+    if not sweeps:
+        return
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False, dir=log.parent) as f:
+        json.dump(sweeps, f)
+    cmd = [sys.executable, "-m", "rl_uav.benchmark.sweeps", f.name]
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: the launcher fans jobs out over the cores
     env.setdefault("MKL_NUM_THREADS", "1")
-    log = sweep_dir / "benchmark.log"
-    with open(log, "a") as out:
-        out.write("$ " + " ".join(cmd) + "\n")
-        out.flush()
-        proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
-        while proc.poll() is None:
-            time.sleep(1.0)
-            if on_poll:
-                on_poll()
+    try:
+        with open(log, "a") as out:
+            out.write("$ " + " ".join(cmd) + f"  ({len(sweeps)} sweeps)\n")
+            out.flush()
+            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
+            while proc.poll() is None:
+                time.sleep(1.0)
+                if on_poll:
+                    on_poll()
+    finally:
+        Path(f.name).unlink(missing_ok=True)
     if on_poll:
         on_poll()
     if proc.returncode != 0:
         tail = [line for line in log.read_text().splitlines() if line.startswith("error:")]
         why = f": {tail[-1]}" if tail else ""
-        raise JobFailed(f"training jobs in {sweep_dir} exited {proc.returncode}{why} (log: {log})")
+        raise JobFailed(f"training jobs exited {proc.returncode}{why} (log: {log})")
