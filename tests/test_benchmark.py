@@ -162,6 +162,58 @@ def test_a_planner_given_the_city_needs_a_city_channel():
     assert jobs.Scheme("static_best", "experiment", city_map=True).label == "static_best+city_map"
 
 
+def test_a_reference_run_off_the_reference_graph_is_a_row_of_its_own_never_the_unit_or_the_zero():
+    from rl_uav.reporting.schemes import named_scheme
+
+    # a planner given the city keeps its graph in its name, as every named scheme does off its own graph
+    assert named_scheme({"scheme": "static_best+city_map", "algo": "static_best", "graph": "grid"}) == "static_best+city_map@static_best@grid"
+    assert named_scheme({"scheme": "static_best+city_map", "algo": "static_best", "graph": "ra_qagc"}) == "static_best+city_map"
+    recs = []
+    for l in range(3):
+        base = {"task": "c", "task_hash": "hc", "scenario_seed": 0, "seed": l, "wall_seconds": 1.0}
+        recs += [{**base, "graph": "grid_coarse", "scheme": "random_moves@random_moves@grid", "utility": 10.0},
+                 {**base, "graph": "grid_coarse", "scheme": "static_best+city_map@static_best@grid", "utility": 30.0},
+                 # the same yardsticks on another of the task's graphs: they must not be taken for the 0 and the 1
+                 {**base, "graph": "ra_qagc", "scheme": "random_moves", "utility": 0.0},
+                 {**base, "graph": "ra_qagc", "scheme": "static_best+city_map", "utility": 50.0},
+                 {**base, "graph": "kmeans", "scheme": "x", "utility": 20.0}]
+    tasks = [{"name": "c", "hash": "hc", "reference_graph": "grid_coarse", "unit": "static_best+city_map", "runs_expected": 3}]
+    card = scorecard.build(records.merge(recs), tasks, "test")
+    assert card["rows"]["x"]["tasks"]["c"]["iqm"] == 0.5
+    assert card["rows"]["static_best+city_map"]["tasks"]["c"]["iqm"] == 1.0
+    assert card["rows"]["static_best+city_map@ra_qagc"]["tasks"]["c"]["iqm"] == 2.0
+    assert card["rows"]["random_moves@ra_qagc"]["tasks"]["c"]["iqm"] == -0.5
+
+
+def test_a_city_task_always_plans_its_unit_and_the_other_planners_given_the_city_only_as_references():
+    from rl_uav.benchmark import jobs
+    from rl_uav.benchmark.__main__ import plan
+    from rl_uav.benchmark.suite import Suite
+
+    city = load_suite("v2").task("city")
+    scheme = jobs.Scheme("ra_qagc", "experiment")
+    ids = [g["id"] for g in plan(Suite("v2", (city,)), scheme, references=False)]
+    assert ids == ["random_moves", "static_best", "static_best+city_map", "ra_qagc"]
+    ids = [g["id"] for g in plan(Suite("v2", (city,)), scheme, references=True)]
+    assert {f"{y}+city_map" for y in city.map_yardsticks} <= set(ids) and "tracker_hold" in ids and len(ids) == len(set(ids))
+
+
+def test_the_sweeps_of_a_benchmark_run_in_one_process_and_the_first_failure_stops_them(tmp_path):
+    from rl_uav.benchmark import jobs
+    from rl_uav.benchmark.sweeps import parse
+
+    assert parse('[["-m", "+algo=iql"]]') == [["-m", "+algo=iql"]] and parse('{"a": 1}') is None and parse("not json") is None
+    log = tmp_path / "benchmark.log"
+    log.write_text("error: a stale line of an earlier launch\n")
+    bad = ["-m", "+algo=no_such_learner", f"hydra.sweep.dir={tmp_path / 'a'}"]
+    with pytest.raises(jobs.JobFailed) as e:
+        jobs.launch([bad, ["-m", "+algo=iql", f"hydra.sweep.dir={tmp_path / 'b'}"]], log)
+    assert "no_such_learner" in str(e.value) and "stale" not in str(e.value) and "exited 2" in str(e.value)
+    text = log.read_text()
+    assert text.count("$ python -m rl_uav.train ") == 1  # the second sweep never ran
+    assert not (tmp_path / "b").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["benchmark.log"]  # no file left behind
+
+
 def run_benchmark(*args, timeout=600):
     """A real subprocess (the SIGKILL test needs its pid)."""
     cmd = [sys.executable, "-m", "rl_uav.benchmark", *args]

@@ -8,7 +8,7 @@
 version: v1
 defaults_for_tasks: &task
   graphs: [ra_qagc, kmeans, kmeans_static, snr, random, optimal, grid_coarse]
-  # the planners' graph (M = 100 waypoints, static_best exhaustive over C(102, 3) = 176,851
+  # the planners' graph (M = 100 waypoints, static_best exhaustive over C(102, 3) = 171,700
   # deployments); the finest graph the built-in schemes use here with an exhaustive normaliser
   reference_graph: ra_qagc
   scenario_seeds: [0, 1, 2, 3, 4]

@@ -10,7 +10,7 @@
 version: v2
 defaults_for_tasks: &task
   graphs: [ra_qagc, kmeans, kmeans_static, snr, random, optimal, grid_coarse]
-  # the planners' graph (M = 100 waypoints, static_best exhaustive over C(102, 3) = 176,851
+  # the planners' graph (M = 100 waypoints, static_best exhaustive over C(102, 3) = 171,700
   # deployments); the finest graph the built-in schemes use here with an exhaustive normaliser
   reference_graph: ra_qagc
   scenario_seeds: [0, 1, 2, 3, 4]
@@ -69,7 +69,7 @@ tasks:
     # every planner plans with the textbook sigmoid (what a practitioner without a city map has)
     # unless it is given the city (map_yardsticks: rows <name>+city_map, the upper references);
     # the reference graph is the channel-blind 100 m grid, which no textbook condensation chose
-    # (static_best exhaustive over C(123, 3) = 302,621 deployments)
+    # (10 x 10 cells: static_best exhaustive over C(102, 3) = 171,700 deployments)
     reference_graph: grid_coarse
     unit: static_best+city_map   # the score's 1: the best held deployment planned on the true city
     map_yardsticks: [static_best, static_best_hold, oracle, tracker, tracker_hold, tracker_velocity]

@@ -95,33 +95,35 @@ def sweep_argv(overrides: list[str], sweep_dir: Path, subdir: str, scenario_seed
 def launch(sweeps: list[list[str]], log: Path, on_poll=None) -> None:
     """Run the sweeps (``sweep_argv`` lists) in order in one process (``rl_uav.benchmark.sweeps``:
     the imports paid once); ``on_poll()`` is called every second while it runs (the progress
-    bar counts finished jobs). Its output is appended to ``log``."""
+    bar counts finished jobs). Its output is appended to ``log``; a failure raises ``JobFailed``
+    with the first error line this launch wrote."""
     import json
-    import tempfile
 
     if not sweeps:
         return
     log.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False, dir=log.parent) as f:
-        json.dump(sweeps, f)
-    cmd = [sys.executable, "-m", "rl_uav.benchmark.sweeps", f.name]
+    cmd = [sys.executable, "-m", "rl_uav.benchmark.sweeps"]
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: the launcher fans jobs out over the cores
     env.setdefault("MKL_NUM_THREADS", "1")
-    try:
-        with open(log, "a") as out:
-            out.write("$ " + " ".join(cmd) + f"  ({len(sweeps)} sweeps)\n")
-            out.flush()
-            proc = subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env)
-            while proc.poll() is None:
-                time.sleep(1.0)
-                if on_poll:
-                    on_poll()
-    finally:
-        Path(f.name).unlink(missing_ok=True)
+    with open(log, "a") as out:
+        start = out.tell()
+        out.write(f"$ {' '.join(cmd)}  ({len(sweeps)} sweeps on standard input)\n")
+        out.flush()
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT, env=env, text=True)
+        proc.stdin.write(json.dumps(sweeps))
+        proc.stdin.close()
+        while proc.poll() is None:
+            time.sleep(1.0)
+            if on_poll:
+                on_poll()
     if on_poll:
         on_poll()
     if proc.returncode != 0:
-        tail = [line for line in log.read_text().splitlines() if line.startswith("error:")]
-        why = f": {tail[-1]}" if tail else ""
-        raise JobFailed(f"training jobs exited {proc.returncode}{why} (log: {log})")
+        with open(log) as f:
+            f.seek(start)
+            mine = f.read().splitlines()
+        failed = next((line[2:] for line in reversed(mine) if line.startswith("$ python -m rl_uav.train ")), "")
+        errors = [line for line in mine if line.startswith("error:")]
+        why = f": {errors[-1]}" if errors else ""
+        raise JobFailed(f"training jobs exited {proc.returncode}{why} (sweep: {failed[:300]}; log: {log})")

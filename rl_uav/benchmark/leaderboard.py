@@ -3,7 +3,9 @@
     python -m rl_uav.benchmark.leaderboard                 # rewrite every experiments/leaderboard/<suite>/ from its runs.jsonl.gz
     python -m rl_uav.benchmark.leaderboard --suite v2      # only v2's
     python -m rl_uav.benchmark.leaderboard --check         # exit 1 when a committed file differs from its regeneration
-    python -m rl_uav.benchmark.leaderboard --suite v2 --readme README.md   # also the region between <!-- leaderboard:v2 --> markers
+    python -m rl_uav.benchmark.leaderboard --suite v2 --readme FILE.md    # also the region between two <!-- leaderboard:v2 --> lines
+
+(The project's README gets its table from ``python -m rl_uav.reporting.docs tables`` instead.)
 
 ``experiments/leaderboard/<suite>/``: runs.jsonl.gz (every run's record), leaderboard.md,
 scorecards/<scheme>.md and .json, figures/profile.png. The task hashes are the records'

@@ -21,9 +21,9 @@ from collections import defaultdict
 import numpy as np
 
 from rl_uav.reporting import stats
+from rl_uav.reporting.schemes import CITY_MAP  # a planner given the true city: an upper reference
 
 ZERO, UNIT = "random_moves", "static_best"
-CITY_MAP = "+city_map"  # a planner given the true city (rl_uav.benchmark.suite.CITY_MAP)
 #: the reference lines (planners that know the model), in the order a leaderboard lists them;
 #: in a city the textbook-model planners, and the same planners given the city above them
 REFERENCES = ["oracle", "tracker", "tracker_velocity", "tracker_hold", "static_best", "static_best_hold", "random_moves"]
@@ -48,8 +48,8 @@ def scheme_id(r: dict, reference_graph: dict[str, str]) -> str:
     """A record's row: a yardstick on its task's reference graph by its own name (whatever
     that graph is called), every other run by its scheme (``named_scheme``)."""
     base = r["scheme"].split("@")[0]
-    if base in REFERENCES and r["graph"] == reference_graph.get(r["task_hash"]):
-        return base
+    if base in REFERENCES:  # on another of the task's graphs: a row of its own, never the reference's
+        return base if r["graph"] == reference_graph.get(r["task_hash"]) else f"{base}@{r['graph']}"
     return r["scheme"]
 
 

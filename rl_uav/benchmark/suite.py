@@ -19,6 +19,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from rl_uav.errors import ConfigError
+from rl_uav.reporting.schemes import CITY_MAP  # a yardstick given the true city (algo.channel_model=city)
 
 ROOT = Path(__file__).resolve().parents[2]
 #: the conf/ folder the suites live in (installed: the package's rl_uav/conf)
@@ -30,8 +31,6 @@ YARDSTICKS = ("random_moves", "static_best", "static_best_hold", "oracle", "trac
 #: what a task holds (besides the two keys every reader of the suite file relies on)
 TASK_KEYS = {"overrides", "reference_graph", "graphs", "scenario_seeds", "learning_seeds", "tuning_scenario_seeds",
              "budget_env_steps", "yardsticks", "smoke", "unit", "map_yardsticks"}
-#: the suffix of a yardstick given the true city (``algo.channel_model=city``): an upper reference
-CITY_MAP = "+city_map"
 #: the yardsticks a city task may also run with the city known (random moves plan nothing)
 MAP_YARDSTICKS = tuple(y for y in YARDSTICKS if y != "random_moves")
 

@@ -1,23 +1,29 @@
-"""``python -m rl_uav.benchmark.sweeps FILE``: the benchmark's ``train -m`` sweeps, one after another, in one process.
+"""``python -m rl_uav.benchmark.sweeps``: the benchmark's ``train -m`` sweeps, one after another, in one process.
 
-FILE holds a JSON list of argument lists, each what ``python -m rl_uav.train`` would be given
-(``-m`` and the overrides). A benchmark of one scheme is a dozen or more sweeps (per task: the
-normalisers and the scheme, the yardsticks with their settings), and each ``python -m`` pays
-torch's, TorchRL's and Hydra's imports again: seconds a sweep, most of a smoke run. Here they
-are paid once. Every job still runs as Hydra runs it (its launcher, its run dir, ``.hydra/``,
-results.json), and seeds itself, so a job's results are those of the same sweep run alone
-(the batched launcher's tests check jobs sharing one process against jobs alone). The first
-sweep that fails ends the process with its exit status.
+Standard input holds a JSON list of argument lists, each what ``python -m rl_uav.train``
+would be given (``-m`` and the overrides). A benchmark of one scheme is a dozen or more
+sweeps (per task: the normalisers and the scheme, the yardsticks with their settings), and
+each ``python -m`` pays torch's, TorchRL's and Hydra's imports again: seconds a sweep, most of
+a smoke run. Here they are paid once. Every job still runs as Hydra runs it (its launcher,
+its run dir, ``.hydra/``, results.json) and seeds itself; Hydra sets its per-job state up
+anew for each job, so jobs sharing a process give the results of jobs alone (as the batched
+launcher's jobs do; ``tests/test_benchmark.py`` compares a benchmark's scores both ways).
+The first sweep that fails ends the process with its exit status.
 """
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # before torch loads, as every entry point does
+    from rl_uav.threads import apply_thread_policy
+
+    apply_thread_policy()
+
 import json
 import sys
-from pathlib import Path
 
 
 def run(sweeps: list[list[str]]) -> int:
+    """Run the sweeps in order; the exit status of the first that fails (0 when none does)."""
     import rl_uav.train as train
 
     for argv in sweeps:
@@ -31,14 +37,21 @@ def run(sweeps: list[list[str]]) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = sys.argv[1:] if argv is None else argv
-    if len(args) != 1:
-        print("usage: python -m rl_uav.benchmark.sweeps FILE  (a JSON list of train -m argument lists)", file=sys.stderr)
-        return 2
-    sweeps = json.loads(Path(args[0]).read_text())
+def parse(text: str) -> list[list[str]] | None:
+    """The sweeps of a JSON text, or None when it is not a list of argument lists."""
+    try:
+        sweeps = json.loads(text)
+    except ValueError:
+        return None
     if not isinstance(sweeps, list) or not all(isinstance(a, list) and all(isinstance(x, str) for x in a) for a in sweeps):
-        print(f"error: {args[0]} must hold a JSON list of argument lists", file=sys.stderr)
+        return None
+    return sweeps
+
+
+def main() -> int:
+    sweeps = parse(sys.stdin.read())
+    if sweeps is None:
+        print("error: standard input must hold a JSON list of train -m argument lists", file=sys.stderr)
         return 2
     return run(sweeps)
 

@@ -371,7 +371,7 @@ def _city_tasks(root: Path, version: str) -> str:
     """The benchmark's city tasks: the model-mismatch table and the learners against the causal trackers."""
     from rl_uav.benchmark import records
     from rl_uav.benchmark.leaderboard import tasks_of
-    from rl_uav.reporting.cities import city_task_tables
+    from rl_uav.benchmark.cities import city_task_tables
 
     runs = records.read_jsonl_gz(root / "experiments" / "leaderboard" / version / "runs.jsonl.gz")
     return city_task_tables(runs, tasks_of(version, runs)).rstrip("\n") + (

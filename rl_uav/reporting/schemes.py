@@ -83,13 +83,16 @@ def named_scheme(results: dict) -> str:
     (``+experiment=ra_qagc graph=kmeans`` is not RA-QAGC), ``<algo>@<graph>`` without one;
     with ``/behaviour`` after it when the behaviour policy, not the greedy one, was scored."""
     scheme = results.get("scheme") or f"{results['algo']}@{results['graph']}"
-    if scheme in SCHEMES and (results.get("algo"), results.get("graph")) != SCHEMES[scheme][1:]:
+    base = scheme.removesuffix(CITY_MAP)  # a planner given the city: its scheme's graph rule too
+    if base in SCHEMES and (results.get("algo"), results.get("graph")) != SCHEMES[base][1:]:
         scheme = f"{scheme}@{results.get('algo')}@{results.get('graph')}"
     if results.get("eval_policy", "greedy") != "greedy":  # another policy of the same learner: its own row
         scheme += BEHAVIOUR
     return scheme
 
 
+#: the suffix of a planner's scheme given the true city (``algo.channel_model=city``)
+CITY_MAP = "+city_map"
 #: the suffix of a scheme scored with ``eval.policy=behaviour``
 BEHAVIOUR = "/behaviour"
 

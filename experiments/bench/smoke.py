@@ -1,0 +1,89 @@
+"""How long ``python -m rl_uav.benchmark +experiment=NAME budget=smoke`` takes, per scheme.
+
+    python experiments/bench/smoke.py                                # ra_qagc, static_best, iql_grid, mappo on suite v2
+    python experiments/bench/smoke.py --schemes ra_qagc --per-sweep  # also with one process per sweep (the old way)
+    python experiments/bench/smoke.py --out experiments/results/bench/smoke.jsonl   # append the JSON lines there
+
+The goal: a smoke run of any built-in scheme in under 3 minutes on 2 cores. Each scheme runs
+into a fresh store (nothing reused) with the stage-1 graphs cached (a machine that has run
+the task once); ``--per-sweep`` times the same command with every ``train -m`` sweep in its
+own process, as the benchmark launched them before ``rl_uav.benchmark.sweeps``, side by side
+in the same run. The 1-min load average before each command is recorded: compare rows of
+one run only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: the old launch: each sweep its own ``python -m rl_uav.train`` (a driver file of one sweep per process)
+PER_SWEEP = """
+import json, subprocess, sys
+from rl_uav.benchmark import jobs
+def launch(sweeps, log, on_poll=None):
+    for argv in sweeps:
+        tmp = log.parent / "one_sweep.json"
+        tmp.write_text(json.dumps([argv]))
+        with open(log, "a") as out:
+            rc = subprocess.call([sys.executable, "-m", "rl_uav.benchmark.sweeps", str(tmp)], stdout=out, stderr=subprocess.STDOUT)
+        if rc:
+            raise jobs.JobFailed(f"exit {rc}")
+        if on_poll:
+            on_poll()
+jobs.launch = launch
+import runpy
+sys.argv = ["rl_uav.benchmark", *sys.argv[1:]]
+from rl_uav.benchmark.__main__ import rewrite_argv
+sys.argv = rewrite_argv(sys.argv)
+runpy.run_module("rl_uav.benchmark", run_name="__main__")
+"""
+
+
+def one(scheme: str, suite: str, per_sweep: bool) -> dict:
+    store = Path(tempfile.mkdtemp(prefix="smoke_store_"))
+    args = [f"+experiment={scheme}", f"suite={suite}", "budget=smoke", f"store={store}", "progress=false", f"out={store / 'card'}",
+            f"leaderboard={store / 'no_leaderboard'}"]
+    cmd = [sys.executable, "-c", PER_SWEEP, *args] if per_sweep else [sys.executable, "-m", "rl_uav.benchmark", *args]
+    load = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    seconds = time.perf_counter() - t0
+    line = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else {}
+    return {"scheme": scheme, "suite": suite, "launch": "a process per sweep" if per_sweep else "one process",
+            "seconds": round(seconds, 1), "exit": r.returncode, "tasks": len(line.get("tasks", {})),
+            "aggregate_iqm": line.get("aggregate_iqm"), "load_before": round(load, 2), "error": r.stderr.strip().splitlines()[-1:] if r.returncode else []}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--schemes", nargs="*", default=["ra_qagc", "static_best", "iql_grid", "mappo"])
+    p.add_argument("--suite", default="v2")
+    p.add_argument("--per-sweep", action="store_true", help="also time each scheme with a process per sweep")
+    p.add_argument("--out", type=Path, default=None, help="append the JSON lines to this file")
+    args = p.parse_args(argv)
+    rows = []
+    for scheme in args.schemes:
+        for per_sweep in ([False, True] if args.per_sweep else [False]):
+            rows.append(one(scheme, args.suite, per_sweep))
+            print(json.dumps(rows[-1]), flush=True)
+    print("\n| scheme | launch | tasks | seconds | aggregate IQM (smoke) | load before |\n|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['scheme']} | {r['launch']} | {r['tasks']} | {r['seconds']} | {r['aggregate_iqm']} | {r['load_before']} |")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        with open(args.out, "a") as f:
+            f.writelines(json.dumps(r) + "\n" for r in rows)
+    return 0 if all(r["exit"] == 0 for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

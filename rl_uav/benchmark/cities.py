@@ -1,0 +1,71 @@
+"""The benchmark's city tasks (suite v2's ``city`` and ``city_mobile``), from a leaderboard's runs:
+the model-mismatch table (each planner with the textbook sigmoid against the same planner given
+the city) and the learners against the causal trackers (the docs' ``city-tasks`` region)."""
+
+from __future__ import annotations
+
+from rl_uav.benchmark import scorecard
+from rl_uav.benchmark.score import CITY_MAP, REFERENCES, scheme_id
+from rl_uav.reporting.stats import iqm_interval
+
+
+#: the planners of the mismatch table: each with the textbook sigmoid and given the city (``+city_map``)
+TASK_PLANNERS = ("static_best", "static_best_hold", "tracker_hold", "tracker_velocity", "tracker", "oracle")
+#: what every learner is compared to first: the causal trackers a practitioner without a city map has
+CAUSAL = ("tracker_hold", "tracker_velocity")
+
+
+def _utilities(runs: list[dict], task: str, row: str, ref: dict) -> dict:
+    return {(r["scenario_seed"], r["seed"]): r["utility"] for r in runs if r["task"] == task and scheme_id(r, ref) == row}
+
+
+def _ratio_cell(num: dict, den: dict) -> tuple[str, float]:
+    """The IQM of U_num / U_den over the seed pairs both ran, with its two-level interval
+    (strata: scenario seeds), as ``IQM [low, high] (n)``; and the interval's low end."""
+    pairs = sorted(set(num) & set(den))
+    if not pairs:
+        return "-", float("nan")
+    by: dict = {}
+    for s, seed in pairs:
+        by.setdefault(s, []).append(num[(s, seed)] / den[(s, seed)])
+    point, low, high = iqm_interval([by[s] for s in sorted(by)])
+    return f"{float(point):.3f} [{float(low):.3f}, {float(high):.3f}] ({len(pairs)})", float(low)
+
+
+def city_task_tables(runs: list[dict], tasks: list[dict]) -> str:
+    """Two tables over the city tasks of ``tasks`` (the scorecard's task rows; a city task's unit
+    is ``static_best+city_map``): the model-mismatch table (each planner's utility with the
+    textbook model over the same planner's given the city, per task) and the learners against
+    the causal trackers (the ratio of utilities per seed pair, IQM with its two-level interval)."""
+    city = [t for t in tasks if t.get("unit", "").endswith(CITY_MAP)]
+    ref = {t["hash"]: t["reference_graph"] for t in tasks}
+    runs = [r for r in runs if r["task_hash"] in {t["hash"] for t in city}]
+    card = scorecard.build(runs, city, runs[0]["suite"] if runs else "", focus=None) if runs else {"rows": {}}
+    lines = ["Planning with the textbook model vs given the city, on the task's reference graph, same seeds: "
+             "U(textbook) / U(given the city) per seed pair, IQM [two-level 95% interval] (pairs); "
+             "score: the planner's IQM normalised score with the textbook model / given the city.", "",
+             "| task | planner | U ratio | score, textbook | score, given the city |", "|---|---|---|---|---|"]
+    for t in city:
+        for p in TASK_PLANNERS:
+            cell, _ = _ratio_cell(_utilities(runs, t["name"], p, ref), _utilities(runs, t["name"], f"{p}{CITY_MAP}", ref))
+            if cell == "-":
+                continue
+            sc = [card["rows"].get(name, {}).get("tasks", {}).get(t["name"]) for name in (p, f"{p}{CITY_MAP}")]
+            lines.append(f"| {t['name']} | `{p}` | {cell} | "
+                         + " | ".join(f"{c['iqm']:.2f}" if c else "-" for c in sc) + " |")
+    lines += ["", "The learners (every row that is no reference line) against the causal trackers with the textbook model: "
+              "U(learner) / U(tracker) per seed pair, IQM [two-level 95% interval] (pairs); **bold**: the interval's "
+              "low end above 1.", "",
+              "| task | learner | score | / tracker (causal, hold) | / tracker (causal, velocity) |", "|---|---|---|---|---|"]
+    for t in city:
+        learners = sorted({scheme_id(r, ref) for r in runs if r["task"] == t["name"]} - set(REFERENCES),
+                          key=lambda s: -card["rows"][s]["tasks"][t["name"]]["iqm"] if t["name"] in card["rows"].get(s, {}).get("tasks", {}) else 0)
+        for s in learners:
+            cells = []
+            for c in CAUSAL:
+                text, low = _ratio_cell(_utilities(runs, t["name"], s, ref), _utilities(runs, t["name"], c, ref))
+                cells.append(f"**{text}**" if low > 1 else text)
+            sc = card["rows"].get(s, {}).get("tasks", {}).get(t["name"])
+            score = f"{sc['iqm']:.2f}" if sc else "-"
+            lines.append(f"| {t['name']} | {scorecard.label(s)} | {score} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
