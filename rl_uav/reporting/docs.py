@@ -355,12 +355,23 @@ def put_between_markers(page: Path, marker: str, text: str) -> None:
     page.write_text(head + begin + "\n" + text + rest[rest.index(end):])
 
 
+def _leaderboard_runs(root: Path, version: str) -> list[dict]:
+    """A committed leaderboard's runs; a missing or empty one is an error, never an empty table."""
+    from rl_uav.benchmark import records
+
+    path = root / "experiments" / "leaderboard" / version / "runs.jsonl.gz"
+    runs = records.read_jsonl_gz(path)
+    if not runs:
+        raise DocsError(f"{path.relative_to(root)}: no such committed record (or no runs in it)")
+    return runs
+
+
 def _leaderboard(root: Path, version: str) -> str:
     """The benchmark's aggregate table, from the committed leaderboard's runs.jsonl.gz."""
-    from rl_uav.benchmark import records, scorecard
+    from rl_uav.benchmark import scorecard
     from rl_uav.benchmark.leaderboard import tasks_of
 
-    runs = records.read_jsonl_gz(root / "experiments" / "leaderboard" / version / "runs.jsonl.gz")
+    runs = _leaderboard_runs(root, version)
     card = scorecard.build(runs, tasks_of(version, runs), version, focus="*")
     return scorecard.leaderboard_table(card).rstrip("\n") + (
         f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`; "
@@ -369,11 +380,10 @@ def _leaderboard(root: Path, version: str) -> str:
 
 def _city_tasks(root: Path, version: str) -> str:
     """The benchmark's city tasks: the model-mismatch table and the learners against the causal trackers."""
-    from rl_uav.benchmark import records
-    from rl_uav.benchmark.leaderboard import tasks_of
     from rl_uav.benchmark.cities import city_task_tables
+    from rl_uav.benchmark.leaderboard import tasks_of
 
-    runs = records.read_jsonl_gz(root / "experiments" / "leaderboard" / version / "runs.jsonl.gz")
+    runs = _leaderboard_runs(root, version)
     return city_task_tables(runs, tasks_of(version, runs)).rstrip("\n") + (
         f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`.")
 
