@@ -214,6 +214,32 @@ def test_the_sweeps_of_a_benchmark_run_in_one_process_and_the_first_failure_stop
     assert not (tmp_path / "b").exists() and sorted(p.name for p in tmp_path.iterdir()) == ["benchmark.log"]  # no file left behind
 
 
+@pytest.mark.slow
+def test_jobs_sharing_the_one_benchmark_process_give_the_results_of_separate_processes(tmp_path):
+    from rl_uav.benchmark import jobs
+    from rl_uav.benchmark.__main__ import batches, plan
+    from rl_uav.benchmark.suite import Suite
+
+    moving = load_suite("tiny", smoke=True).task("moving")
+    groups = plan(Suite("tiny", (moving,)), jobs.Scheme("iql", "algo"), references=True)  # a learner and every planner
+    sweeps = []
+    for members, missing in batches(groups, set()):
+        overrides = jobs.merged([g["overrides"] for g in members]) if len(members) > 1 else members[0]["overrides"]
+        subdir = jobs.SCHEME_SUBDIR if len(members) > 1 else f"{members[0]['scheme'].label}/{jobs.SUBDIR}"
+        sweeps += [(overrides, members[0]["hash"], subdir, ss, ls) for ss, ls in jobs.sweeps(missing)]
+    assert len(sweeps) >= 4
+    jobs.launch([jobs.sweep_argv(o, tmp_path / "one" / h, sub, ss, ls, []) for o, h, sub, ss, ls in sweeps], tmp_path / "one.log")
+    for o, h, sub, ss, ls in sweeps:  # each its own process, as python -m rl_uav.train
+        r = subprocess.run([sys.executable, "-m", "rl_uav.train", *jobs.sweep_argv(o, tmp_path / "own" / h, sub, ss, ls, [])],
+                           cwd=ROOT, env=cli_env(), capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr[-2000:]
+    one = sorted((tmp_path / "one").rglob("results.json"))
+    assert len(one) == sum(len(g["pairs"]) for g in groups) == len(groups)
+    for path in one:
+        a, b = json.loads(path.read_text()), json.loads((tmp_path / "own" / path.relative_to(tmp_path / "one")).read_text())
+        assert a["time_avg"] == b["time_avg"] and a["final"] == b["final"], path
+
+
 def run_benchmark(*args, timeout=600):
     """A real subprocess (the SIGKILL test needs its pid)."""
     cmd = [sys.executable, "-m", "rl_uav.benchmark", *args]

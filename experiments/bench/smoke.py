@@ -31,10 +31,9 @@ import json, subprocess, sys
 from rl_uav.benchmark import jobs
 def launch(sweeps, log, on_poll=None):
     for argv in sweeps:
-        tmp = log.parent / "one_sweep.json"
-        tmp.write_text(json.dumps([argv]))
         with open(log, "a") as out:
-            rc = subprocess.call([sys.executable, "-m", "rl_uav.benchmark.sweeps", str(tmp)], stdout=out, stderr=subprocess.STDOUT)
+            rc = subprocess.run([sys.executable, "-m", "rl_uav.benchmark.sweeps"], input=json.dumps([argv]), text=True,
+                                stdout=out, stderr=subprocess.STDOUT).returncode
         if rc:
             raise jobs.JobFailed(f"exit {rc}")
         if on_poll:

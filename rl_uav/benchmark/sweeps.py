@@ -7,7 +7,8 @@ each ``python -m`` pays torch's, TorchRL's and Hydra's imports again: seconds a 
 a smoke run. Here they are paid once. Every job still runs as Hydra runs it (its launcher,
 its run dir, ``.hydra/``, results.json) and seeds itself; Hydra sets its per-job state up
 anew for each job, so jobs sharing a process give the results of jobs alone (as the batched
-launcher's jobs do; ``tests/test_benchmark.py`` compares a benchmark's scores both ways).
+launcher's jobs do; ``test_jobs_sharing_the_one_benchmark_process_give_the_results_of_separate_processes``
+compares every job of a benchmark run both ways).
 The first sweep that fails ends the process with its exit status.
 """
 

@@ -411,6 +411,8 @@ CONTENTION = (("job", "job"), ("neighbours", "busy neighbours"), ("ideal", "idea
               ("new_slowdown", "slowdown"), ("new_over_ideal", "policy / ideal"), ("load_before", "load before"))
 BAD_INPUT = (("what", "mistake"), ("command", "command"), ("cache", "schema cache"), ("seconds", "answered in [s]"),
              ("exit", "exit"), ("lines", "lines"), ("first_line", "the answer"))
+SMOKE_BENCH = (("scheme", "scheme"), ("suite", "suite"), ("tasks", "tasks"), ("launch", "sweeps run in"), ("seconds", "wall [s]"),
+               ("aggregate_iqm", "aggregate IQM (smoke)"), ("load_before", "load before"))
 FLEET = (("scheme", "scheme"), ("N", "N"), ("K", "K"), ("M", "M"), ("stage1_s", "stage 1 [s]"),
          ("train_s_per_episode", "train [s/episode]"), ("setup_s", "setup [s]"), ("eval_steps_per_s", "eval [env-steps/s]"),
          ("peak_rss_mb", "peak RSS [MB]"))
@@ -485,6 +487,11 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                      "any earlier run wrote it), then `--cold` (an empty cache each time: the first command after "
                                      "an install or an edit), from the same script.",
                                      more=(f"{RESULTS}/busy_laptop/bad_input_cold.jsonl",)),
+    "benchmark-smoke": JsonLinesTable(f"{RESULTS}/benchmark_smoke/smoke.jsonl", SMOKE_BENCH,
+                                      "`python experiments/bench/smoke.py --schemes mappo static_best`, then `--schemes ra_qagc "
+                                      "--per-sweep` (each command into a fresh store, the stage-1 graphs cached), on the project's "
+                                      "2-core CPU machine beside two background jobs of this session (the leaderboard's and the paper "
+                                      "comparison's): the rows of one command ran side by side, compare those only."),
 }
 
 
