@@ -430,14 +430,16 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "city_mismatch": lambda root: _city_table(root, "city_mismatch"),
     "city-tasks": lambda root: _city_tasks(root, "v2"),
     # the paper comparison (ten scenario seeds)
-    "paper10-headline": ResultsTable("paper10", HEADLINE, paper=True,
-                                     note="Scenario seeds 0-9; *paper*: the figures the paper reports."),
+    # the main part at default settings, every job's record committed (runs.jsonl.gz)
+    "paper10-headline": ResultsTable("paper10_headline", HEADLINE, paper=True,
+                                     note="Scenario seeds 0-9 x learning seeds 0-2, default settings, every job's record "
+                                          "committed (`runs.jsonl.gz`); *paper*: the figures the paper reports."),
     "paper10-claims": ReportSection("paper10", "The paper's conclusions under each setting"),
-    # the headline pair rerun with every job's record (runs.jsonl.gz): the auditable part of paper10
-    "paper10_headline": ResultsTable("paper10_headline", HEADLINE, paper=True,
-                                     note="Learning seeds 0-2 x scenario seeds 0-9, default settings, rerun with every job's record."),
+    # the same part in the older report (no run records), for the comparison with the rerun
+    "paper10-unrecorded": ResultsTable("paper10", HEADLINE, paper=True,
+                                       note="The older report's default-setting rows (`paper10.sh`), made before run records were kept."),
     "paper10_headline-claims": ReportSection("paper10_headline", "The paper's conclusions under each setting"),
-    "paper10-yardsticks": ReportSection("paper10", "Against the yardsticks", columns=("scheme", "runs", "of static_best", "of tracker")),
+    "paper10-yardsticks": ReportSection("paper10_headline", "Against the yardsticks", columns=("scheme", "runs", "of static_best", "of tracker")),
     "paper10-robustness": ResultsTable("paper10", THROUGHPUT, settings=ROBUST, schemes=PAPER_SCHEMES),
     "paper10-cost": ResultsTable("paper10", COST, interval=False,
                                  note="The training loop's wall time, measured in the comparison's own jobs "
