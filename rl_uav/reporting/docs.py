@@ -492,8 +492,8 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "benchmark-smoke": JsonLinesTable(f"{RESULTS}/benchmark_smoke/smoke.jsonl", SMOKE_BENCH,
                                       "`python experiments/bench/smoke.py --schemes mappo static_best`, then `--schemes ra_qagc "
                                       "--per-sweep` (each command into a fresh store, the stage-1 graphs cached), on the project's "
-                                      "2-core CPU machine beside two background jobs of this session (the leaderboard's and the paper "
-                                      "comparison's): the rows of one command ran side by side, compare those only."),
+                                      "2-core CPU machine beside two or three busy processes (this session's training queue and tests; "
+                                      "the load column): the rows of one command ran side by side, compare those only."),
 }
 
 
