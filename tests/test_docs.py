@@ -34,7 +34,7 @@ def test_every_generator_is_used_and_reads_a_record_that_is_committed():
             assert (ROOT / source).is_file(), f"{name}: {source} is not committed"
 
 
-def copy_tree(tmp_path, folders=("paper10",)):
+def copy_tree(tmp_path, folders=("paper10_headline",)):
     """A project root in tmp_path: the given committed reports, and a page of one region each."""
     for folder in folders:
         shutil.copytree(RESULTS / folder, tmp_path / "experiments" / "results" / folder)
@@ -54,7 +54,7 @@ def test_a_changed_record_changes_its_table_and_the_check_finds_the_stale_page(t
     row = next(line for line in text.splitlines() if line.startswith("| RA-QAGC |"))
     assert docs.main(["--root", str(tmp_path), "tables", "--check"]) == 0  # now current
     # the IQM of RA-QAGC's time-averaged total, edited in the record, reaches the page
-    csv = tmp_path / "experiments" / "results" / "paper10" / "results.csv"
+    csv = tmp_path / "experiments" / "results" / "paper10_headline" / "results.csv"
     lines = csv.read_text().splitlines()
     i = next(k for k, line in enumerate(lines) if line.startswith("ra_qagc,RA-QAGC,,time_avg.total_mbps,"))
     cells = lines[i].split(",")

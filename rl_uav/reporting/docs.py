@@ -490,8 +490,8 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                      "an install or an edit), from the same script.",
                                      more=(f"{RESULTS}/busy_laptop/bad_input_cold.jsonl",)),
     "benchmark-smoke": JsonLinesTable(f"{RESULTS}/benchmark_smoke/smoke.jsonl", SMOKE_BENCH,
-                                      "`python experiments/bench/smoke.py --schemes mappo static_best`, then `--schemes ra_qagc "
-                                      "--per-sweep` (each command into a fresh store, the stage-1 graphs cached), on the project's "
+                                      "`bash experiments/reproduce/benchmark_smoke.sh` (`python experiments/bench/smoke.py --schemes mappo static_best`, then `--schemes ra_qagc "
+                                      "--per-sweep`; each command into a fresh store, the stage-1 graphs cached), on the project's "
                                       "2-core CPU machine beside two or three busy processes (this session's training queue and tests; "
                                       "the load column): the rows of one command ran side by side, compare those only."),
 }
