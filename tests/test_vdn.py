@@ -47,6 +47,23 @@ def test_two_uavs_on_one_waypoint_have_the_same_values_unless_they_read_agent_id
         assert (apart > 1e-4) if agent_id else (apart <= 1e-6)
 
 
+def test_without_gain_features_nothing_of_the_gain_table_reaches_the_network(task):
+    """algo.gain_features=false (the feature-worth study): other gains, the same inputs; with
+    the features on, the same change of gains changes them."""
+    env = task.env(4, seed=0, user_features=True)
+    with torch.no_grad():
+        td = env.rollout(3, break_when_any_done=False)[:, -1]
+    other = td.clone()
+    for key in (("agents", "user_gain_db"), ("agents", "neighbour_gain_db")):
+        other.set(key, other.get(key) + torch.randn_like(other.get(key)) * 10.0)
+    for gain_features in (True, False):
+        learner = VDN(VDNConfig(hidden=16, gain_features=gain_features), task.env_info(), seed=0)
+        with torch.no_grad():
+            a, b = (learner.features(x.clone()).get(("agents", "vdn_features")) for x in (td, other))
+        assert a.shape == b.shape
+        assert torch.equal(a, b) != gain_features
+
+
 def test_qmix_team_value_rises_with_every_uavs_value_and_depends_on_the_state(task):
     learner = VDN(VDNConfig(hidden=16, mixer="qmix"), task.env_info(), seed=0)
     env = task.env(8, seed=0, **learner.env_options())

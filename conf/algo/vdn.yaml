@@ -26,4 +26,5 @@ grad_clip: 10.0
 mixer: vdn               # vdn: the sum of the UAVs' values; qmix: QMIX's monotonic mixing of the global state
 mixing_embed_dim: 32     # QMIX's mixing layer width
 agent_id: false          # each UAV also sees a one-hot of its index (MAPPO's agent id): co-located UAVs can part
+gain_features: true      # false: nothing of the gain table in the inputs (the feature-worth study, docs/findings/cities.md)
 device: cpu

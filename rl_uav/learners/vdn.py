@@ -64,6 +64,11 @@ class VDNConfig:
     # each UAV also sees a one-hot of its index (MAPPO's agent id). The Q network is shared, so
     # without it two UAVs on one waypoint have the same values, the same greedy move, and never part
     agent_id: bool = False
+    # false: every input drawn from the gain table (the gain to each user, the moves' gain
+    # change and newly-served users) is zero, so the UAV sees positions, slot and moves only.
+    # The feature-worth study (docs/findings/cities.md): in a city the table is the textbook
+    # model's, so this measures what the model-based feature is worth there and without a city
+    gain_features: bool = True
     device: str = "cpu"
 
     def validate(self, prefix: str = "algo") -> VDNConfig:
@@ -76,10 +81,11 @@ class VDNConfig:
 class LocalObservation(nn.Module):
     """Each UAV's features ``[*B, N, F]`` from the group's observations."""
 
-    def __init__(self, horizon: int, agent_ids: int = 0):
+    def __init__(self, horizon: int, agent_ids: int = 0, gain_features: bool = True):
         super().__init__()
         self.horizon = horizon
         self.agent_ids = agent_ids  # N: a one-hot of the UAV's index is appended (0: none)
+        self.gain_features = gain_features
 
     @staticmethod
     def size(num_agents: int, max_degree: int, num_users: int, agent_id: bool = False) -> int:
@@ -91,8 +97,11 @@ class LocalObservation(nn.Module):
         others = rel[..., ~torch.eye(n, dtype=torch.bool, device=position.device), :].view(*rel.shape[:-3], n, n - 1, 2)
         order = others.norm(dim=-1).argsort(-1)  # nearest first: the same features whatever the UAVs' numbering
         others = others.gather(-2, order.unsqueeze(-1).expand_as(others))
-        parts = [position, slot.float() / self.horizon, gain_feature(gain_db), others.flatten(-2),
-                 move_features(position, gain_db, nb_position, nb_gain_db, mask).flatten(-2)]
+        gains, moves = gain_feature(gain_db), move_features(position, gain_db, nb_position, nb_gain_db, mask)
+        if not self.gain_features:  # the ablation: the same input size, nothing of the gain table in it
+            gains = torch.zeros_like(gains)
+            moves = torch.cat([moves[..., :2], torch.zeros_like(moves[..., 2:5]), moves[..., 5:]], -1)
+        parts = [position, slot.float() / self.horizon, gains, others.flatten(-2), moves.flatten(-2)]
         if self.agent_ids:
             parts.append(agent_ids(position, self.agent_ids))
         return torch.cat(parts, -1)
@@ -126,7 +135,7 @@ class VDN(ReplayLearner):
         torch.manual_seed(seed)  # network initialisation
         n, d = info.num_agents, info.max_degree
         spec = Categorical(d)  # one agent's move (the modules read the agents' batch dims from the data)
-        self.features = TensorDictModule(LocalObservation(info.horizon, n if cfg.agent_id else 0), in_keys=OBS_KEYS,
+        self.features = TensorDictModule(LocalObservation(info.horizon, n if cfg.agent_id else 0, cfg.gain_features), in_keys=OBS_KEYS,
                                          out_keys=[("agents", "vdn_features")])
         n_in = LocalObservation.size(n, d, info.num_users, cfg.agent_id)
         self.q_net = TensorDictSequential(
