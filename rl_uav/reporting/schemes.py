@@ -12,6 +12,7 @@ SCHEMES = {
     "vdn": ("extra: VDN", "vdn", "grid"),
     "qmix": ("extra: QMIX", "vdn", "grid"),
     "vdn_id": ("extra: VDN with agent ids", "vdn", "grid"),
+    "vdn_blind": ("extra: VDN without gain features", "vdn", "grid"),
     "mappo": ("extra: MAPPO (TorchRL's recipe)", "mappo", "grid"),
     "ippo": ("extra: IPPO (TorchRL's recipe)", "mappo", "grid"),
     "igcvis_generalist": ("extra: iGCVis, one policy for any layout", "gnn_ac", "grid"),
