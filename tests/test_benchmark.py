@@ -134,6 +134,28 @@ def test_a_city_task_scores_against_its_unit_and_the_textbook_planner_is_a_refer
     assert card["rows"]["static_best"]["tasks"]["c"]["iqm"] == 1.0 and card["rows"]["x"]["tasks"]["c"]["iqm"] == 1.5
 
 
+def test_the_feature_worth_table_pairs_each_learner_with_itself_without_features_per_seed_pair():
+    from rl_uav.benchmark.cities import feature_worth_table
+
+    # task "p" (textbook channel): vdn U = 16, vdn_blind U = 12 on 2 x 2 seed pairs, ratio 4/3;
+    # task "c" (a city, unit static_best+city_map): the same on one pair only, and a pair where
+    # only vdn ran, which the ratio leaves out
+    recs = []
+    for task, h, pairs in (("p", "hp", [(0, 0), (0, 1), (1, 0), (1, 1)]), ("c", "hc", [(0, 0)])):
+        for s, l in pairs + ([(1, 0)] if task == "c" else []):
+            base = {"task": task, "task_hash": h, "graph": "ref", "scenario_seed": s, "seed": l, "wall_seconds": 1.0}
+            recs += [{**base, "scheme": "random_moves", "utility": 10.0}, {**base, "scheme": "static_best", "utility": 20.0},
+                     {**base, "scheme": "static_best+city_map", "utility": 20.0}, {**base, "scheme": "vdn", "utility": 16.0}]
+            if (s, l) in pairs:
+                recs.append({**base, "scheme": "vdn_blind", "utility": 12.0})
+    tasks = [{"name": "p", "hash": "hp", "reference_graph": "ref", "runs_expected": 4},
+             {"name": "c", "hash": "hc", "reference_graph": "ref", "unit": "static_best+city_map", "runs_expected": 4}]
+    rows = [line for line in feature_worth_table(recs, tasks).splitlines() if line.startswith("| p") or line.startswith("| c")]
+    assert len(rows) == 2
+    assert "1.333 [1.333, 1.333] (4)" in rows[0] and "the textbook model" in rows[0] and "0.60 (4) | 0.20 (4)" in rows[0]
+    assert rows[1].startswith("| c |") and "(1)" in rows[1] and "a city" in rows[1] and "0.60 (2) | 0.20 (1)" in rows[1]
+
+
 @pytest.mark.parametrize("change, field", [({"unit": "oracle"}, "unit"), ({"unit": "static_best+city_map", "map_yardsticks": ["oracle"]}, "unit"),
                                            ({"map_yardsticks": ["random_moves"]}, "map_yardsticks")])
 def test_a_bad_unit_or_map_yardstick_is_refused_naming_the_field(change, field):

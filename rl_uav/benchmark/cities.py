@@ -1,6 +1,7 @@
 """The benchmark's city tasks (suite v2's ``city`` and ``city_mobile``), from a leaderboard's runs:
 the model-mismatch table (each planner with the textbook sigmoid against the same planner given
-the city) and the learners against the causal trackers (the docs' ``city-tasks`` region)."""
+the city) and the learners against the causal trackers (the docs' ``city-tasks`` region), and
+what a learner's model-based feature is worth with and without a city (``feature-worth``)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,8 @@ from rl_uav.reporting.stats import iqm_interval
 TASK_PLANNERS = ("static_best", "static_best_hold", "tracker_hold", "tracker_velocity", "tracker", "oracle")
 #: what every learner is compared to first: the causal trackers a practitioner without a city map has
 CAUSAL = ("tracker_hold", "tracker_velocity")
+#: (a learner, the same learner without its gain-table features): the feature-worth pairs
+FEATURE_PAIRS = (("vdn", "vdn_blind"),)
 
 
 def _utilities(runs: list[dict], task: str, row: str, ref: dict) -> dict:
@@ -68,4 +71,28 @@ def city_task_tables(runs: list[dict], tasks: list[dict]) -> str:
             sc = card["rows"].get(s, {}).get("tasks", {}).get(t["name"])
             score = f"{sc['iqm']:.2f}" if sc else "-"
             lines.append(f"| {t['name']} | {scorecard.label(s)} | {score} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def feature_worth_table(runs: list[dict], tasks: list[dict]) -> str:
+    """Each learner of ``FEATURE_PAIRS`` against itself without the gain-table features, on every
+    task where both ran: U(with) / U(without) per seed pair, IQM with its two-level interval,
+    and both rows' IQM scores. Off a city the gain table is exact; in one it is the textbook
+    model's, so the pair says what the model-based feature is worth there."""
+    ref = {t["hash"]: t["reference_graph"] for t in tasks}
+    card = scorecard.build(runs, tasks, runs[0].get("suite", "") if runs else "", focus=None) if runs else {"rows": {}}
+    lines = ["Each learner with its mean-channel gain features (the gain table: exact without a city, the textbook "
+             "sigmoid's in one) against the same learner without them: U(with) / U(without) per seed pair, IQM "
+             "[two-level 95% interval] (pairs), and each row's IQM normalised score.", "",
+             "| task | learner | channel of the task | U ratio, with / without | score, with | score, without |",
+             "|---|---|---|---|---|---|"]
+    for with_, without in FEATURE_PAIRS:
+        for t in tasks:
+            cell, _ = _ratio_cell(_utilities(runs, t["name"], with_, ref), _utilities(runs, t["name"], without, ref))
+            if cell == "-":
+                continue
+            sc = [card["rows"].get(name, {}).get("tasks", {}).get(t["name"]) for name in (with_, without)]
+            channel = "a city (the gains the textbook's)" if t.get("unit", "").endswith(CITY_MAP) else "the textbook model (the gains exact)"
+            lines.append(f"| {t['name']} | {scorecard.label(with_)} | {channel} | {cell} | "
+                         + " | ".join(f"{c['iqm']:.2f} ({c['n']})" if c else "-" for c in sc) + " |")
     return "\n".join(lines) + "\n"

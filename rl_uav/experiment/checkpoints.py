@@ -59,7 +59,7 @@ def fingerprint(cfg: DictConfig) -> str:
 #: config fields added after checkpoints were written, with the value that reproduces the runs
 #: written without them: a checkpoint that lacks one is of a configuration that has this value
 #: (gnn_ac's: its options' defaults, listed by its config)
-ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32,
+ADDED_FIELDS = {("algo", "n_step"): 1, ("algo", "mixer"): "vdn", ("algo", "mixing_embed_dim"): 32, ("algo", "gain_features"): True,
                 ("algo", "channel_model"): "textbook",
                 ("channel", "los_model"): "sigmoid", ("channel", "city"): asdict(CityConfig()),
                 **{("algo", name): getattr(GeneralistConfig, name) for name in GeneralistConfig.added_fields}}

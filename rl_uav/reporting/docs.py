@@ -388,6 +388,16 @@ def _city_tasks(root: Path, version: str) -> str:
         f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`.")
 
 
+def _feature_worth(root: Path, version: str) -> str:
+    """The deep learner with and without its gain-table features, with and without a city."""
+    from rl_uav.benchmark.cities import feature_worth_table
+    from rl_uav.benchmark.leaderboard import tasks_of
+
+    runs = _leaderboard_runs(root, version)
+    return feature_worth_table(runs, tasks_of(version, runs)).rstrip("\n") + (
+        f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`.")
+
+
 def _city_table(root: Path, study: str) -> str:
     from rl_uav.reporting.cities import los_table, mismatch_table
 
@@ -429,6 +439,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "city_los": lambda root: _city_table(root, "city_los"),
     "city_mismatch": lambda root: _city_table(root, "city_mismatch"),
     "city-tasks": lambda root: _city_tasks(root, "v2"),
+    "feature-worth": lambda root: _feature_worth(root, "v2"),
     # the paper comparison (ten scenario seeds)
     # the main part at default settings, every job's record committed (runs.jsonl.gz)
     "paper10-headline": ResultsTable("paper10_headline", HEADLINE, paper=True,
