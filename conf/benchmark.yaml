@@ -8,6 +8,8 @@ defaults:
 budget: full          # full: the suite's seeds and budgets | smoke: one seed pair, a small budget ("smoke: not comparable")
 scheme: null          # set by +experiment=NAME
 learner: null         # set by +algo=NAME
+row: null             # instead of a scheme: score the row of runs made elsewhere (in the store, imports or leaderboard),
+                      # e.g. row=benchmarl_mappo (experiments/integrations/benchmarl_run.py); its normalisers still run
 tasks: []            # only these tasks (default: every task of the suite); the aggregate is then over them
 run: true            # false: run nothing, score the runs already there (store, leaderboard, imports)
 references: false     # true: also run every reference line (oracle, trackers, static_best_hold) on every task

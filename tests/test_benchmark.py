@@ -305,6 +305,45 @@ def test_smoke_on_the_tiny_suite_end_to_end_and_resumed_after_sigkill_to_the_sam
     assert scores_only(again) == scores_only(card)
 
 
+def fake_job(store, task, scheme: str, scenario_seed: int, seed: int, utility: float) -> None:
+    """A finished job of ``scheme`` on a tiny-suite task, as a run made outside the benchmark
+    leaves it (``rl_uav.integrations.benchmarl``): its config and a results.json."""
+    from omegaconf import OmegaConf
+
+    from rl_uav.benchmark.suite import compose_train, episodes_for
+
+    cfg = compose_train(task.train_overrides() + [f"graph={task.reference_graph}", f"train.episodes={episodes_for(task)}",
+                                                  f"scenario.seed={scenario_seed}", f"seed={seed}"])
+    out = store / task_hash(task) / scheme / f"s{scenario_seed}_l{seed}"
+    (out / ".hydra").mkdir(parents=True)
+    OmegaConf.save(cfg, out / ".hydra" / "config.yaml")
+    res = {"scheme": scheme, "algo": scheme, "graph": task.reference_graph, "scenario_seed": scenario_seed, "seed": seed,
+           "episodes": episodes_for(task), "train_seconds": 1.0,
+           "time_avg": {"utility": utility, "total_mbps": utility, "priority_mbps": utility / 2}}
+    (out / "results.json").write_text(json.dumps(res))
+
+
+def test_a_row_of_runs_made_elsewhere_is_scored_without_running_it(run, tmp_path):
+    suite = load_suite("tiny", smoke=True)
+    still = suite.task("still")
+    s, l = still.scenario_seeds[0], still.learning_seeds[0]
+    for scheme, u in (("random_moves", 10.0), ("static_best", 20.0), ("benchmarl_mappo", 17.5)):
+        fake_job(tmp_path / "store", still, scheme, s, l, u)
+    common = ["suite=tiny", "budget=smoke", "tasks=[still]", "run=false", f"store={tmp_path / 'store'}",
+              f"leaderboard={tmp_path / 'none'}", "progress=false"]
+    r = run("rl_uav.benchmark", "row=benchmarl_mappo", *common, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    line = json.loads(r.stdout.strip().splitlines()[-1])
+    assert line["scheme"] == "benchmarl_mappo" and line["tasks"] == {"still": 0.75} and line["runs"] == 1
+    card = (tmp_path / "store" / "scorecards" / "tiny-smoke" / "benchmarl_mappo" / "scorecard.md").read_text()
+    assert "BenchMARL MAPPO" in card
+    # a row with no runs, and a row beside a scheme: one line each, naming the field
+    for args in (["row=benchmarl_qmix"], ["row=benchmarl_mappo", "+experiment=ippo"]):
+        r = run("rl_uav.benchmark", *args, *common, timeout=300)
+        errors = [x for x in r.stderr.strip().splitlines() if x.startswith("error:")]
+        assert r.returncode == 2 and len(errors) == 1 and "row" in errors[0] and "Traceback" not in r.stderr, r.stderr[-2000:]
+
+
 @pytest.mark.parametrize("args, field", [(["+experiment=ra_qagc", "budget=huge"], "budget"),
                                          (["suite=tiny"], "scheme"),
                                          (["+experiment=no_such_scheme", "suite=tiny"], "overrides")])

@@ -128,19 +128,28 @@ def test_torchrls_mappo_recipe_runs_on_make_env_with_no_adapter(tmp_path, monkey
 
 
 @pytest.mark.parametrize("algo", ["mappo", "qmix"])
-def test_a_small_benchmarl_run_trains_on_a_suite_task_within_the_mask(algo, tmp_path, monkeypatch):
+def test_a_benchmarl_run_is_scored_by_rl_uavs_protocol_into_the_benchmark_store(algo, tmp_path, monkeypatch):
     if importlib.util.find_spec("benchmarl") is None:
         pytest.skip("BenchMARL is not installed here (its venv: experiments/integrations/benchmarl_venv.sh)")
     import runpy
 
+    from rl_uav.benchmark.__main__ import collect
+    from rl_uav.benchmark.suite import load_suite
     from tests.conftest import ROOT
 
     monkeypatch.chdir(tmp_path)
     script = runpy.run_path(str(ROOT / "experiments" / "integrations" / "benchmarl_run.py"))
-    overrides = [f"--override={o}" for o in [*TINY_TASK, "scenario.num_users=30"]]
-    summary = script["main"](["--algo", algo, "--task", "paper", "--frames", "100", "--envs", "4", "--out", str(tmp_path / "out"), *overrides])
-    assert summary["frames"] == 100 and summary["iterations"] == 5  # 4 envs x 5 slots a batch
-    illegal = list((tmp_path / "out").rglob("rl_uav_illegal_moves.csv"))
+    store = tmp_path / "store"
+    rows = script["main"](["--algo", algo, "--task", "paper", "--budget", "smoke", "--pairs", "0:0", "--envs", "4", "--store", str(store)])
+    assert len(rows) == 1 and rows[0]["utility"] > 0
+    # the smoke budget (1000 env steps) in batches of 4 envs x 50 slots: 5 iterations, each within the mask
+    illegal = list(store.rglob("rl_uav_illegal_moves.csv"))
     assert len(illegal) == 1
-    rows = [line.split(",") for line in illegal[0].read_text().split() if line]
-    assert len(rows) == 5 and all(float(v) == 0.0 for _, v in rows)  # BenchMARL's policies read the env's mask
+    logged = [line.split(",") for line in illegal[0].read_text().split() if line]
+    assert len(logged) == 5 and all(float(v) == 0.0 for _, v in logged)  # BenchMARL's policies read the env's mask
+    # the job is where the benchmark collects its runs, as a record of the task's reference graph
+    records = [r for r in collect(load_suite("v2", smoke=True), store) if r["scheme"] == f"benchmarl_{algo}"]
+    assert len(records) == 1 and records[0]["task"] == "paper" and records[0]["episodes"] == 20
+    assert records[0]["utility"] == pytest.approx(rows[0]["utility"])
+    again = script["main"](["--algo", algo, "--task", "paper", "--budget", "smoke", "--pairs", "0:0", "--envs", "4", "--store", str(store)])
+    assert again == rows  # a finished job is read back, not trained again

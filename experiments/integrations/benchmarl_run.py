@@ -1,68 +1,57 @@
-"""One BenchMARL algorithm on one rl_uav suite task, with a small budget (run it in the
+"""BenchMARL's algorithms on rl_uav's suite tasks, scored like any scheme (run it in the
 BenchMARL venv: experiments/integrations/benchmarl_venv.sh).
 
-    python experiments/integrations/benchmarl_run.py --algo mappo --task paper --frames 4000 --out DIR
+    python experiments/integrations/benchmarl_run.py --algo mappo --task paper --store benchmark_runs
+    python experiments/integrations/benchmarl_run.py --algo mappo,qmix --task paper,migration --budget smoke --store DIR
 
-Writes BenchMARL's own outputs (its CSV logs and JSON) under ``--out`` and prints the last
-evaluation's mean episode reward and the last batch's mean total_mbps. BenchMARL's default
-hyperparameters; the budget is set by ``--frames`` (frames = env steps x episodes).
+Each (algorithm, task, reported seed pair) trains for the task's budget in env steps with
+BenchMARL's default hyperparameters and is scored by rl_uav's protocol into ``--store``
+(``rl_uav.integrations.benchmarl.train_and_score``); finished jobs are skipped. Then, in
+rl_uav's own venv: ``python -m rl_uav.benchmark row=benchmarl_mappo run=false store=DIR``
+(``publish=true`` to put the row on the leaderboard). ``--pairs`` limits the seed pairs
+(``0:0,1:0``: scenario seed 0 and 1, learning seed 0).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
-
-ALGORITHMS = ("mappo", "ippo", "qmix", "masac", "iql", "vdn", "isac")
 
 
-def main(argv=None) -> dict:
-    import benchmarl.algorithms as algorithms
-    from benchmarl.experiment import Experiment, ExperimentConfig
-    from benchmarl.models import MlpConfig
-
-    from rl_uav.integrations.benchmarl import RlUavTask
+def main(argv=None) -> list[dict]:
+    from rl_uav.benchmark.suite import load_suite
+    from rl_uav.integrations.benchmarl import ALGORITHMS, train_and_score
+    from rl_uav.integrations.factory import SUITE
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--algo", choices=ALGORITHMS, default="mappo")
-    p.add_argument("--task", default="paper", help="a suite task: " + ", ".join(t.name.lower() for t in RlUavTask))
-    p.add_argument("--frames", type=int, default=4000)
-    p.add_argument("--envs", type=int, default=8)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default="benchmarl_outputs")
-    p.add_argument("--override", action="append", default=[], help="a Hydra override of the task (repeatable)")
+    p.add_argument("--algo", default="mappo", help="comma-separated: " + ", ".join(ALGORITHMS))
+    p.add_argument("--task", default="paper", help="comma-separated suite tasks")
+    p.add_argument("--budget", choices=("full", "smoke"), default="full")
+    p.add_argument("--store", default="benchmark_runs")
+    p.add_argument("--pairs", default=None, help="scenario_seed:seed,... (default: every reported pair of the task)")
+    p.add_argument("--envs", type=int, default=20, help="episodes per collected batch (rl_uav's train.num_envs)")
     a = p.parse_args(argv)
-    names = {t.name.lower(): t for t in RlUavTask}
-    if a.task not in names:
-        p.error(f"--task must be one of {', '.join(names)}")
-
-    task = names[a.task].get_task({"overrides": a.override, "scenario_seed": 0})
-    algo_config = getattr(algorithms, f"{a.algo.capitalize()}Config").get_from_yaml()  # MappoConfig, QmixConfig, ...
-    cfg = ExperimentConfig.get_from_yaml()
-    probe = task.get_env_fun(1, False, a.seed, "cpu")()
-    horizon = task.max_steps(probe)
-    batch = a.envs * horizon
-    cfg.max_n_frames = max(a.frames, batch)
-    cfg.on_policy_collected_frames_per_batch = cfg.off_policy_collected_frames_per_batch = batch
-    cfg.on_policy_n_envs_per_worker = cfg.off_policy_n_envs_per_worker = a.envs
-    cfg.on_policy_minibatch_size = min(cfg.on_policy_minibatch_size, batch)
-    cfg.on_policy_n_minibatch_iters = 4
-    cfg.off_policy_n_optimizer_steps = 20
-    cfg.off_policy_memory_size = max(cfg.max_n_frames, batch)
-    cfg.evaluation_interval = batch * max(1, cfg.max_n_frames // batch // 2)
-    cfg.evaluation_episodes = 2
-    cfg.render = False
-    cfg.loggers = ["csv"]
-    Path(a.out).mkdir(parents=True, exist_ok=True)  # BenchMARL makes only its own run folder inside
-    cfg.save_folder = a.out
-    cfg.checkpoint_at_end = False
-    experiment = Experiment(task=task, algorithm_config=algo_config, model_config=MlpConfig.get_from_yaml(),
-                            critic_model_config=MlpConfig.get_from_yaml(), seed=a.seed, config=cfg)
-    experiment.run()
-    summary = {"algo": a.algo, "task": a.task, "frames": experiment.total_frames, "iterations": experiment.n_iters_performed}
-    print(json.dumps(summary))
-    return summary
+    algos, tasks = a.algo.split(","), a.task.split(",")
+    bad = [x for x in algos if x not in ALGORITHMS]
+    if bad:
+        p.error(f"--algo must be among {', '.join(ALGORITHMS)}; got {', '.join(bad)}")
+    suite = load_suite(SUITE, smoke=a.budget == "smoke")
+    names = [t.name for t in suite.tasks]
+    if any(t not in names for t in tasks):
+        p.error(f"--task must be among {', '.join(names)}")
+    out = []
+    for task in tasks:
+        t = suite.task(task)
+        pairs = ([tuple(int(x) for x in pair.split(":")) for pair in a.pairs.split(",")] if a.pairs
+                 else [(s, l) for s in t.scenario_seeds for l in t.learning_seeds])
+        for algo in algos:
+            for s, l in pairs:
+                res = train_and_score(algo, task, s, l, a.store, budget=a.budget, num_envs=a.envs)
+                row = {"algo": algo, "task": task, "scenario_seed": s, "seed": l, "utility": res["time_avg"]["utility"],
+                       "total_mbps": res["time_avg"]["total_mbps"], "train_seconds": round(res["train_seconds"], 1)}
+                print(json.dumps(row), flush=True)
+                out.append(row)
+    return out
 
 
 if __name__ == "__main__":

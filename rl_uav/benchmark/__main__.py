@@ -41,9 +41,14 @@ def rewrite_argv(argv: list[str]) -> list[str]:
     return out
 
 
-def chosen_scheme(cfg: DictConfig) -> jobs.Scheme:
+def chosen_scheme(cfg: DictConfig) -> jobs.Scheme | None:
+    """The scheme to run, or None for ``row=NAME``: a row whose runs were made elsewhere."""
+    if cfg.row is not None:
+        if cfg.scheme is not None or cfg.learner is not None:
+            raise ConfigError("row", "scores runs made elsewhere: give it alone, without +experiment or +algo", cfg.row)
+        return None
     if (cfg.scheme is None) == (cfg.learner is None):
-        raise ConfigError("scheme", "must be given once: +experiment=NAME (conf/experiment/) or +algo=NAME")
+        raise ConfigError("scheme", "must be given once: +experiment=NAME (conf/experiment/), +algo=NAME, or row=NAME (runs made elsewhere)")
     return jobs.Scheme(str(cfg.scheme), "experiment") if cfg.scheme is not None else jobs.Scheme(str(cfg.learner), "algo")
 
 
@@ -57,8 +62,9 @@ def scheme_id(task, scheme: jobs.Scheme, overrides: list[str]) -> str:
     return named_scheme({"scheme": cfg.get("scheme"), "algo": str(cfg.algo.name), "graph": str(cfg.graph.name), "eval_policy": str(cfg.eval.policy)})
 
 
-def plan(suite: Suite, scheme: jobs.Scheme, references: bool) -> list[dict]:
-    """Every (task, scheme) group to run: its overrides, row name and seed pairs (all checked before anything runs)."""
+def plan(suite: Suite, scheme: jobs.Scheme | None, references: bool) -> list[dict]:
+    """Every (task, scheme) group to run: its overrides, row name and seed pairs (all checked
+    before anything runs); ``scheme`` None: the normalisers (and references) only."""
     groups = []
     for task in suite.tasks:
         h = task_hash(task)
@@ -67,7 +73,7 @@ def plan(suite: Suite, scheme: jobs.Scheme, references: bool) -> list[dict]:
         # in a city: the unit (static_best given the city) always, the other city-given planners as references
         members += [jobs.Scheme(n, "experiment", city_map=True) for n in task.map_yardsticks
                     if references or f"{n}{CITY_MAP}" == task.unit]
-        members = list(dict.fromkeys([*members, scheme]))
+        members = list(dict.fromkeys([*members, *([scheme] if scheme is not None else [])]))
         for s in members:
             overrides = jobs.job_overrides(task, s)
             groups.append({"task": task, "hash": h, "scheme": s, "overrides": overrides, "id": scheme_id(task, s, overrides),
@@ -158,11 +164,12 @@ def main(cfg: DictConfig) -> None:
         sys.exit(1)
     mine = collect(suite, store)
     pooled = records.merge(known_records, mine)
-    focus = next(g["id"] for g in groups if g["scheme"] == scheme)
+    focus = str(cfg.row) if scheme is None else next(g["id"] for g in groups if g["scheme"] == scheme)
     card = scorecard.build(pooled, tasks, suite.version, smoke=smoke, focus=focus)
     if focus not in card["rows"]:
-        raise ConfigError("scheme", f"{scheme.label} has no scored run (no normaliser runs for its seeds?)")
-    out = Path(cfg.out) if cfg.out else store / "scorecards" / f"{suite.version}-{cfg.budget}" / scheme.label
+        field = "row" if scheme is None else "scheme"
+        raise ConfigError(field, f"{focus} has no scored run in the store, imports or leaderboard (no runs, or no normaliser runs for its seeds?)")
+    out = Path(cfg.out) if cfg.out else store / "scorecards" / f"{suite.version}-{cfg.budget}" / (focus if scheme is None else scheme.label)
     path = scorecard.write(card, out, focus)
     if cfg.publish and not smoke:
         from rl_uav.benchmark import leaderboard

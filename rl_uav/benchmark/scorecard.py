@@ -33,11 +33,17 @@ REFERENCE_LABELS = {
 SMOKE = "smoke: not comparable"
 
 
+#: the scheme prefix of BenchMARL's algorithms scored by rl_uav (``rl_uav.integrations.benchmarl``)
+BENCHMARL = "benchmarl_"
+
+
 def label(scheme: str) -> str:
     if scheme in REFERENCE_LABELS:
         return REFERENCE_LABELS[scheme]
     if scheme in SCHEMES:
         return SCHEMES[scheme][0].removeprefix("extra: ")
+    if scheme.startswith(BENCHMARL) and "@" not in scheme:  # rl_uav.integrations.benchmarl's rows
+        return f"BenchMARL {scheme.removeprefix(BENCHMARL).upper()}"
     return scheme
 
 

@@ -103,6 +103,35 @@ def scheme_of(cfg: DictConfig) -> str:
     return f"{cfg.algo.name}{city_map}@{cfg.graph.name}"
 
 
+def run_results(cfg: DictConfig, task: Task, evaluation: dict, episodes: int, train_seconds: float) -> dict:
+    """A job's results.json from its config and its policy's evaluation (``policy_evaluation``):
+    what every report and the benchmark read, whoever trained the policy (an rl_uav learner,
+    or BenchMARL through ``rl_uav.integrations.benchmarl``)."""
+    results = {
+        "scheme": scheme_of(cfg),
+        "config_sha256": config_sha256(cfg),
+        "setting_sha256": setting_sha256(cfg),  # the job is this setting plus seed and scenario_seed
+        "record_version": RECORD_VERSION,
+        "algo": cfg.algo.name,
+        "graph": cfg.graph.name,
+        "seed": int(cfg.seed),
+        "scenario_seed": int(cfg.scenario.seed),
+        "episodes": episodes,
+        "eval_policy": str(cfg.eval.policy),
+        **{k: evaluation[k] for k in ("time_avg", "final")},
+        "train_seconds": train_seconds,
+        **{k: evaluation[k] for k in ("per_slot_total_mbps", "per_slot_utility", "trajectory")},
+        "trajectory_xy": task.graph.waypoints[torch.tensor(evaluation["trajectory"])].tolist(),  # [T+1, N, 2] m
+        "num_waypoints": task.graph.num_waypoints,
+        "priority": task.scenario.priority.int().tolist(),  # per user, for the per-tier statistics
+        "users_xy": task.scenario.users[0].tolist(),  # first snapshot, [K, 2] m
+    }
+    if task.scenario.users.shape[0] > 1:  # moving users: where they are in each slot, [T, K, 2] m
+        slots = task.scenario.snapshot_index(torch.arange(1, task.scenario.cfg.horizon + 1))
+        results["users_xy_slots"] = task.scenario.users[slots].tolist()
+    return results
+
+
 def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path, resume_state: dict | None = None, log=print) -> dict:
     tc: TrainConfig = OmegaConf.to_object(cfg.train).validate()
     ev: EvalConfig = OmegaConf.to_object(cfg.eval).validate()
@@ -118,25 +147,7 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
     progress = train(learner, env, tc, logger, out / CHECKPOINT, print_, resume_state, log)
 
     evaluation = policy_evaluation(task, learner, ev, seed)  # a planner plans here
-    results = {
-        "scheme": scheme_of(cfg),
-        "config_sha256": config_sha256(cfg),
-        "setting_sha256": setting_sha256(cfg),  # the job is this setting plus seed and scenario_seed
-        "record_version": RECORD_VERSION,
-        "algo": cfg.algo.name,
-        "graph": cfg.graph.name,
-        "seed": seed,
-        "scenario_seed": int(cfg.scenario.seed),
-        "episodes": progress.episodes,
-        "eval_policy": ev.policy,
-        **{k: evaluation[k] for k in ("time_avg", "final")},
-        "train_seconds": progress.train_seconds,
-        **{k: evaluation[k] for k in ("per_slot_total_mbps", "per_slot_utility", "trajectory")},
-        "trajectory_xy": task.graph.waypoints[torch.tensor(evaluation["trajectory"])].tolist(),  # [T+1, N, 2] m
-        "num_waypoints": task.graph.num_waypoints,
-        "priority": task.scenario.priority.int().tolist(),  # per user, for the per-tier statistics
-        "users_xy": task.scenario.users[0].tolist(),  # first snapshot, [K, 2] m
-    }
+    results = run_results(cfg, task, evaluation, progress.episodes, progress.train_seconds)
     if ev.scenario_seeds:  # zero-shot: the same policy on other layouts of the same distribution, same graph
         results["zero_shot"] = {}
         for s in ev.scenario_seeds:
@@ -145,9 +156,6 @@ def train_and_evaluate(cfg: DictConfig, task: Task, learner: Learner, out: Path,
             results["zero_shot"][str(s)] = {k: scored[k] for k in ("time_avg", "final")}
     if hasattr(learner, "summary"):  # a planner: what it found (deployment, its mean-channel U, the search)
         results["planner"] = learner.summary()
-    if task.scenario.users.shape[0] > 1:  # moving users: where they are in each slot, [T, K, 2] m
-        slots = task.scenario.snapshot_index(torch.arange(1, task.scenario.cfg.horizon + 1))
-        results["users_xy_slots"] = task.scenario.users[slots].tolist()
     check_finite_results(results)  # a diverged run fails here, and no NaN reaches a report
     write_json_atomic(out / "results.json", results)
     log_final(logger, cfg, results)

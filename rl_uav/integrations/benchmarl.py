@@ -12,6 +12,14 @@ of its own (``experiments/integrations/benchmarl_venv.sh``; docs/integrations.md
     Experiment(task=task, algorithm_config=MappoConfig.get_from_yaml(), model_config=MlpConfig.get_from_yaml(),
                critic_model_config=MlpConfig.get_from_yaml(), seed=0, config=ExperimentConfig.get_from_yaml()).run()
 
+Scored like any scheme (:func:`train_and_score`): BenchMARL trains on the task for the task's
+budget in env steps, then rl_uav evaluates the policy with its own protocol (the greedy
+policy from the fixed starts, one rollout per fading draw) and writes an rl_uav job into the
+benchmark's store, ``<store>/<task hash>/benchmarl_<algo>/s<S>_l<L>/``, which
+``python -m rl_uav.benchmark row=benchmarl_mappo run=false`` then scores and publishes:
+
+    python experiments/integrations/benchmarl_run.py --algo mappo --task paper --store benchmark_runs
+
 Every suite task of ``conf/suite/v2.yaml`` is a member (its name upper-cased). The env is
 :func:`rl_uav.make_env`'s GraphEnv as it is, no adapter: the models read
 ``("agents", "observation")`` (position, slot / horizon, mask), the policies mask with
@@ -30,7 +38,11 @@ from torchrl.envs import EnvBase
 from rl_uav.envs.graph_env import GROUP
 from rl_uav.integrations.factory import suite_tasks
 
-__all__ = ["RlUavClass", "RlUavTask", "DEFAULT_CONFIG"]
+__all__ = ["RlUavClass", "RlUavTask", "DEFAULT_CONFIG", "ALGORITHMS", "train_and_score"]
+
+#: BenchMARL's discrete-action algorithms (``benchmarl.algorithms.<Name>Config``)
+ALGORITHMS = ("mappo", "ippo", "qmix", "masac", "iql", "vdn", "isac")
+
 
 #: a task's config: make_env's arguments besides the task's name and the batch
 DEFAULT_CONFIG: dict[str, Any] = {"scenario_seed": 0, "graph": None, "overrides": [], "env_options": {}}
@@ -119,3 +131,134 @@ def _defaults_or_yaml(self, path: str | None = None) -> TaskClass:
 
 
 RlUavTask = _task_enum()
+
+
+def _plain(config: dict) -> dict:
+    """A BenchMARL config as YAML can hold it: classes (``layer_class``, ``activation_class``) by
+    their import path, anything else not JSON by its ``str``."""
+    import json
+
+    return json.loads(json.dumps(config, default=lambda o: f"{o.__module__}.{o.__qualname__}" if isinstance(o, type) else str(o)))
+
+
+class _TrainedPolicy:
+    """What rl_uav's evaluation reads of a learner, for a policy trained elsewhere: no
+    extra env options, the shared fixed starts, the policy itself (greedy when evaluated
+    under ``ExplorationType.DETERMINISTIC``)."""
+
+    def __init__(self, module):
+        self.module = module
+
+    def env_options(self) -> dict:
+        return {}
+
+    def eval_start(self):
+        return None
+
+    def as_module(self, explore: bool):
+        return self.module
+
+
+def experiment_config(frames: int, horizon: int, num_envs: int, save_folder: str):
+    """BenchMARL's default ExperimentConfig with rl_uav's budget: ``frames`` env steps (one per
+    env and slot, as rl_uav counts a task's budget), ``num_envs`` episodes per collected batch
+    (rl_uav's ``train.num_envs``), BenchMARL's own evaluation off (rl_uav scores the policy)."""
+    from benchmarl.experiment import ExperimentConfig
+
+    cfg = ExperimentConfig.get_from_yaml()
+    batch = num_envs * horizon
+    cfg.max_n_frames = max(frames, batch)
+    cfg.on_policy_collected_frames_per_batch = cfg.off_policy_collected_frames_per_batch = batch
+    cfg.on_policy_n_envs_per_worker = cfg.off_policy_n_envs_per_worker = num_envs
+    cfg.on_policy_minibatch_size = min(cfg.on_policy_minibatch_size, batch)
+    cfg.off_policy_memory_size = min(cfg.off_policy_memory_size, cfg.max_n_frames)
+    cfg.exploration_anneal_frames = cfg.max_n_frames // 2  # epsilon over half the budget, as rl_uav's value learners
+    cfg.evaluation = False
+    cfg.render = False
+    cfg.loggers = ["csv"]
+    cfg.save_folder = save_folder
+    cfg.checkpoint_at_end = False
+    return cfg
+
+
+def train_and_score(algorithm: str, task: str, scenario_seed: int, seed: int, store, budget: str = "full", num_envs: int = 20,
+                    configure=None, log=print) -> dict:
+    """Train BenchMARL's ``algorithm`` on suite task ``task`` (one reported seed pair) for the
+    task's budget in env steps, score its policy with rl_uav's protocol, and write the job
+    (``.hydra/config.yaml``, ``results.json``, BenchMARL's outputs under ``benchmarl/``) into
+    ``store`` where the benchmark collects it. ``configure(algorithm_config, experiment_config)``
+    may change BenchMARL's settings first (they are recorded in the job's config). Returns the
+    results; a finished job is not trained again."""
+    import dataclasses
+    import json
+    import time
+    from pathlib import Path
+
+    import benchmarl.algorithms as algorithms
+    import torch
+    from benchmarl.experiment import Experiment
+    from benchmarl.models import MlpConfig
+    from omegaconf import OmegaConf, open_dict
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from rl_uav.benchmark.scorecard import BENCHMARL
+    from rl_uav.benchmark.suite import compose_train, episodes_for, load_suite, task_hash
+    from rl_uav.errors import ConfigError, check_choice
+    from rl_uav.experiment.cli import typed
+    from rl_uav.experiment.evaluation import policy_evaluation
+    from rl_uav.experiment.results import check_finite_results, write_json_atomic
+    from rl_uav.experiment.stage1 import graph_for
+    from rl_uav.experiment.training import Task as TrainTask
+    from rl_uav.experiment.training import run_results
+    from rl_uav.integrations.factory import SUITE
+    from rl_uav.physics import make_scenario
+
+    check_choice("algorithm", algorithm, list(ALGORITHMS))
+    check_choice("budget", budget, ["full", "smoke"])
+    suite = load_suite(SUITE, smoke=budget == "smoke")
+    t = suite.task(task)
+    if scenario_seed not in t.scenario_seeds or seed not in t.learning_seeds:
+        raise ConfigError("seeds", f"of task {task} are scenario seeds {list(t.scenario_seeds)} x learning seeds {list(t.learning_seeds)}",
+                          (scenario_seed, seed))
+    scheme = f"{BENCHMARL}{algorithm}"  # its row, labelled "BenchMARL <ALGO>"
+    out = Path(store) / task_hash(t) / scheme / f"s{scenario_seed}_l{seed}"
+    if (out / "results.json").is_file():
+        return json.loads((out / "results.json").read_text())
+    cfg = compose_train(t.train_overrides() + [f"graph={t.reference_graph}", f"train.episodes={episodes_for(t)}",
+                                               f"scenario.seed={scenario_seed}", f"seed={seed}"]).copy()
+    horizon = int(cfg.scenario.horizon)
+    out.mkdir(parents=True, exist_ok=True)
+    algo_cfg = getattr(algorithms, f"{algorithm.capitalize()}Config").get_from_yaml()
+    exp_cfg = experiment_config(int(cfg.train.episodes) * horizon, horizon, num_envs, str(out / "benchmarl"))
+    (out / "benchmarl").mkdir(exist_ok=True)
+    if configure is not None:
+        configure(algo_cfg, exp_cfg)
+    model_cfg = MlpConfig.get_from_yaml()
+    with open_dict(cfg):
+        cfg.scheme = scheme
+        cfg.train.num_envs = num_envs
+        cfg.algo = OmegaConf.create(_plain({"name": scheme, "algorithm": dataclasses.asdict(algo_cfg), "model": dataclasses.asdict(model_cfg),
+                                            "experiment": {k: v for k, v in dataclasses.asdict(exp_cfg).items() if k != "save_folder"}}))
+    (out / ".hydra").mkdir(exist_ok=True)
+    OmegaConf.save(cfg, out / ".hydra" / "config.yaml")
+
+    bm_task = RlUavTask[task.upper()].get_task({"scenario_seed": scenario_seed, "graph": t.reference_graph})
+    experiment = Experiment(task=bm_task, algorithm_config=algo_cfg, model_config=model_cfg, critic_model_config=MlpConfig.get_from_yaml(),
+                            seed=seed, config=exp_cfg)
+    started = time.perf_counter()
+    experiment.run()
+    train_seconds = time.perf_counter() - started
+    log(f"{scheme} on {task} s{scenario_seed}_l{seed}: {experiment.total_frames} frames in {train_seconds:.1f} s")
+
+    scenario = make_scenario(typed(cfg.scenario, "scenario"))
+    channel = typed(cfg.channel, "channel")
+    graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *_: None)
+    rl_task = TrainTask(scenario, channel, graph)
+    ev = OmegaConf.to_object(cfg.eval).validate()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        evaluation = policy_evaluation(rl_task, _TrainedPolicy(experiment.policy), ev, seed)
+    episodes = int(experiment.total_frames) // horizon
+    results = run_results(cfg, rl_task, evaluation, episodes, train_seconds)
+    check_finite_results(results)
+    write_json_atomic(out / "results.json", results)
+    return results
