@@ -305,6 +305,29 @@ def test_smoke_on_the_tiny_suite_end_to_end_and_resumed_after_sigkill_to_the_sam
     assert scores_only(again) == scores_only(card)
 
 
+def test_the_picks_rank_complete_learners_first_and_compare_the_best_with_the_better_causal_tracker():
+    from rl_uav.benchmark.picks import picks_table
+
+    # one task, 2 x 2 seed pairs: iql (complete, U = 18) and vdn (1 run, U = 19) learn; the
+    # trackers plan (hold U = 15, velocity U = 16); kmeans is a static deployment, no learner
+    recs = []
+    for s in range(2):
+        for l in range(2):
+            base = {"task": "a", "task_hash": "ha", "graph": "ref", "scenario_seed": s, "seed": l, "wall_seconds": 1.0}
+            recs += [{**base, "scheme": "random_moves", "algo": "random_moves", "utility": 10.0},
+                     {**base, "scheme": "static_best", "algo": "static_best", "utility": 20.0},
+                     {**base, "scheme": "tracker_hold", "algo": "tracker", "utility": 15.0},
+                     {**base, "scheme": "tracker_velocity", "algo": "tracker", "utility": 16.0},
+                     {**base, "scheme": "kmeans", "algo": "static", "utility": 19.5},
+                     {**base, "scheme": "ra_qagc", "algo": "iql", "utility": 18.0}]
+            if (s, l) == (0, 0):
+                recs.append({**base, "scheme": "vdn", "algo": "vdn", "utility": 19.0})
+    row = [line for line in picks_table(recs, [{"name": "a", "hash": "ha", "reference_graph": "ref", "runs_expected": 4}]).splitlines()
+           if line.startswith("| a |")][0]
+    assert row.index("RA-QAGC 0.80 (4)") < row.index("VDN 0.90 (1, provisional)") and "K-means" not in row
+    assert "tracker (causal, velocity) 0.60" in row and "RA-QAGC: **1.125 [1.125, 1.125] (4)**" in row
+
+
 def fake_job(store, task, scheme: str, scenario_seed: int, seed: int, utility: float) -> None:
     """A finished job of ``scheme`` on a tiny-suite task, as a run made outside the benchmark
     leaves it (``rl_uav.integrations.benchmarl``): its config and a results.json."""

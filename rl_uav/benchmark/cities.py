@@ -6,8 +6,7 @@ what a learner's model-based feature is worth with and without a city (``feature
 from __future__ import annotations
 
 from rl_uav.benchmark import scorecard
-from rl_uav.benchmark.score import CITY_MAP, REFERENCES, scheme_id
-from rl_uav.reporting.stats import iqm_interval
+from rl_uav.benchmark.score import CITY_MAP, REFERENCES, scheme_id, utilities_by_pair, utility_ratio
 
 
 #: the planners of the mismatch table: each with the textbook sigmoid and given the city (``+city_map``)
@@ -16,23 +15,6 @@ TASK_PLANNERS = ("static_best", "static_best_hold", "tracker_hold", "tracker_vel
 CAUSAL = ("tracker_hold", "tracker_velocity")
 #: (a learner, the same learner without its gain-table features): the feature-worth pairs
 FEATURE_PAIRS = (("vdn", "vdn_blind"),)
-
-
-def _utilities(runs: list[dict], task: str, row: str, ref: dict) -> dict:
-    return {(r["scenario_seed"], r["seed"]): r["utility"] for r in runs if r["task"] == task and scheme_id(r, ref) == row}
-
-
-def _ratio_cell(num: dict, den: dict) -> tuple[str, float]:
-    """The IQM of U_num / U_den over the seed pairs both ran, with its two-level interval
-    (strata: scenario seeds), as ``IQM [low, high] (n)``; and the interval's low end."""
-    pairs = sorted(set(num) & set(den))
-    if not pairs:
-        return "-", float("nan")
-    by: dict = {}
-    for s, seed in pairs:
-        by.setdefault(s, []).append(num[(s, seed)] / den[(s, seed)])
-    point, low, high = iqm_interval([by[s] for s in sorted(by)])
-    return f"{float(point):.3f} [{float(low):.3f}, {float(high):.3f}] ({len(pairs)})", float(low)
 
 
 def city_task_tables(runs: list[dict], tasks: list[dict]) -> str:
@@ -50,7 +32,7 @@ def city_task_tables(runs: list[dict], tasks: list[dict]) -> str:
              "| task | planner | U ratio | score, textbook | score, given the city |", "|---|---|---|---|---|"]
     for t in city:
         for p in TASK_PLANNERS:
-            cell, _ = _ratio_cell(_utilities(runs, t["name"], p, ref), _utilities(runs, t["name"], f"{p}{CITY_MAP}", ref))
+            cell, _ = utility_ratio(utilities_by_pair(runs, t["name"], p, ref), utilities_by_pair(runs, t["name"], f"{p}{CITY_MAP}", ref))
             if cell == "-":
                 continue
             sc = [card["rows"].get(name, {}).get("tasks", {}).get(t["name"]) for name in (p, f"{p}{CITY_MAP}")]
@@ -66,7 +48,7 @@ def city_task_tables(runs: list[dict], tasks: list[dict]) -> str:
         for s in learners:
             cells = []
             for c in CAUSAL:
-                text, low = _ratio_cell(_utilities(runs, t["name"], s, ref), _utilities(runs, t["name"], c, ref))
+                text, low = utility_ratio(utilities_by_pair(runs, t["name"], s, ref), utilities_by_pair(runs, t["name"], c, ref))
                 cells.append(f"**{text}**" if low > 1 else text)
             sc = card["rows"].get(s, {}).get("tasks", {}).get(t["name"])
             score = f"{sc['iqm']:.2f}" if sc else "-"
@@ -88,7 +70,7 @@ def feature_worth_table(runs: list[dict], tasks: list[dict]) -> str:
              "|---|---|---|---|---|---|"]
     for with_, without in FEATURE_PAIRS:
         for t in tasks:
-            cell, _ = _ratio_cell(_utilities(runs, t["name"], with_, ref), _utilities(runs, t["name"], without, ref))
+            cell, _ = utility_ratio(utilities_by_pair(runs, t["name"], with_, ref), utilities_by_pair(runs, t["name"], without, ref))
             if cell == "-":
                 continue
             sc = [card["rows"].get(name, {}).get("tasks", {}).get(t["name"]) for name in (with_, without)]

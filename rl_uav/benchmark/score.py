@@ -106,3 +106,25 @@ def profile(per_task: dict, taus: np.ndarray = TAUS) -> np.ndarray:
     tasks (each task weighs the same, as rliable's run-score distributions)."""
     fractions = [(np.concatenate([np.asarray(v, float) for v in per_task[t].values()])[:, None] > taus).mean(0) for t in sorted(per_task)]
     return np.mean(fractions, axis=0)
+
+
+def utilities_by_pair(runs: list[dict], task: str, row: str, ref: dict) -> dict:
+    """(scenario seed, seed) -> U of row ``row``'s runs on ``task`` (``ref``: task hash -> reference graph)."""
+    return {(r["scenario_seed"], r["seed"]): r["utility"] for r in runs if r["task"] == task and scheme_id(r, ref) == row}
+
+
+def utility_ratio(num: dict, den: dict) -> tuple[str, float]:
+    """The IQM of U_num / U_den over the seed pairs both ran, with its two-level interval
+    (strata: scenario seeds), as ``IQM [low, high] (n)``; and the interval's low end."""
+    pairs = sorted(set(num) & set(den))
+    if not pairs:
+        return "-", float("nan")
+    by: dict = {}
+    for s, seed in pairs:
+        by.setdefault(s, []).append(num[(s, seed)] / den[(s, seed)])
+    point, low, high = (float(x) for x in stats.iqm_interval([by[s] for s in sorted(by)]))
+
+    def num(x):  # one scenario seed has no between-scenario spread: no interval
+        return "n/a" if np.isnan(x) else f"{x:.3f}"
+
+    return f"{num(point)} [{num(low)}, {num(high)}] ({len(pairs)})", low

@@ -398,6 +398,16 @@ def _feature_worth(root: Path, version: str) -> str:
         f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`.")
 
 
+def _learner_picks(root: Path, version: str) -> str:
+    """Which learner for which task: the learners by score per task, the best against the causal tracker."""
+    from rl_uav.benchmark.leaderboard import tasks_of
+    from rl_uav.benchmark.picks import picks_table
+
+    runs = _leaderboard_runs(root, version)
+    return picks_table(runs, tasks_of(version, runs)).rstrip("\n") + (
+        f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`.")
+
+
 def _city_table(root: Path, study: str) -> str:
     from rl_uav.reporting.cities import los_table, mismatch_table
 
@@ -440,6 +450,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
     "city_mismatch": lambda root: _city_table(root, "city_mismatch"),
     "city-tasks": lambda root: _city_tasks(root, "v2"),
     "feature-worth": lambda root: _feature_worth(root, "v2"),
+    "learner-picks": lambda root: _learner_picks(root, "v2"),
     # the paper comparison (ten scenario seeds)
     # the main part at default settings, every job's record committed (runs.jsonl.gz)
     "paper10-headline": ResultsTable("paper10_headline", HEADLINE, paper=True,
