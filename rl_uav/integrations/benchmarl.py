@@ -162,7 +162,8 @@ class _TrainedPolicy:
 def experiment_config(frames: int, horizon: int, num_envs: int, save_folder: str):
     """BenchMARL's default ExperimentConfig with rl_uav's budget: ``frames`` env steps (one per
     env and slot, as rl_uav counts a task's budget), ``num_envs`` episodes per collected batch
-    (rl_uav's ``train.num_envs``), BenchMARL's own evaluation off (rl_uav scores the policy)."""
+    (rl_uav's ``train.num_envs``), the updates per collected frame BenchMARL's default, its own
+    evaluation off (rl_uav scores the policy)."""
     from benchmarl.experiment import ExperimentConfig
 
     cfg = ExperimentConfig.get_from_yaml()
@@ -171,6 +172,10 @@ def experiment_config(frames: int, horizon: int, num_envs: int, save_folder: str
     cfg.on_policy_collected_frames_per_batch = cfg.off_policy_collected_frames_per_batch = batch
     cfg.on_policy_n_envs_per_worker = cfg.off_policy_n_envs_per_worker = num_envs
     cfg.on_policy_minibatch_size = min(cfg.on_policy_minibatch_size, batch)
+    # BenchMARL's defaults make off_policy_n_optimizer_steps updates per collected batch of its
+    # default size: scaled with the batch, the updates per collected frame stay its default
+    default_batch = ExperimentConfig.get_from_yaml().off_policy_collected_frames_per_batch
+    cfg.off_policy_n_optimizer_steps = max(1, round(cfg.off_policy_n_optimizer_steps * batch / default_batch))
     cfg.off_policy_memory_size = min(cfg.off_policy_memory_size, cfg.max_n_frames)
     cfg.exploration_anneal_frames = cfg.max_n_frames // 2  # epsilon over half the budget, as rl_uav's value learners
     cfg.evaluation = False
