@@ -1,6 +1,7 @@
 """rl_uav from other libraries: PettingZoo's API test, BenchMARL's task class."""
 
 import importlib.util
+import os
 import warnings
 
 import numpy as np
@@ -81,9 +82,17 @@ def tiny_task_overrides(name: str) -> list[str]:
     return [*TINY_TASK, "scenario.num_users=30"]
 
 
-def test_the_benchmarl_task_class_builds_and_steps_every_suite_task(tmp_path, monkeypatch):
+def skip_without_benchmarl() -> None:
+    """Skipped with a one-line reason where BenchMARL is not installed; a failure instead where
+    ``RL_UAV_REQUIRE_BENCHMARL=1`` says it must be (CI's BenchMARL venv step)."""
     if importlib.util.find_spec("benchmarl") is None:
+        if os.environ.get("RL_UAV_REQUIRE_BENCHMARL") == "1":
+            pytest.fail("RL_UAV_REQUIRE_BENCHMARL=1 but BenchMARL is not importable here")
         pytest.skip("BenchMARL is not installed here (its venv: experiments/integrations/benchmarl_venv.sh)")
+
+
+def test_the_benchmarl_task_class_builds_and_steps_every_suite_task(tmp_path, monkeypatch):
+    skip_without_benchmarl()
     import torch
     from torchrl.envs.utils import check_env_specs
 
@@ -129,8 +138,7 @@ def test_torchrls_mappo_recipe_runs_on_make_env_with_no_adapter(tmp_path, monkey
 
 @pytest.mark.parametrize("algo", ["mappo", "qmix"])
 def test_a_benchmarl_run_is_scored_by_rl_uavs_protocol_into_the_benchmark_store(algo, tmp_path, monkeypatch):
-    if importlib.util.find_spec("benchmarl") is None:
-        pytest.skip("BenchMARL is not installed here (its venv: experiments/integrations/benchmarl_venv.sh)")
+    skip_without_benchmarl()
     import runpy
 
     from rl_uav.benchmark.__main__ import collect

@@ -10,7 +10,8 @@
 #
 #   bash experiments/integrations/benchmarl_venv.sh [VENV_DIR]      (default: ../benchmarl_venv)
 #   EDITABLE=1 bash experiments/integrations/benchmarl_venv.sh ...  (rl_uav from this tree, editable)
-#   VENV_DIR/bin/python -m pytest -p no:xdist -o addopts="" tests/test_integrations.py -k benchmarl
+#   EDITABLE=1 ..., then from the tree: RL_UAV_REQUIRE_BENCHMARL=1 VENV_DIR/bin/python -m pytest -p no:xdist -o addopts="" \
+#       tests/test_integrations.py -k benchmarl        (what .ci/run does; the variable makes a missing BenchMARL a failure)
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 VENV=${1:-$ROOT/../benchmarl_venv}
@@ -30,4 +31,6 @@ if [ "${EDITABLE:-0}" = 1 ]; then
 else
   pip install -q --no-deps "$ROOT"
 fi
-"$VENV/bin/python" -c "import benchmarl, torchrl, rl_uav.integrations.benchmarl as b; print('BenchMARL venv ready: torchrl', torchrl.__version__, '| tasks:', ', '.join(t.name for t in b.RlUavTask))"
+# checked from outside the tree, so the installed rl_uav is the one imported (the tree's rl_uav/
+# has no conf/: it is mapped in by the install)
+(cd "$VENV" && "$VENV/bin/python" -c "import benchmarl, torchrl, rl_uav.integrations.benchmarl as b; print('BenchMARL venv ready: torchrl', torchrl.__version__, '| tasks:', ', '.join(t.name for t in b.RlUavTask))")
