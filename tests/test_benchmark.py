@@ -359,7 +359,7 @@ def test_a_row_of_runs_made_elsewhere_is_scored_without_running_it(run, tmp_path
     line = json.loads(r.stdout.strip().splitlines()[-1])
     assert line["scheme"] == "benchmarl_mappo" and line["tasks"] == {"still": 0.75} and line["runs"] == 1
     card = (tmp_path / "store" / "scorecards" / "tiny-smoke" / "benchmarl_mappo" / "scorecard.md").read_text()
-    assert "BenchMARL MAPPO" in card
+    assert "BenchMARL MAPPO (its default hyperparameters)" in card
     # a row with no runs, and a row beside a scheme: one line each, naming the field
     for args in (["row=benchmarl_qmix"], ["row=benchmarl_mappo", "+experiment=ippo"]):
         r = run("rl_uav.benchmark", *args, *common, timeout=300)

@@ -42,8 +42,9 @@ def label(scheme: str) -> str:
         return REFERENCE_LABELS[scheme]
     if scheme in SCHEMES:
         return SCHEMES[scheme][0].removeprefix("extra: ")
-    if scheme.startswith(BENCHMARL) and "@" not in scheme:  # rl_uav.integrations.benchmarl's rows
-        return f"BenchMARL {scheme.removeprefix(BENCHMARL).upper()}"
+    if scheme.startswith(BENCHMARL) and "@" not in scheme:  # rl_uav.integrations.benchmarl's rows: benchmarl_<algo>[_<name>]
+        algo, _, name = scheme.removeprefix(BENCHMARL).partition("_")
+        return f"BenchMARL {algo.upper()} ({name or 'its default hyperparameters'})"
     return scheme
 
 

@@ -187,13 +187,14 @@ def experiment_config(frames: int, horizon: int, num_envs: int, save_folder: str
 
 
 def train_and_score(algorithm: str, task: str, scenario_seed: int, seed: int, store, budget: str = "full", num_envs: int = 20,
-                    configure=None, log=print) -> dict:
+                    configure=None, name: str | None = None, log=print) -> dict:
     """Train BenchMARL's ``algorithm`` on suite task ``task`` (one reported seed pair) for the
     task's budget in env steps, score its policy with rl_uav's protocol, and write the job
     (``.hydra/config.yaml``, ``results.json``, BenchMARL's outputs under ``benchmarl/``) into
     ``store`` where the benchmark collects it. ``configure(algorithm_config, experiment_config)``
-    may change BenchMARL's settings first (they are recorded in the job's config). Returns the
-    results; a finished job is not trained again."""
+    may change BenchMARL's settings first (they are recorded in the job's config); such a row
+    needs a ``name`` of its own (its scheme ``benchmarl_<algo>_<name>``), so that it never pools
+    with the runs at BenchMARL's defaults. Returns the results; a finished job is not trained again."""
     import dataclasses
     import json
     import time
@@ -225,7 +226,11 @@ def train_and_score(algorithm: str, task: str, scenario_seed: int, seed: int, st
     if scenario_seed not in t.scenario_seeds or seed not in t.learning_seeds:
         raise ConfigError("seeds", f"of task {task} are scenario seeds {list(t.scenario_seeds)} x learning seeds {list(t.learning_seeds)}",
                           (scenario_seed, seed))
-    scheme = f"{BENCHMARL}{algorithm}"  # its row, labelled "BenchMARL <ALGO>"
+    if (configure is None) != (name is None):
+        raise ConfigError("name", "names the settings configure sets (both or neither): a row of BenchMARL's defaults has none", name)
+    if name is not None and not name.replace("-", "").isalnum():
+        raise ConfigError("name", "must be letters, digits and '-' (it becomes part of the row's scheme)", name)
+    scheme = f"{BENCHMARL}{algorithm}" + (f"_{name}" if name else "")  # labelled "BenchMARL <ALGO> (<name> | its default hyperparameters)"
     out = Path(store) / task_hash(t) / scheme / f"s{scenario_seed}_l{seed}"
     if (out / "results.json").is_file():
         return json.loads((out / "results.json").read_text())
