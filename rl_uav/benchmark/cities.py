@@ -6,13 +6,11 @@ what a learner's model-based feature is worth with and without a city (``feature
 from __future__ import annotations
 
 from rl_uav.benchmark import scorecard
-from rl_uav.benchmark.score import CITY_MAP, REFERENCES, scheme_id, utilities_by_pair, utility_ratio
+from rl_uav.benchmark.score import CAUSAL, CITY_MAP, REFERENCES, scheme_id, utilities_by_pair, utility_ratio
 
 
 #: the planners of the mismatch table: each with the textbook sigmoid and given the city (``+city_map``)
 TASK_PLANNERS = ("static_best", "static_best_hold", "tracker_hold", "tracker_velocity", "tracker", "oracle")
-#: what every learner is compared to first: the causal trackers a practitioner without a city map has
-CAUSAL = ("tracker_hold", "tracker_velocity")
 #: (a learner, the same learner without its gain-table features): the feature-worth pairs
 FEATURE_PAIRS = (("vdn", "vdn_blind"),)
 

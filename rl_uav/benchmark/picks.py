@@ -6,12 +6,10 @@ seed pair with its two-level interval."""
 from __future__ import annotations
 
 from rl_uav.benchmark import scorecard
-from rl_uav.benchmark.score import REFERENCES, scheme_id, utilities_by_pair, utility_ratio
+from rl_uav.benchmark.score import CAUSAL, REFERENCES, scheme_id, utilities_by_pair, utility_ratio
 
 #: the algorithms that learn nothing: the planners, the yardsticks and the static deployments
 NOT_LEARNING = ("static", "static_best", "tracker", "oracle", "random_moves")
-#: the causal planners (only the past): what every learner is compared to first
-CAUSAL = ("tracker_hold", "tracker_velocity")
 
 
 def learners(runs: list[dict], ref: dict) -> set[str]:

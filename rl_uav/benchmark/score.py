@@ -28,6 +28,8 @@ ZERO, UNIT = "random_moves", "static_best"
 #: in a city the textbook-model planners, and the same planners given the city above them
 REFERENCES = ["oracle", "tracker", "tracker_velocity", "tracker_hold", "static_best", "static_best_hold", "random_moves"]
 REFERENCES = [f"{n}{CITY_MAP}" for n in REFERENCES if n != ZERO] + REFERENCES
+# the planners that know only the past: what every learner is compared to first
+CAUSAL = ("tracker_hold", "tracker_velocity")
 
 
 def normalisers(records: list[dict], reference_graph: dict[str, str], units: dict[str, str] | None = None) -> dict:

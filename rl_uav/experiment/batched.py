@@ -38,7 +38,6 @@ from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, hand_over, sa
 from rl_uav.experiment.cli import typed
 from rl_uav.experiment.configs import LoggerConfig, TrainConfig
 from rl_uav.experiment.loop import Interrupted, StopRequest
-from rl_uav.experiment.stage1 import graph_for
 from rl_uav.experiment.training import Task, finished_results, resume_state_for
 from rl_uav.learners.iql_runs import IQLRuns
 
@@ -80,7 +79,6 @@ def train_jobs(cfgs: list[DictConfig], outs: list[Path], log=log_.info) -> int:
     Jobs already finished (``train.resume=auto`` and a results.json of theirs) are left out,
     as the job itself would skip them; a job with a checkpoint of its own resumes from it."""
     from rl_uav.errors import check_seed
-    from rl_uav.physics import make_scenario
 
     batches: dict[str, list] = defaultdict(list)
     for cfg, out in zip(cfgs, outs):
@@ -95,11 +93,8 @@ def train_jobs(cfgs: list[DictConfig], outs: list[Path], log=log_.info) -> int:
     trained = 0
     for members in batches.values():
         cfg0 = members[0][0]
-        scenario = make_scenario(typed(cfg0.scenario, "scenario"))
-        channel = typed(cfg0.channel, "channel")
-        graph_cfg = typed(cfg0.graph, "graph", num_uavs=scenario.cfg.num_uavs)
         algo_cfg = typed(cfg0.algo, "algo")
-        task = Task(scenario, channel, graph_for(scenario, channel, graph_cfg, log=log))
+        task = Task.from_config(cfg0, log=log)
         seeds = [int(c.seed) for c, _, _ in members]
         log(f"batched: {len(members)} runs of {cfg0.get('scheme') or cfg0.algo.name} (scenario.seed={cfg0.scenario.seed}, seeds {seeds}) in one batch")
         learner = BATCHED[algo_cfg.name](algo_cfg, task.env_info(), seeds)

@@ -19,17 +19,12 @@ def rebuild_run(job: Path):
 
     from rl_uav.experiment.cli import typed
     from rl_uav.experiment.configs import register
-    from rl_uav.experiment.stage1 import graph_for
     from rl_uav.experiment.training import Task
     from rl_uav.learners import LEARNERS
-    from rl_uav.physics import make_scenario
 
     job = Path(job)
     register()  # the config schemas (idempotent)
     with initialize_config_module("rl_uav.conf", version_base="1.3"):
         cfg = compose("train", overrides=yaml.safe_load((job / ".hydra" / "overrides.yaml").read_text()))
-    scenario = make_scenario(typed(cfg.scenario, "scenario"))
-    channel = typed(cfg.channel, "channel")
-    graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *a: None)
-    task = Task(scenario, channel, graph)
+    task = Task.from_config(cfg)
     return cfg, task, LEARNERS[cfg.algo.name](typed(cfg.algo, "algo"), task.env_info(), int(cfg.seed))

@@ -9,7 +9,6 @@ point from the saved results.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -36,6 +35,17 @@ class Task:
     scenario: Scenario
     channel: ChannelConfig
     graph: WaypointGraph
+
+    @classmethod
+    def from_config(cls, cfg: DictConfig, log=lambda *_: None) -> Task:
+        """The task a composed ``train`` config describes: its scenario, channel and the graph
+        stage 1 condenses (or loads from its cache)."""
+        from rl_uav.experiment.cli import typed
+        from rl_uav.experiment.stage1 import graph_for
+
+        scenario = make_scenario(typed(cfg.scenario, "scenario"))
+        channel = typed(cfg.channel, "channel")
+        return cls(scenario, channel, graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=log))
 
     def env(self, batch: int, seed: int, fixed_start: torch.Tensor | None = None, **options) -> GraphEnv:
         """``options``: a learner's ``env_options()`` (reward, user_features, and teacher: None or

@@ -167,6 +167,7 @@ def experiment_config(frames: int, horizon: int, num_envs: int, save_folder: str
     from benchmarl.experiment import ExperimentConfig
 
     cfg = ExperimentConfig.get_from_yaml()
+    default_batch = cfg.off_policy_collected_frames_per_batch
     batch = num_envs * horizon
     cfg.max_n_frames = max(frames, batch)
     cfg.on_policy_collected_frames_per_batch = cfg.off_policy_collected_frames_per_batch = batch
@@ -174,7 +175,6 @@ def experiment_config(frames: int, horizon: int, num_envs: int, save_folder: str
     cfg.on_policy_minibatch_size = min(cfg.on_policy_minibatch_size, batch)
     # BenchMARL's defaults make off_policy_n_optimizer_steps updates per collected batch of its
     # default size: scaled with the batch, the updates per collected frame stay its default
-    default_batch = ExperimentConfig.get_from_yaml().off_policy_collected_frames_per_batch
     cfg.off_policy_n_optimizer_steps = max(1, round(cfg.off_policy_n_optimizer_steps * batch / default_batch))
     cfg.off_policy_memory_size = min(cfg.off_policy_memory_size, cfg.max_n_frames)
     cfg.exploration_anneal_frames = cfg.max_n_frames // 2  # epsilon over half the budget, as rl_uav's value learners
@@ -210,14 +210,11 @@ def train_and_score(algorithm: str, task: str, scenario_seed: int, seed: int, st
     from rl_uav.benchmark.scorecard import BENCHMARL
     from rl_uav.benchmark.suite import compose_train, episodes_for, load_suite, task_hash
     from rl_uav.errors import ConfigError, check_choice
-    from rl_uav.experiment.cli import typed
     from rl_uav.experiment.evaluation import policy_evaluation
     from rl_uav.experiment.results import check_finite_results, write_json_atomic
-    from rl_uav.experiment.stage1 import graph_for
     from rl_uav.experiment.training import Task as TrainTask
     from rl_uav.experiment.training import run_results
     from rl_uav.integrations.factory import SUITE
-    from rl_uav.physics import make_scenario
 
     check_choice("algorithm", algorithm, list(ALGORITHMS))
     check_choice("budget", budget, ["full", "smoke"])
@@ -260,10 +257,7 @@ def train_and_score(algorithm: str, task: str, scenario_seed: int, seed: int, st
     train_seconds = time.perf_counter() - started
     log(f"{scheme} on {task} s{scenario_seed}_l{seed}: {experiment.total_frames} frames in {train_seconds:.1f} s")
 
-    scenario = make_scenario(typed(cfg.scenario, "scenario"))
-    channel = typed(cfg.channel, "channel")
-    graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *_: None)
-    rl_task = TrainTask(scenario, channel, graph)
+    rl_task = TrainTask.from_config(cfg)
     ev = OmegaConf.to_object(cfg.eval).validate()
     with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
         evaluation = policy_evaluation(rl_task, _TrainedPolicy(experiment.policy), ev, seed)

@@ -74,16 +74,9 @@ def make_env(task: str | None = "paper", scenario_seed: int | None = 0, batch_si
     env's own draws (starts, fading). ``env_options`` go to ``GraphEnv`` (``reward``,
     ``user_features``, ``reward_channel``, ``illegal_action``, ``fixed_start``). The graph is
     built by stage 1, or loaded from its cache (``graph.cache_dir``)."""
-    from rl_uav.experiment.cli import typed
-    from rl_uav.experiment.stage1 import graph_for
     from rl_uav.experiment.training import Task
-    from rl_uav.physics import make_scenario
 
     check_range("batch_size", batch_size, 1, 1_000_000)
     cfg = compose_config(task, scenario_seed, graph, overrides)
-    scenario = make_scenario(typed(cfg.scenario, "scenario"))
-    channel = typed(cfg.channel, "channel")
-    graph_cfg = typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs)
-    built = graph_for(scenario, channel, graph_cfg, log=lambda *_: None)
     fixed_start = env_options.pop("fixed_start", None)
-    return Task(scenario, channel, built).env(int(batch_size), check_seed(seed), fixed_start, **env_options)
+    return Task.from_config(cfg).env(int(batch_size), check_seed(seed), fixed_start, **env_options)
