@@ -142,3 +142,22 @@ def test_single_uav_iql_ends_on_the_best_waypoint(scenario_seed):
     utility = weighted_utility_mbps(table.uplink(torch.arange(graph.num_waypoints).unsqueeze(-1)).rate_bps, tier_weights(sc.priority, ch))
     best = int(utility.argmax())
     assert [row[0] for row in traj[-5:]] == [best] * 5, (traj[-5:], best)
+
+
+def test_random_legal_is_torch_multinomials_draw_and_leaves_the_generator_where_multinomial_does():
+    """random_legal writes out multinomial's one-sample draw (argmax p / q, q ~ Exp(1)): every
+    committed tabular result depends on it drawing exactly what multinomial draws."""
+    from rl_uav.learners.base import random_legal
+
+    shapes = torch.Generator().manual_seed(3)
+    for trial in range(40):
+        rows, n, d = (int(torch.randint(1, 30, (1,), generator=shapes)), int(torch.randint(1, 4, (1,), generator=shapes)),
+                      int(torch.randint(1, 30, (1,), generator=shapes)))
+        mask = torch.rand(rows, n, d, generator=shapes) < 0.4
+        mask[..., 0] = True  # hovering is legal everywhere
+        ours, theirs = torch.Generator().manual_seed(trial), torch.Generator().manual_seed(trial)
+        move = random_legal(mask, ours)
+        expected = torch.multinomial(mask.reshape(-1, d).float(), 1, generator=theirs).view(rows, n)
+        assert torch.equal(move, expected)
+        assert bool(mask.gather(-1, move.unsqueeze(-1)).all())
+        assert torch.equal(ours.get_state(), theirs.get_state())

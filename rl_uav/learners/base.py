@@ -111,9 +111,18 @@ def masked_greedy(values: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 
 
 def random_legal(mask: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
-    """A uniformly random legal action per row of ``mask`` ``[..., D]``."""
-    flat = mask.reshape(-1, mask.shape[-1]).float()
-    return torch.multinomial(flat, 1, generator=generator).view(mask.shape[:-1])
+    """A uniformly random legal action per row of ``mask`` ``[..., D]``.
+
+    It is ``torch.multinomial(mask.float(), 1)``'s own draw: for one sample, multinomial takes
+    argmax(p / q) with one q ~ Exp(1) per entry. Written out, it skips multinomial's checks of
+    its input (a third of its time here), and the same generator state gives the same moves
+    and leaves the generator where multinomial leaves it (``test_learners``)."""
+    return legal_draw(mask.float(), torch.empty(mask.shape).exponential_(1, generator=generator))
+
+
+def legal_draw(p: torch.Tensor, q: torch.Tensor) -> torch.Tensor:
+    """The move of ``random_legal`` from the legal moves ``p`` (1. / 0.) and the Exp(1) draws ``q``."""
+    return (p / q).argmax(-1)
 
 
 class LearnerPolicy(TensorDictModuleBase):

@@ -16,7 +16,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 
-from rl_uav.learners.base import EnvInfo, masked_greedy, random_legal
+from rl_uav.learners.base import EnvInfo, legal_draw, masked_greedy
 from rl_uav.learners.iql import IQL, IQLConfig
 
 
@@ -41,21 +41,20 @@ class IQLRuns(IQL):
         agents = td.get("agents")
         mask = agents.get("action_mask")  # [R * B, N, D]
         action = masked_greedy(self.q_values(agents), mask)
-        if explore:
+        if explore and float(self.epsilon.max()) > 0:
+            # the draws, run by run from each run's generator, in IQL.policy's shapes and order
+            # (its coins, then random_legal's Exp(1) draws), into one buffer: the rest is batched
             rows = mask.shape[0] // self.runs
-            coins, moves = [], []
-            for r, g in enumerate(self.generators):  # the draws, run by run, as IQL.policy makes them
-                eps = float(self.epsilon[r])
-                if eps > 0:
-                    now = torch.rand((rows, *action.shape[1:]), generator=g) < eps
-                    if self.explorer is not None:
-                        now &= self._agents == self.explorer
-                    coins.append(now)
-                    moves.append(random_legal(mask[r * rows:(r + 1) * rows], g))
-                else:
-                    coins.append(torch.zeros(rows, *action.shape[1:], dtype=torch.bool))
-                    moves.append(action[r * rows:(r + 1) * rows])
-            action = torch.where(torch.cat(coins), torch.cat(moves), action)
+            coins, q = torch.zeros(self.runs, rows, *action.shape[1:]), torch.ones(self.runs, rows, *mask.shape[1:])
+            for r, g in enumerate(self.generators):
+                if float(self.epsilon[r]) > 0:
+                    coins[r].uniform_(generator=g)
+                    q[r].exponential_(1, generator=g)
+            # compared in float32, as IQL.policy compares its float32 coins with a Python float
+            now = (coins < self.epsilon.to(coins.dtype).view(-1, 1, 1)).view(action.shape)  # eps 0: never (nothing drawn)
+            if self.explorer is not None:
+                now &= self._agents == self.explorer
+            action = torch.where(now, legal_draw(mask.float(), q.view(mask.shape)), action)
         td.set(("agents", "action"), action)
         return td
 
