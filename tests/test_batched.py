@@ -144,6 +144,76 @@ def test_iql_batched_over_three_seeds_equals_the_three_separate_runs(tmp_path, m
     assert not torch.equal(checkpoint_of(outs[0])["learner"]["q"], checkpoint_of(outs[1])["learner"]["q"])
 
 
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_iql_stacked_over_scenario_seeds_equals_the_separate_runs(tmp_path, monkeypatch, variant):
+    """Two scenario seeds x two learning seeds as one batch (``StackedRunsEnv``), on graphs of
+    different sizes: every run is its separate job, to the last bit."""
+    from rl_uav.experiment.batched import train_jobs
+    from rl_uav.experiment.training import Task, resume_state_for
+
+    monkeypatch.chdir(tmp_path)  # the graph cache
+    pairs = [(sc, s) for sc in (0, 3) for s in (0, 1)]
+    cfgs = [compose(["+algo=iql", *TINY, *VARIANTS[variant], "train.episodes=40", f"scenario.seed={sc}", f"seed={s}"]) for sc, s in pairs]
+    graphs = [Task.from_config(cfgs[i]).graph for i in (0, 2)]
+    assert graphs[0].neighbours.shape != graphs[1].neighbours.shape  # the padding is exercised
+    for i, cfg in enumerate(cfgs):
+        job_in_process(cfg, tmp_path / f"alone{i}")
+    outs = [tmp_path / f"batched{i}" for i in range(4)]
+    notes: list[str] = []
+    assert train_jobs(cfgs, outs, log=notes.append) == 4
+    assert [n for n in notes if n.startswith("batched:")] == ["batched: 4 runs of iql (scenario seeds [0, 3], seeds [0, 1]) in one batch"]
+    for i, (cfg, out) in enumerate(zip(cfgs, outs)):
+        handed = resume_state_for(cfg, out)
+        assert handed is not None and int(handed["episodes"]) == 40
+        job_in_process(cfg, out, handed)
+        alone = tmp_path / f"alone{i}"
+        assert results_of(out) == results_of(alone)
+        assert_same_checkpoint(checkpoint_of(out), checkpoint_of(alone))
+        assert train_scalars(out) == train_scalars(alone) != {}
+
+
+def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs():
+    """Runs of two scenarios with graphs of different sizes against their separate GraphEnvs,
+    the same moves: every key equal to the last bit; the graph's per-move keys padded to the
+    larger graph with moves that are never legal."""
+    from rl_uav.condensation import GraphConfig, condense
+    from rl_uav.envs import GraphEnv
+    from rl_uav.envs.runs import RunsGraphEnv, StackedRunsEnv
+    from rl_uav.learners import RandomLegalPolicy
+    from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
+
+    ch, rows = ChannelConfig(), 4
+    torch.set_num_threads(1)
+    setups = []
+    for scenario_seed, spacing, seeds in ((2, 100.0, [0, 5]), (7, 150.0, [3])):
+        sc = make_scenario(ScenarioConfig(num_users=30, seed=scenario_seed, horizon=10))
+        graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=spacing, cache_dir=None))
+        setups.append((sc, graph, seeds))
+    assert setups[0][1].neighbours.shape != setups[1][1].neighbours.shape
+    env = StackedRunsEnv([RunsGraphEnv(g, sc, ch, rows, seeds, reward="difference") for sc, g, seeds in setups])
+    alone = [GraphEnv(g, sc, ch, rows, s, reward="difference") for sc, g, seeds in setups for s in seeds]
+    d = env.observation_spec["agents", "action_mask"].shape[-1]
+    td, tds = env.reset(), [e.reset() for e in alone]
+    moves = RandomLegalPolicy(3)
+    for _ in range(10):
+        action = moves(td).get(("agents", "action"))
+        for r, t in enumerate(tds):
+            t.set(("agents", "action"), action[r * rows:(r + 1) * rows])
+        td = env.step(td).get("next")
+        tds = [e.step(t).get("next") for e, t in zip(alone, tds)]
+        for key in tds[0].keys(include_nested=True, leaves_only=True):
+            parts = [t.get(key) for t in tds]
+            if key in (("agents", "neighbours"), ("agents", "action_mask"), ("agents", "observation")):
+                got = td.get(key).split(rows)
+                for p, g in zip(parts, got):  # the run's own moves, then padding
+                    own = p.shape[-1]
+                    assert torch.equal(g[..., :own], p), key
+                    if key == ("agents", "action_mask"):
+                        assert not g[..., own:].any() and g.shape[-1] == d
+            else:
+                assert torch.equal(td.get(key), torch.cat(parts)), key
+
+
 def multirun(run, tmp_path: Path, name: str, *args: str) -> Path:
     sweep = tmp_path / name
     r = run("rl_uav.train", "-m", *args, f"hydra.sweep.dir={sweep}", cwd=tmp_path)

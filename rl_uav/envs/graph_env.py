@@ -124,13 +124,22 @@ class GraphEnv(EnvBase):
         self._users = scenario.users[0].expand(batch_size, -1, -1).clone() if self.resample else None
         self.weights = tier_weights(scenario.priority, channel)
         self.norm_xy = graph.waypoints / scenario.cfg.area_m
+        self.waypoint_tables = {"mask": graph.mask, "neighbours": graph.neighbours, "position": self.norm_xy}
         self._agent_ids = torch.arange(self.num_agents)
         n = self.num_agents
         # row n: the other UAVs' ids, for the deployment "without UAV n" [N, N-1]
         self._others = torch.arange(n).expand(n, n)[~torch.eye(n, dtype=torch.bool)].view(n, n - 1)
         self._set_seed(seed)
 
+        self.declare_specs(batch_size, m, d, k)
         b, n = batch_size, self.num_agents
+        self._waypoint = torch.zeros(b, n, dtype=torch.long)
+        self._slot = torch.zeros(b, dtype=torch.long)
+
+    def declare_specs(self, batch_size: int, m: int, d: int, k: int) -> None:
+        """The specs of ``batch_size`` episodes on a graph of ``m`` waypoints and ``d`` moves per
+        waypoint, with ``k`` users (see the module's docstring for every key)."""
+        b, n, user_features = batch_size, self.num_agents, self.user_features
         agents = (b, n)
         self.observation_spec = Composite(
             agents=Composite(
@@ -172,8 +181,6 @@ class GraphEnv(EnvBase):
             ),
             shape=(b,),
         )
-        self._waypoint = torch.zeros(b, n, dtype=torch.long)
-        self._slot = torch.zeros(b, dtype=torch.long)
 
     # -- TorchRL hooks -------------------------------------------------------------
     def _set_seed(self, seed: int | None):
@@ -200,13 +207,13 @@ class GraphEnv(EnvBase):
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get(("agents", "action"))
-        legal = self.graph.mask[self._waypoint].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        legal = self.at_waypoints("mask", self._waypoint).gather(-1, action.unsqueeze(-1)).squeeze(-1)
         illegal = ~legal
         if bool(illegal.any()):
             if self.illegal_action == "raise":
                 raise ValueError("GraphEnv: an action outside ('agents', 'action_mask') was taken (illegal_action=raise)")
             action = torch.where(illegal, HOVER, action)  # the UAV stays: counted in illegal_moves
-        self._waypoint = self.graph.neighbours[self._waypoint].gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        self._waypoint = self.at_waypoints("neighbours", self._waypoint).gather(-1, action.unsqueeze(-1)).squeeze(-1)
         self._slot = self._slot + 1
         metrics, reward = self.slot_metrics(self._waypoint, self._slot)
         info = {key: metrics[key].unsqueeze(-1) for key in INFO_KEYS}
@@ -234,6 +241,12 @@ class GraphEnv(EnvBase):
         if self.city is None:
             return true, true
         return true, CandidateGainTable(self.graph.waypoints, users, self.scenario.cfg.altitude_m, self.channel)
+
+    def at_waypoints(self, table: str, waypoint: torch.Tensor) -> torch.Tensor:
+        """``waypoint_tables[table]`` (the graph's ``[M, ...]`` mask, neighbours or positions)
+        read at the UAVs' waypoints ``[B, N]``. (A stack of graphs, ``rl_uav.envs.runs``, reads
+        each row's own.)"""
+        return self.waypoint_tables[table][waypoint]
 
     def snapshot(self, slot: torch.Tensor) -> torch.Tensor:
         """Which snapshot of the gain table each environment is in ``[B]``: its slot's in the
@@ -287,17 +300,17 @@ class GraphEnv(EnvBase):
     def _observation(self, info: dict) -> TensorDict:
         b, n = self._waypoint.shape
         wp = self._waypoint
-        mask = self.graph.mask[wp]
+        mask = self.at_waypoints("mask", wp)
         # keep the action spec's mask current, so rand_action() only draws legal moves
         self.action_spec["agents", "action"].update_mask(mask)
-        position = self.norm_xy[wp]
+        position = self.at_waypoints("position", wp)
         slot = self._slot.view(b, 1, 1).expand(b, n, 1)
         agents = TensorDict(
             {
                 "waypoint": wp.clone(),
                 "position": position,
                 "slot": slot.clone(),
-                "neighbours": self.graph.neighbours[wp],
+                "neighbours": self.at_waypoints("neighbours", wp),
                 "action_mask": mask,
                 "observation": flat_observation(position, slot, self.horizon, mask),
             },

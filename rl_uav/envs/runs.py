@@ -78,3 +78,54 @@ class RunsGraphEnv(GraphEnv):
         counts = which.view(self.runs, self.runs_batch).sum(1).tolist()  # each run's episodes that reset
         u = torch.cat([torch.rand(int(c), m, generator=g) for c, g in zip(counts, self.generators)])
         return u.argsort(-1)[:, : self.num_agents]
+
+
+class StackedRunsEnv(GraphEnv):
+    """The runs of several scenarios (scenario seeds) as the rows of one env: ``parts``, one
+    ``RunsGraphEnv`` per scenario, each holding its runs (their learning seeds) on its own graph.
+
+    Rows are part-major, then run-major as in each part. What a step reads of the graph (the
+    masks, the moves, the positions) is gathered from every row's own graph, padded to the
+    largest (``M`` waypoints, ``D`` moves: padded moves are never legal, padded waypoints
+    never reached); the physics of a slot, the start waypoints and the fading draws are each
+    part's own (one batched computation per scenario: its users, its gains, its generators).
+    Every run therefore steps exactly as its separate job's env does."""
+
+    def __init__(self, parts: list[RunsGraphEnv]):
+        first = parts[0]
+        for key in ("num_agents", "horizon", "runs_batch", "reward_mode", "reward_channel", "illegal_action"):
+            if len({getattr(p, key) for p in parts}) > 1:
+                raise ValueError(f"StackedRunsEnv: the parts differ in {key}; stack runs of one setting only")
+        if len({p.scenario.num_users for p in parts}) > 1 or any(p.user_features or p.fixed_start is not None for p in parts):
+            raise ValueError("StackedRunsEnv: the parts need the same number of users, and no user features or fixed start")
+        self.parts, self.runs_batch = list(parts), first.runs_batch
+        self.runs = sum(p.runs for p in parts)
+        super().__init__(first.graph, first.scenario, first.channel, self.runs * self.runs_batch, 0, reward=first.reward_mode,
+                         reward_channel=first.reward_channel, illegal_action=first.illegal_action)
+        m = max(p.graph.num_waypoints for p in parts)
+        d = max(p.graph.max_degree for p in parts)
+        self.declare_specs(self.runs * self.runs_batch, m, d, first.scenario.num_users)
+        itself = torch.arange(m).unsqueeze(-1).expand(m, d)  # a padded move leads nowhere but its own waypoint
+        mask, neighbours, position = torch.zeros(len(parts), m, d, dtype=torch.bool), itself.repeat(len(parts), 1, 1), torch.zeros(len(parts), m, 2)
+        for g, p in enumerate(parts):
+            mg, dg = p.graph.neighbours.shape
+            mask[g, :mg, :dg], neighbours[g, :mg, :dg], position[g, :mg] = p.graph.mask, p.graph.neighbours, p.norm_xy
+        self.waypoint_tables = {"mask": mask, "neighbours": neighbours, "position": position}
+        sizes = [p.runs * p.runs_batch for p in parts]
+        self.part_of_row = torch.repeat_interleave(torch.arange(len(parts)), torch.tensor(sizes))  # [R * B]
+        self.part_rows = list(zip(torch.tensor([0, *sizes]).cumsum(0)[:-1].tolist(), torch.tensor(sizes).cumsum(0).tolist()))
+
+    @property
+    def generators(self) -> list[torch.Generator]:
+        """Every run's generator, in row order."""
+        return [g for p in self.parts for g in p.generators]
+
+    def at_waypoints(self, table: str, waypoint: torch.Tensor) -> torch.Tensor:
+        return self.waypoint_tables[table][self.part_of_row.unsqueeze(-1), waypoint]
+
+    def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        parts = [p.slot_metrics(waypoint[a:b], slot[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)]
+        return {k: torch.cat([m[k] for m, _ in parts]) for k in parts[0][0]}, torch.cat([reward for _, reward in parts])
+
+    def start_waypoints(self, which: torch.Tensor) -> torch.Tensor:
+        return torch.cat([p.start_waypoints(which[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)])

@@ -2,9 +2,9 @@
 
 ``train_jobs(cfgs, outs)`` takes the configurations of jobs that differ only in ``seed``
 and ``scenario.seed`` (what ``hydra/launcher=batched`` groups) and trains them in this
-process: the jobs of one scenario seed (and at the same episode, after a resume) form
-one batch, R runs stepped as the ``[R * B]`` rows of one ``RunsGraphEnv`` by one
-batch-of-runs learner (``IQLRuns``). Each run gets what its separate job would write
+process: the jobs at the same episode (after a resume) form one batch, R runs stepped as
+the ``[R * B]`` rows of one env (``RunsGraphEnv`` for one scenario, ``StackedRunsEnv`` for
+several) by one batch-of-runs learner (``IQLRuns``). Each run gets what its separate job would write
 while training: its TensorBoard scalars in its own run dir, its own checkpoint
 (``checkpoints/last.pt``, the separate job's format: a separate ``train.resume`` can
 continue it) at the same episodes. Each run's final state is then handed over
@@ -14,8 +14,10 @@ figures exactly as the separate job (``rl_uav.train``) does.
 
 Run r is bit-identical to the separate job: the arithmetic is batched, the random draws
 are made run by run from generators seeded as the separate job's (see
-``rl_uav.envs.runs`` and ``rl_uav.learners.iql_runs``). Scenario seeds are not stacked into
-one batch (their graphs differ); each is a batch of its own, in the same process.
+``rl_uav.envs.runs`` and ``rl_uav.learners.iql_runs``). Scenario seeds stack into the same
+batch (``StackedRunsEnv``: each scenario's physics on its own users and graph, the graphs
+padded to the largest) when their scenarios have as many users; else each such group is a
+batch of its own, in the same process.
 ``train_seconds`` of a batched run is its share (1 / R) of the batch's training time.
 """
 
@@ -33,7 +35,7 @@ from torchrl.collectors import Collector
 from tqdm import tqdm
 
 from rl_uav import progress as progress_bars  # quiet where stderr is no terminal (logs, CI, pipes)
-from rl_uav.envs.runs import RunsGraphEnv
+from rl_uav.envs.runs import RunsGraphEnv, StackedRunsEnv
 from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, hand_over, save_checkpoint
 from rl_uav.experiment.cli import typed
 from rl_uav.experiment.configs import LoggerConfig, TrainConfig
@@ -68,8 +70,12 @@ def seeded_global_state(seed: int) -> dict[str, torch.Tensor]:
 
 
 def batch_key(cfg: DictConfig, episodes: int) -> str:
-    """Jobs of one batch share everything but ``seed``, and start at the same episode."""
+    """Jobs of one batch share everything but ``seed`` and ``scenario.seed``, and start at the
+    same episode; runs of another scenario share the batch when they have as many users."""
     keep = {k: v for k, v in OmegaConf.to_container(cfg, resolve=True).items() if k != "seed"}
+    scenario = dict(keep.get("scenario") or {})
+    scenario.pop("seed", None)
+    keep["scenario"] = scenario
     return json.dumps([keep, episodes], sort_keys=True, default=str)
 
 
@@ -92,23 +98,39 @@ def train_jobs(cfgs: list[DictConfig], outs: list[Path], log=log_.info) -> int:
         batches[batch_key(cfg, int(state["episodes"]) if state else 0)].append((cfg, out, state))
     trained = 0
     for members in batches.values():
-        cfg0 = members[0][0]
-        algo_cfg = typed(cfg0.algo, "algo")
-        task = Task.from_config(cfg0, log=log)
-        seeds = [int(c.seed) for c, _, _ in members]
-        log(f"batched: {len(members)} runs of {cfg0.get('scheme') or cfg0.algo.name} (scenario.seed={cfg0.scenario.seed}, seeds {seeds}) in one batch")
-        learner = BATCHED[algo_cfg.name](algo_cfg, task.env_info(), seeds)
-        tc: TrainConfig = OmegaConf.to_object(cfg0.train).validate()
-        env = RunsGraphEnv(task.graph, task.scenario, task.channel, tc.num_envs, seeds, **learner.env_options())
-        finals = train_batch(learner, env, tc, [c for c, _, _ in members], [o for _, o, _ in members],
-                             [s for _, _, s in members], log)
-        for (_, out, _), state in zip(members, finals):
-            hand_over(out, state)
-        trained += len(members)
+        by_scenario: dict[int, list] = defaultdict(list)
+        for member in members:
+            by_scenario[int(member[0].scenario.seed)].append(member)
+        stacks: dict[int, list] = defaultdict(list)  # scenarios with as many users stack into one batch
+        for _, part in sorted(by_scenario.items()):
+            task = Task.from_config(part[0][0], log=log)
+            stacks[task.scenario.num_users].append((task, part))
+        for stack in stacks.values():
+            trained += train_stack(stack, log)
     return trained
 
 
-def train_batch(learner: IQLRuns, env: RunsGraphEnv, tc: TrainConfig, cfgs: list[DictConfig], outs: list[Path],
+def train_stack(stack: list[tuple[Task, list]], log=log_.info) -> int:
+    """Train one batch: ``stack`` holds, per scenario, its task and its jobs (config, run dir,
+    resume state); each scenario's runs are one part of the env (a ``RunsGraphEnv``)."""
+    members = [m for _, part in stack for m in part]  # row order: scenario seeds, then learning seeds
+    cfg0 = members[0][0]
+    algo_cfg = typed(cfg0.algo, "algo")
+    tc: TrainConfig = OmegaConf.to_object(cfg0.train).validate()
+    seeds = [int(c.seed) for c, _, _ in members]
+    learner = BATCHED[algo_cfg.name](algo_cfg, [task.env_info() for task, part in stack for _ in part], seeds)
+    parts = [RunsGraphEnv(task.graph, task.scenario, task.channel, tc.num_envs, [int(c.seed) for c, _, _ in part], **learner.env_options())
+             for task, part in stack]
+    env = parts[0] if len(parts) == 1 else StackedRunsEnv(parts)
+    log(f"batched: {len(members)} runs of {cfg0.get('scheme') or cfg0.algo.name} (scenario seeds "
+        f"{sorted({int(c.scenario.seed) for c, _, _ in members})}, seeds {sorted(set(seeds))}) in one batch")
+    finals = train_batch(learner, env, tc, [c for c, _, _ in members], [o for _, o, _ in members], [s for _, _, s in members], log)
+    for (_, out, _), state in zip(members, finals):
+        hand_over(out, state)
+    return len(members)
+
+
+def train_batch(learner: IQLRuns, env: RunsGraphEnv | StackedRunsEnv, tc: TrainConfig, cfgs: list[DictConfig], outs: list[Path],
                 resume_states: list[dict | None], log=log_.info) -> list[dict]:
     """``rl_uav.experiment.loop.train`` for R runs at once; returns each run's final checkpoint.
 

@@ -9,6 +9,12 @@ another's. The random draws (exploration coins, random legal moves) are made run
 run from each run's own generator, in the shapes and order of ``IQL.policy``, so run r
 is bit-identical to ``IQL(cfg, info, seed_r)`` trained alone; ``run_state_dict(r)`` is
 the separate run's ``state_dict`` (its checkpoint), and ``run(r)`` the separate learner.
+
+Runs of several scenarios (``rl_uav.envs.runs.StackedRunsEnv``) have graphs of their own
+sizes: ``infos`` gives each run's. Then the tables are stored flat, run after run, each in
+its separate run's ``[N, S_r, D_r]`` layout, and a run's cell is its separate run's index
+plus the run's offset; the values of each run's moves are read padded to the largest D
+(the padded moves are never legal, so never chosen and never a max).
 """
 
 from __future__ import annotations
@@ -21,21 +27,51 @@ from rl_uav.learners.iql import IQL, IQLConfig
 
 
 class IQLRuns(IQL):
-    def __init__(self, cfg: IQLConfig, info: EnvInfo, seeds: list[int]):
-        super().__init__(cfg, info, int(seeds[0]))
+    def __init__(self, cfg: IQLConfig, info: EnvInfo | list[EnvInfo], seeds: list[int]):
+        infos = list(info) if isinstance(info, (list, tuple)) else [info] * len(seeds)
+        super().__init__(cfg, infos[0], int(seeds[0]))
+        if len(infos) != len(seeds) or len({i.num_agents for i in infos}) > 1:
+            raise ValueError("IQLRuns: one EnvInfo per run, all with the same number of agents")
         self.runs = len(seeds)
         self.generators = [torch.Generator().manual_seed(int(s)) for s in seeds]
-        self.q = self.q.expand(self.runs, *self.q.shape).clone()  # [R, N, S, D]
+        times = self.q.shape[1] // infos[0].num_waypoints
+        self.shapes = [(i.num_agents, i.num_waypoints * times, i.max_degree) for i in infos]  # each run's own table
+        sizes = torch.tensor([n * s * d for n, s, d in self.shapes])
+        self.offsets = torch.cat([sizes.new_zeros(1), sizes.cumsum(0)[:-1]])
+        self.q = torch.full((int(sizes.sum()),), float(cfg.q_init))  # flat: run after run
         self.visits = torch.zeros_like(self.q) if cfg.step_size == "visits" else None
         self.epsilon = torch.full((self.runs,), float(cfg.eps_start), dtype=torch.float64)
+        self.waypoints_of_run = torch.tensor([i.num_waypoints for i in infos])
+        self.states_of_run = torch.tensor([s for _, s, _ in self.shapes])
+        self.degree_of_run = torch.tensor([d for _, _, d in self.shapes])
+        self.max_degree = int(self.degree_of_run.max())
 
     def run_of_rows(self, rows: int) -> torch.Tensor:
         """The run of each of ``rows`` env rows (run-major), ``[rows, 1]``."""
         return torch.arange(self.runs).repeat_interleave(rows // self.runs).unsqueeze(-1)
 
+    def state_index(self, agents_td: TensorDictBase) -> torch.Tensor:
+        """IQL's, with each row's own number of waypoints."""
+        s = agents_td.get("waypoint")
+        if self.cfg.state == "waypoint":
+            return s
+        m = self.waypoints_of_run[self.run_of_rows(s.shape[0])]  # [R * B, 1]
+        slot = agents_td.get("slot").squeeze(-1)
+        if self.cfg.state == "waypoint_time":
+            return slot * m + s
+        return (slot * self.cfg.phases // self.info.horizon).clamp_max(self.cfg.phases - 1) * m + s
+
+    def row_cells(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(the flat index of move 0 of every agent's state ``s`` ``[R * B, N]``, each row's D)."""
+        run = self.run_of_rows(s.shape[0])
+        d = self.degree_of_run[run]
+        return self.offsets[run] + (self._agents * self.states_of_run[run] + s) * d, d
+
     def q_values(self, agents_td: TensorDictBase) -> torch.Tensor:
-        s = self.state_index(agents_td)  # [R * B, N]
-        return self.q[self.run_of_rows(s.shape[0]), self._agents, s]
+        base, _ = self.row_cells(self.state_index(agents_td))
+        # padded moves read a neighbouring cell (clamped into the table): never legal, so masked
+        cells = (base.unsqueeze(-1) + torch.arange(self.max_degree)).clamp_max(self.q.numel() - 1)
+        return self.q[cells]
 
     def policy(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
         agents = td.get("agents")
@@ -49,7 +85,8 @@ class IQLRuns(IQL):
             for r, g in enumerate(self.generators):
                 if float(self.epsilon[r]) > 0:
                     coins[r].uniform_(generator=g)
-                    q[r].exponential_(1, generator=g)
+                    d = self.shapes[r][2]  # the run's own moves: its draws are the separate run's
+                    q[r, ..., :d] = torch.empty(rows, *mask.shape[1:-1], d).exponential_(1, generator=g)
             # compared in float32, as IQL.policy compares its float32 coins with a Python float
             now = (coins < self.epsilon.to(coins.dtype).view(-1, 1, 1)).view(action.shape)  # eps 0: never (nothing drawn)
             if self.explorer is not None:
@@ -71,33 +108,38 @@ class IQLRuns(IQL):
         return {"td_error": [float(per_run[r].reshape(-1).abs().mean()) for r in range(self.runs)]}
 
     def cells(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
-        """Cells of the ``[R, N, S, D]`` table, ``[R * B * N]`` run-major: the runs' cells are
-        disjoint, and within a run the cells, their order (so the order of their sums in
-        ``IQL.td_update``) are the separate run's."""
-        n_agents, n_states, d = self.q.shape[1:]
-        run = self.run_of_rows(s.shape[0])
-        return (((run * n_agents + self._agents) * n_states + s) * d + a).reshape(-1)
+        """Flat cells of the runs' tables, ``[R * B * N]`` run-major: a run's cells are its
+        separate run's plus its offset, so the runs' cells are disjoint, and within a run the
+        cells and their order (so the order of their sums in ``IQL.td_update``) are the separate run's."""
+        base, _ = self.row_cells(s)
+        return (base + a).reshape(-1)
 
     def step_fractions(self, cells: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
         """IQL's, run by run: ``pow`` on a tensor runs vector code on whole SIMD blocks and scalar
         code on the tail, which differ in the last bit; on each run's own (sorted, contiguous)
         cells it is computed exactly as the separate run computes it."""
-        per_run = torch.bincount(cells // self.q[0].numel(), minlength=self.runs).tolist()
+        per_run = torch.bincount(torch.bucketize(cells, self.offsets, right=True) - 1, minlength=self.runs).tolist()
         parts = zip(cells.split(per_run), k.split(per_run))
         return torch.cat([super(IQLRuns, self).step_fractions(c, n) for c, n in parts])
 
     # -- one run's view: what the separate run's checkpoint holds ---------------------
     def run_state_dict(self, r: int) -> dict[str, torch.Tensor]:
-        state = {"rng": self.generators[r].get_state(), "q": self.q[r].clone(), "epsilon": self.epsilon[r].clone()}
+        state = {"rng": self.generators[r].get_state(), "q": self.run_table(self.q, r).clone(), "epsilon": self.epsilon[r].clone()}
         if self.visits is not None:
-            state["visits"] = self.visits[r].clone()
+            state["visits"] = self.run_table(self.visits, r).clone()
         return state
+
+    def run_table(self, flat: torch.Tensor, r: int) -> torch.Tensor:
+        """Run r's ``[N, S_r, D_r]`` table: a view of the flat storage."""
+        n, s, d = self.shapes[r]
+        start = int(self.offsets[r])
+        return flat[start:start + n * s * d].view(n, s, d)
 
     def load_run_state_dict(self, r: int, state: dict[str, torch.Tensor]) -> None:
         self.generators[r].set_state(state["rng"])
-        self.q[r].copy_(state["q"])
+        self.run_table(self.q, r).copy_(state["q"])
         if self.visits is not None:
-            self.visits[r].copy_(state["visits"])
+            self.run_table(self.visits, r).copy_(state["visits"])
         self.epsilon[r] = float(state["epsilon"])
 
     def state_dict(self) -> dict[str, torch.Tensor]:
