@@ -10,8 +10,8 @@ on each of S scenario seeds) with ``hydra/launcher=batched``, timed as a whole p
 job (a group of one runs as the basic launcher runs it). Printed per R: the process's
 wall time, the wall time per run, the speed-up over R separate jobs (R x the R = 1 wall
 time / the batched wall time), and the training time per run (each batched run's
-results.json holds its 1/R share of its batch's training time). Scenario seeds are
-batches of their own (their graphs differ), in the same process.
+results.json holds its 1/R share of its batch's training time). Scenario seeds stack into
+the same batch (each run on its own scenario's graph).
 """
 
 from __future__ import annotations
