@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -303,6 +304,41 @@ def test_smoke_on_the_tiny_suite_end_to_end_and_resumed_after_sigkill_to_the_sam
     assert resumed.returncode == 0, err[-3000:]
     again = json.loads((tmp_path / "b" / "scorecards" / "tiny-smoke" / "static_best" / "scorecard.json").read_text())
     assert scores_only(again) == scores_only(card)
+
+
+@pytest.mark.slow
+def test_a_signal_to_the_benchmark_alone_stops_its_jobs_at_their_checkpoints_and_the_same_command_continues(tmp_path):
+    """SIGINT to the benchmark's process only (``kill -INT``, not a terminal's Ctrl-C to the
+    group): it passes the signal on to its jobs, waits for them, says so in one line and exits
+    130, leaving no process behind; SIGKILL to it alone kills its jobs too. Rerun, both give
+    the clean run's scorecard."""
+    common = ["+experiment=ra_qagc", "suite=tiny", "budget=smoke", f"leaderboard={tmp_path / 'none'}", "progress=false"]
+    clean = run_benchmark(*common, f"store={tmp_path / 'a'}")
+    assert clean.wait(timeout=600) == 0
+    card = json.loads((tmp_path / "a" / "scorecards" / "tiny-smoke" / "ra_qagc" / "scorecard.json").read_text())
+    for name, sig in (("int", signal.SIGINT), ("kill", signal.SIGKILL)):
+        store = tmp_path / name
+        bench = run_benchmark(*common, f"store={store}")
+        deadline, jobs = time.time() + 300, []
+        while not jobs and time.time() < deadline and bench.poll() is None:
+            time.sleep(0.2)
+            jobs = [int(p) for p in subprocess.run(["pgrep", "-P", str(bench.pid)], capture_output=True, text=True).stdout.split()]
+        assert jobs and bench.poll() is None, "the benchmark finished before it could be signalled"
+        time.sleep(2.0)  # the jobs are under way
+        bench.send_signal(sig)  # to the benchmark's process alone
+        out, err = bench.communicate(timeout=300)
+        if sig == signal.SIGINT:
+            assert bench.returncode == 130
+            assert [line for line in err.splitlines() if line.startswith("stopped by signal 2")] != [], err[-2000:]
+            assert "Traceback" not in err
+        deadline = time.time() + 10
+        while any(Path(f"/proc/{p}").exists() for p in jobs) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not any(Path(f"/proc/{p}").exists() for p in jobs), "a job outlived the benchmark"
+        again = run_benchmark(*common, f"store={store}")
+        assert again.wait(timeout=600) == 0
+        resumed = json.loads((store / "scorecards" / "tiny-smoke" / "ra_qagc" / "scorecard.json").read_text())
+        assert scores_only(resumed) == scores_only(card), name
 
 
 def test_the_picks_rank_complete_learners_first_and_compare_the_best_with_the_better_causal_tracker():

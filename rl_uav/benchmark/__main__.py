@@ -162,6 +162,9 @@ def main(cfg: DictConfig) -> None:
     except jobs.JobFailed as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)
+    except jobs.Stopped as e:
+        print(str(e), file=sys.stderr)
+        sys.exit(e.status)
     mine = collect(suite, store)
     pooled = records.merge(known_records, mine)
     focus = str(cfg.row) if scheme is None else next(g["id"] for g in groups if g["scheme"] == scheme)

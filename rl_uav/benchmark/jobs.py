@@ -8,6 +8,7 @@ finished jobs there (``train.resume=auto`` skips them), and a changed task start
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -20,6 +21,52 @@ from rl_uav.errors import ConfigError
 SUBDIR = "s${scenario.seed}_l${seed}"
 #: the sub dir of a sweep over several named schemes: each job's own scheme (conf/experiment sets it)
 SCHEME_SUBDIR = "${scheme}/" + SUBDIR
+
+
+class Stopped(RuntimeError):
+    """The benchmark was asked to stop (SIGINT / SIGTERM): its jobs stopped at their checkpoints."""
+
+    def __init__(self, message: str, status: int):
+        super().__init__(message)
+        self.status = status
+
+
+class SignalsPassedOn:
+    """While in the block, SIGINT and SIGTERM to this process are passed on to ``proc`` (the
+    jobs' process, in a session of its own), which stops at its next checkpoint; a second
+    signal is passed on too (the jobs then leave at once, their last checkpoint intact)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.proc, self.signal, self._old = proc, None, {}
+
+    def _handler(self, signum, frame):
+        self.signal = signum
+        if self.proc.poll() is None:
+            self.proc.send_signal(signum)
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handler)
+            except ValueError:  # not the main thread: leave signals alone
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
+
+
+def die_with_parent() -> None:
+    """In the jobs' process before it starts: SIGKILL when its parent dies (Linux's
+    PR_SET_PDEATHSIG; elsewhere nothing)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # 1: PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 class JobFailed(RuntimeError):
@@ -110,15 +157,23 @@ def launch(sweeps: list[list[str]], log: Path, on_poll=None) -> None:
         start = out.tell()
         out.write(f"$ {' '.join(cmd)}  ({len(sweeps)} sweeps on standard input)\n")
         out.flush()
-        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT, env=env, text=True)
+        # a session of its own: a Ctrl-C (or a scheduler's SIGTERM) reaches the jobs once, through
+        # this process, which passes it on and waits while they checkpoint at the next episode; and
+        # if this process dies (SIGKILL, a crash), so do they, never left running beside a rerun
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT, env=env, text=True,
+                                start_new_session=True, preexec_fn=die_with_parent)
         proc.stdin.write(json.dumps(sweeps))
         proc.stdin.close()
-        while proc.poll() is None:
-            time.sleep(1.0)
-            if on_poll:
-                on_poll()
+        with SignalsPassedOn(proc) as passed:
+            while proc.poll() is None:
+                time.sleep(1.0)
+                if on_poll:
+                    on_poll()
     if on_poll:
         on_poll()
+    if passed.signal is not None:
+        raise Stopped(f"stopped by signal {passed.signal}: every job stopped at its checkpoint; the same command continues them "
+                      f"(train.resume=auto; log: {log})", 128 + passed.signal)
     if proc.returncode != 0:
         with open(log) as f:
             f.seek(start)
