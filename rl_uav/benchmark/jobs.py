@@ -17,6 +17,7 @@ from pathlib import Path
 
 from rl_uav.benchmark.suite import CITY_MAP, YARDSTICKS, Task, allowed_graph, compose_train, episodes_for
 from rl_uav.errors import ConfigError
+from rl_uav.signals import StopRequest
 
 SUBDIR = "s${scenario.seed}_l${seed}"
 #: the sub dir of a sweep over several named schemes: each job's own scheme (conf/experiment sets it)
@@ -31,31 +32,19 @@ class Stopped(RuntimeError):
         self.status = status
 
 
-class SignalsPassedOn:
+class SignalsPassedOn(StopRequest):
     """While in the block, SIGINT and SIGTERM to this process are passed on to ``proc`` (the
     jobs' process, in a session of its own), which stops at its next checkpoint; a second
     signal is passed on too (the jobs then leave at once, their last checkpoint intact)."""
 
     def __init__(self, proc: subprocess.Popen):
-        self.proc, self.signal, self._old = proc, None, {}
+        super().__init__()
+        self.proc = proc
 
     def _handler(self, signum, frame):
         self.signal = signum
         if self.proc.poll() is None:
             self.proc.send_signal(signum)
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:  # not the main thread: leave signals alone
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        return False
 
 
 def die_with_parent() -> None:

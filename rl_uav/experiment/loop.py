@@ -15,7 +15,6 @@ of the next episodes are drawn from the same stream either way.
 
 from __future__ import annotations
 
-import signal
 import time
 from collections import defaultdict
 from dataclasses import dataclass
@@ -25,49 +24,10 @@ from torchrl.collectors import Collector
 from tqdm import tqdm
 
 from rl_uav import progress as progress_bars  # quiet where stderr is no terminal (logs, CI, pipes)
+from rl_uav.signals import StopRequest
 from rl_uav.experiment.checkpoints import global_rng_state, restore_global_rng, save_checkpoint
 from rl_uav.experiment.configs import TrainConfig
 from rl_uav.learners import Learner
-
-
-class StopRequest:
-    """Ctrl-C / SIGTERM (cluster pre-emption) ask the loop to stop at the next episode boundary.
-
-    Stopping there keeps the checkpoint consistent, so the resumed run is the
-    uninterrupted one. A second signal leaves at once; the checkpoint on disk is
-    then the previous one, intact.
-    """
-
-    def __init__(self):
-        self.signal: int | None = None
-        self._old = {}
-
-    @property
-    def requested(self) -> bool:
-        return self.signal is not None
-
-    def _handler(self, signum, frame):
-        if self.requested:
-            raise KeyboardInterrupt
-        self.signal = signum
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:  # not the main thread: leave signals alone
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        return False
-
-    @property
-    def exit_status(self) -> int:
-        """128 + the signal's number, as shells report it (130 for SIGINT, 143 for SIGTERM)."""
-        return 128 + int(self.signal or signal.SIGINT)
 
 
 @dataclass
