@@ -110,9 +110,11 @@ class StackedRunsEnv(GraphEnv):
         for g, p in enumerate(parts):
             mg, dg = p.graph.neighbours.shape
             mask[g, :mg, :dg], neighbours[g, :mg, :dg], position[g, :mg] = p.graph.mask, p.graph.neighbours, p.norm_xy
-        self.waypoint_tables = {"mask": mask, "neighbours": neighbours, "position": position}
+        # flat, one graph after another: a row's waypoint w is entry part * M + w (one index to gather)
+        self.waypoint_tables = {"mask": mask.flatten(0, 1), "neighbours": neighbours.flatten(0, 1), "position": position.flatten(0, 1)}
         sizes = [p.runs * p.runs_batch for p in parts]
         self.part_of_row = torch.repeat_interleave(torch.arange(len(parts)), torch.tensor(sizes))  # [R * B]
+        self.row_base = (self.part_of_row * m).unsqueeze(-1)  # [R * B, 1]
         self.part_rows = list(zip(torch.tensor([0, *sizes]).cumsum(0)[:-1].tolist(), torch.tensor(sizes).cumsum(0).tolist()))
 
     @property
@@ -121,7 +123,7 @@ class StackedRunsEnv(GraphEnv):
         return [g for p in self.parts for g in p.generators]
 
     def at_waypoints(self, table: str, waypoint: torch.Tensor) -> torch.Tensor:
-        return self.waypoint_tables[table][self.part_of_row.unsqueeze(-1), waypoint]
+        return self.waypoint_tables[table][self.row_base + waypoint]
 
     def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         parts = [p.slot_metrics(waypoint[a:b], slot[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)]
