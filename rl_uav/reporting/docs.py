@@ -457,16 +457,15 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                      note="Scenario seeds 0-9 x learning seeds 0-2, default settings, every job's record "
                                           "committed (`runs.jsonl.gz`); *paper*: the figures the paper reports."),
     "paper10-claims": ReportSection("paper10", "The paper's conclusions under each setting"),
-    # the same part in the older report (no run records), for the comparison with the rerun
-    "paper10-unrecorded": ResultsTable("paper10", HEADLINE, paper=True,
-                                       note="The older report's default-setting rows (`paper10.sh`), made before run records were kept."),
     "paper10_headline-claims": ReportSection("paper10_headline", "The paper's conclusions under each setting"),
     "paper10-yardsticks": ReportSection("paper10_headline", "Against the yardsticks", columns=("scheme", "runs", "of static_best", "of tracker")),
     "paper10-robustness": ResultsTable("paper10", THROUGHPUT, settings=ROBUST, schemes=PAPER_SCHEMES),
     "paper10-cost": ResultsTable("paper10", COST, interval=False,
                                  note="The training loop's wall time, measured in the comparison's own jobs "
-                                      "(`experiments/reproduce/paper10.sh`, two jobs at a time) on the project's 2-core CPU "
-                                      "machine, torch 2.13.0: a measure of cost under that load, not of speed alone."),
+                                      "(`experiments/reproduce/paper10.sh`): a run's share of its batch's time (the batched "
+                                      "launcher, a batch per scheme and scenario seed), with another job queue on the other core "
+                                      "of the project's 2-core CPU machine, torch 2.13.0: a measure of cost under that load, not "
+                                      "of speed alone."),
     "paper-first": ResultsTable("paper", THROUGHPUT, schemes=None,
                                 note="The first comparison: 3 scenario seeds x 5 learning seeds, intervals resampling runs "
                                      "within fixed scenario seeds."),
