@@ -41,10 +41,25 @@ from rl_uav.experiment.cli import typed
 from rl_uav.experiment.configs import LoggerConfig, TrainConfig
 from rl_uav.experiment.loop import Interrupted, StopRequest
 from rl_uav.experiment.training import Task, finished_results, resume_state_for
+from rl_uav.learners.dqn import DQN
 from rl_uav.learners.iql_runs import IQLRuns
+from rl_uav.learners.replay_runs import ReplayRuns
+from rl_uav.learners.vdn import VDN
+
+
+
+class DQNRuns(ReplayRuns):
+    def __init__(self, cfg, info, seeds):
+        super().__init__(DQN, cfg, info, seeds)
+
+
+class VDNRuns(ReplayRuns):
+    def __init__(self, cfg, info, seeds):
+        super().__init__(VDN, cfg, info, seeds)
+
 
 #: the learners that train as a batch of runs: ``algo.name`` -> the batch-of-runs class
-BATCHED = {"iql": IQLRuns}
+BATCHED = {"iql": IQLRuns, "dqn": DQNRuns, "vdn": VDNRuns}
 log_ = logging.getLogger("rl_uav.batched")
 
 
@@ -102,9 +117,12 @@ def train_jobs(cfgs: list[DictConfig], outs: list[Path], log=log_.info) -> int:
         for member in members:
             by_scenario[int(member[0].scenario.seed)].append(member)
         stacks: dict[int, list] = defaultdict(list)  # scenarios with as many users stack into one batch
-        for _, part in sorted(by_scenario.items()):
+        # learners that see the users (user_features) batch one scenario's runs: the stacked
+        # env gathers the graph per row, not the users' features
+        stacking = not BATCHED[members[0][0].algo.name].sees_users
+        for scenario_seed, part in sorted(by_scenario.items()):
             task = Task.from_config(part[0][0], log=log)
-            stacks[task.scenario.num_users].append((task, part))
+            stacks[task.scenario.num_users if stacking else -1 - scenario_seed].append((task, part))
         for stack in stacks.values():
             trained += train_stack(stack, log)
     return trained
@@ -130,7 +148,7 @@ def train_stack(stack: list[tuple[Task, list]], log=log_.info) -> int:
     return len(members)
 
 
-def train_batch(learner: IQLRuns, env: RunsGraphEnv | StackedRunsEnv, tc: TrainConfig, cfgs: list[DictConfig], outs: list[Path],
+def train_batch(learner: IQLRuns | ReplayRuns, env: RunsGraphEnv | StackedRunsEnv, tc: TrainConfig, cfgs: list[DictConfig], outs: list[Path],
                 resume_states: list[dict | None], log=log_.info) -> list[dict]:
     """``rl_uav.experiment.loop.train`` for R runs at once; returns each run's final checkpoint.
 
@@ -142,6 +160,7 @@ def train_batch(learner: IQLRuns, env: RunsGraphEnv | StackedRunsEnv, tc: TrainC
     lc: LoggerConfig = OmegaConf.to_object(cfgs[0].logger).validate()
     loggers = [TensorboardLogger(exp_name=lc.exp_name, log_dir=str(out)) for out in outs]
     prints = [fingerprint(c) for c in cfgs]
+    own_global = hasattr(learner, "global_rng_state")  # a learner drawing from the process's stream keeps one per run
     global_states = [seeded_global_state(int(c.seed)) for c in cfgs]
     horizon = env.horizon
     slots = learner.slots_per_batch(horizon)
@@ -152,6 +171,8 @@ def train_batch(learner: IQLRuns, env: RunsGraphEnv | StackedRunsEnv, tc: TrainC
         for r, state in enumerate(resume_states):
             learner.load_run_state_dict(r, state["learner"])
             env.generators[r].set_state(state["env_rng"])
+            if own_global:
+                learner.load_global_rng_state(r, state["global_rng"])
             train_seconds[r] = float(state["train_seconds"])
         episodes = int(resume_states[0]["episodes"])
         collector.reset()
@@ -160,7 +181,7 @@ def train_batch(learner: IQLRuns, env: RunsGraphEnv | StackedRunsEnv, tc: TrainC
     def checkpoint():
         for r in range(runs):
             finals[r] = {"learner": learner.run_state_dict(r), "env_rng": env.generators[r].get_state(),
-                         "global_rng": global_states[r], "episodes": episodes, "train_seconds": train_seconds[r],
+                         "global_rng": learner.global_rng_state(r) if own_global else global_states[r], "episodes": episodes, "train_seconds": train_seconds[r],
                          "fingerprint": prints[r]}
             save_checkpoint(outs[r] / CHECKPOINT, finals[r])
 

@@ -149,7 +149,6 @@ class DQN(ReplayLearner):
         from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
         from torchrl.data.replay_buffers import RandomSampler
         from torchrl.modules import MLP, EGreedyModule, QValueModule
-        from torchrl.objectives import DQNLoss, SoftUpdate
 
         n_joint = info.max_degree**info.num_agents
         if n_joint > cfg.max_joint_actions:
@@ -184,13 +183,23 @@ class DQN(ReplayLearner):
         # enters the buffer, not in each of the three passes (online s, online s', target s') per update
         self.q_net = TensorDictSequential(self.value_net[1], self.value_net[2])
         self.features = self.value_net[0]
-        self.loss = DQNLoss(self.q_net, action_space=spec, double_dqn=True, delay_value=True)
-        self.loss.set_keys(action="joint_action", reward="reward", done="done", terminated="terminated")
-        self.loss.make_value_estimator(gamma=self.bootstrap_gamma)
-        self.target_update = SoftUpdate(self.loss, tau=cfg.tau)
-        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, foreach=True)
+        self.spec = spec
+        self.make_loss()
         self.state_keys, self.action_key = ["dqn_features", "joint_mask"], "joint_action"
         self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size)
+
+    @property
+    def trained_modules(self) -> list[TensorDictModule]:
+        return [self.q_net[0]]
+
+    def make_loss(self) -> None:
+        from torchrl.objectives import DQNLoss, SoftUpdate
+
+        self.loss = DQNLoss(self.q_net, action_space=self.spec, double_dqn=True, delay_value=True)
+        self.loss.set_keys(action="joint_action", reward="reward", done="done", terminated="terminated")
+        self.loss.make_value_estimator(gamma=self.bootstrap_gamma)
+        self.target_update = SoftUpdate(self.loss, tau=self.cfg.tau)
+        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=self.cfg.lr, foreach=True)
 
     # -- what the loop and the environment need ------------------------------------
     def as_module(self, explore: bool) -> TensorDictModuleBase:

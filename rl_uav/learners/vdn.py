@@ -128,9 +128,6 @@ class VDN(ReplayLearner):
         from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
         from torchrl.data.replay_buffers import RandomSampler
         from torchrl.modules import MLP, EGreedyModule, QValueModule, VDNMixer
-        from torchrl.objectives import SoftUpdate, ValueEstimators
-        from torchrl.objectives.multiagent import QMixerLoss
-
         self.device = torch.device(cfg.device)
         torch.manual_seed(seed)  # network initialisation
         n, d = info.num_agents, info.max_degree
@@ -153,15 +150,26 @@ class VDN(ReplayLearner):
         else:
             self.mixer = TensorDictModule(VDNMixer(n_agents=n, device=self.device), in_keys=[("agents", "chosen_action_value")],
                                           out_keys=["chosen_action_value"])
-        self.loss = QMixerLoss(self.q_net, self.mixer, delay_value=True, action_space=spec)
+        self.spec = spec
+        self.make_loss()
+        self.state_keys, self.action_key = [("agents", "vdn_features"), ("agents", "action_mask")], ("agents", "action")
+        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size)
+
+    @property
+    def trained_modules(self) -> list[TensorDictModule]:
+        return [self.q_net[0], self.mixer]
+
+    def make_loss(self) -> None:
+        from torchrl.objectives import SoftUpdate, ValueEstimators
+        from torchrl.objectives.multiagent import QMixerLoss
+
+        self.loss = QMixerLoss(self.q_net, self.mixer, delay_value=True, action_space=self.spec)
         self.loss.set_keys(action_value=("agents", "action_value"), local_value=("agents", "chosen_action_value"),
                            global_value="chosen_action_value", action=("agents", "action"), reward="reward", done="done",
                            terminated="terminated")
         self.loss.make_value_estimator(ValueEstimators.TD0, gamma=self.bootstrap_gamma)
-        self.target_update = SoftUpdate(self.loss, tau=cfg.tau)
-        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=cfg.lr, foreach=True)
-        self.state_keys, self.action_key = [("agents", "vdn_features"), ("agents", "action_mask")], ("agents", "action")
-        self.buffer = TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), sampler=RandomSampler(), batch_size=cfg.batch_size)
+        self.target_update = SoftUpdate(self.loss, tau=self.cfg.tau)
+        self.optimiser = torch.optim.Adam(self.loss.parameters(), lr=self.cfg.lr, foreach=True)
 
     # -- what the loop and the environment need ------------------------------------
     def as_module(self, explore: bool) -> TensorDictModuleBase:

@@ -1,0 +1,276 @@
+"""``ReplayRuns``: R independent runs of a replay learner (``dqn``: JUTAP; ``vdn``: VDN, QMIX) as one batch.
+
+The R runs share one config and differ in their learning seed; run r acts on the env rows
+``r * B .. (r + 1) * B - 1`` (``rl_uav.envs.runs.RunsGraphEnv``). What is arithmetic is
+batched, what is random or stateful is each run's own:
+
+* **networks**: each trained module (DQN's value head; VDN's agent network and QMIX's
+  mixer) is the R runs' modules with their parameters stacked on a leading run dimension
+  (``StackedModule``: ``torch.func.stack_module_state`` + ``functional_call`` under
+  ``torch.vmap``, so one batched matmul per layer instead of R). TorchRL's own loss
+  (``DQNLoss``, ``QMixerLoss``) runs on a sample ``[R, batch_size]``, its per-sample loss
+  reduced to the sum over runs of each run's mean: run r's gradient is the gradient of its
+  own mean, as in its separate job;
+* **optimiser and clipping**: Adam is elementwise, so one Adam over the stacked parameters
+  is R Adams; the gradient norm is clipped run by run (each run's own norm, as
+  ``clip_grad_norm_`` takes it over the run's parameters); the soft target update is
+  elementwise;
+* **random draws and state**: each run keeps its separate learner (``members[r]``): its
+  replay buffer, its n-step window, its epsilon-greedy module, and the process-wide RNG
+  state its separate job would have (seeded for training, then drawn from by exploration
+  and by the replay sampler). Those draws are made run by run with that
+  state swapped in, in the separate job's shapes and order.
+
+So a run's parameters never depend on another run's data (``test_replay_runs``: perturb
+one run, the others stay equal to the last bit), and a run follows its separate job's
+arithmetic up to the order of floating-point sums in the batched matmuls (in float64,
+within 1e-9 after 100 updates). ``run_state_dict(r)`` is the separate job's checkpoint,
+so a batched run resumes alone and a separate run resumes in a batch.
+"""
+
+from __future__ import annotations
+
+import copy
+from contextlib import contextmanager
+from functools import reduce
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torch import nn
+
+from rl_uav.learners.base import EnvInfo
+from rl_uav.learners.replay import ReplayLearner
+
+
+class StackedModule(nn.Module):
+    """R copies of one module as one: the parameters stacked on a leading run dimension, the
+    forward mapped over dim 0 of every input (``torch.vmap``). ``inner`` holds the stacked
+    parameters under the original names (so TorchRL's ``to_module`` swaps them as it swaps
+    any module's)."""
+
+    def __init__(self, modules: list[nn.Module]):
+        super().__init__()
+        params, _ = torch.func.stack_module_state(modules)
+        self.names = list(params)
+        self.inner = copy.deepcopy(modules[0])
+        # what the forward calls, with the parameters of the moment: not a submodule (its own
+        # parameters are never read or trained)
+        object.__setattr__(self, "template", copy.deepcopy(modules[0]).requires_grad_(False))
+        for name, value in params.items():
+            owner, leaf = self.owner(name)
+            delattr(owner, leaf)
+            owner.register_parameter(leaf, nn.Parameter(value.detach().clone()))
+
+    def owner(self, name: str) -> tuple[nn.Module, str]:
+        *path, leaf = name.split(".")
+        return reduce(getattr, path, self.inner), leaf
+
+    def forward(self, *inputs):
+        # read the current tensors (the loss swaps target parameters in by setattr)
+        params = {name: getattr(*self.owner(name)) for name in self.names}
+        return torch.vmap(lambda p, *x: torch.func.functional_call(self.template, p, x))(params, *inputs)
+
+    def run_parameters(self, r: int) -> dict[str, torch.Tensor]:
+        return {name: getattr(*self.owner(name))[r] for name in self.names}
+
+
+@contextmanager
+def global_rng(states: list[torch.Tensor], r: int):
+    """Run r's process-wide RNG state swapped in, and kept when the block ends."""
+    outer = torch.get_rng_state()
+    torch.set_rng_state(states[r])
+    try:
+        yield
+    finally:
+        states[r] = torch.get_rng_state()
+        torch.set_rng_state(outer)
+
+
+class ReplayRuns:
+    """R runs of ``learner_class`` (a ``ReplayLearner``: DQN or VDN) as one batch."""
+
+    #: these learners see the users' features, so a batch holds one scenario's runs (see
+    #: ``rl_uav.experiment.batched``)
+    sees_users = True
+
+    def __init__(self, learner_class: type[ReplayLearner], cfg, info: EnvInfo | list[EnvInfo], seeds: list[int]):
+        infos = list(info) if isinstance(info, (list, tuple)) else [info] * len(seeds)
+        if len(infos) != len(seeds):
+            raise ValueError("ReplayRuns: one EnvInfo per run")
+        self.cfg, self.info, self.runs = cfg, infos[0], len(seeds)
+        self.members: list[ReplayLearner] = []
+        self.rng_states: list[torch.Tensor] = []
+        for i, seed in zip(infos, seeds):  # each run's learner, built as its separate job builds it
+            with torch.random.fork_rng(devices=[]):
+                self.members.append(learner_class(cfg, i, int(seed)))  # (it seeds the process's stream for its initialisation)
+                # the separate job seeds the process's stream again before it trains
+                # (``rl_uav.experiment.training.train_and_evaluate``): training draws from there
+                torch.manual_seed(int(seed))
+                self.rng_states.append(torch.get_rng_state())
+        # the batch: a learner of the same class whose trained modules are the runs' stacked,
+        # with TorchRL's loss, target and optimiser built over them
+        with torch.random.fork_rng(devices=[]):
+            self.batch = learner_class(cfg, infos[0], int(seeds[0]))
+        self.stacked: list[StackedModule | None] = []
+        for k, module in enumerate(self.batch.trained_modules):
+            inner = [m.trained_modules[k].module for m in self.members]
+            has_params = any(True for _ in inner[0].parameters())
+            self.stacked.append(StackedModule(inner) if has_params else None)
+            if has_params:
+                module.module = self.stacked[-1]
+        self.batch.make_loss()
+        self.batch.loss._reduce_loss = self.reduce_per_run  # (an instance attribute: this loss only)
+        self.slots_seen = 0
+        self.run_loss: torch.Tensor | None = None
+
+    # -- the loss: each run's mean, summed --------------------------------------------
+    def reduce_per_run(self, loss: torch.Tensor, *args, **kwargs) -> torch.Tensor:
+        per_run = loss.reshape(self.runs, -1).mean(-1)
+        self.run_loss = per_run.detach()
+        return per_run.sum()
+
+    # -- what the loop and the environment need ------------------------------------
+    def slots_per_batch(self, horizon: int) -> int:
+        return 1
+
+    def env_options(self) -> dict:
+        return self.batch.env_options()
+
+    def set_progress(self, episodes_done: int) -> dict[str, list[float]]:
+        """The runs advance in lockstep: one schedule, every run's egreedy set to it."""
+        eps = [m.set_progress(episodes_done)["epsilon"] for m in self.members]
+        return {"epsilon": eps}
+
+    def as_module(self, explore: bool) -> TensorDictModuleBase:
+        return RunsPolicy(self, explore)
+
+    def act(self, td: TensorDictBase, explore: bool) -> TensorDictBase:
+        """The batch's greedy moves for every run's rows, then each run's exploration drawn
+        from its own state (``td`` ``[R * B]``)."""
+        runs = td.reshape(self.runs, -1)
+        with torch.no_grad():
+            self.batch.value_net(runs)
+        if explore:
+            action_key = self.members[0].egreedy.action_key
+            explored = []
+            for r, member in enumerate(self.members):
+                own = runs[r]
+                with global_rng(self.rng_states, r):
+                    member.egreedy(own)
+                explored.append(own.get(action_key))
+            runs.set(action_key, torch.stack(explored))
+        if hasattr(self.batch, "decode"):
+            self.batch.decode(runs)
+        return td.update(runs.reshape(td.shape))
+
+    def update(self, batch: TensorDictBase) -> dict[str, list[float]]:
+        c = self.cfg
+        stored = self.batch.transitions(batch)  # [R * B]: the features of the runs' rows, computed at once
+        rows = stored.shape[0] // self.runs
+        for r, member in enumerate(self.members):
+            own = stored[r * rows:(r + 1) * rows]
+            if c.n_step > 1:
+                own = member.n_step_transition(own)
+            if own is not None:
+                member.buffer.extend(own)
+        self.slots_seen += 1
+        if self.slots_seen <= c.warmup_slots or c.updates_per_round == 0 or self.slots_seen % c.update_every:
+            return {}
+        loss_sum, norm_sum = torch.zeros(self.runs, dtype=torch.float64), torch.zeros(self.runs, dtype=torch.float64)
+        params = [p for p in self.batch.loss.parameters()]
+        for _ in range(c.updates_per_round):
+            samples = []
+            for r, member in enumerate(self.members):
+                with global_rng(self.rng_states, r):
+                    samples.append(member.buffer.sample())
+            loss = self.batch.loss(torch.stack(samples).to(self.batch.device))["loss"]
+            self.batch.optimiser.zero_grad()
+            loss.backward()
+            norms = clip_grad_norm_per_run(params, c.grad_clip, self.runs)
+            self.batch.optimiser.step()
+            self.batch.target_update.step()
+            loss_sum += self.run_loss.double() / c.updates_per_round
+            norm_sum += norms.double() / c.updates_per_round
+        return {"loss": loss_sum.tolist(), "grad_norm": norm_sum.tolist()}
+
+    # -- one run's view: what the separate run's checkpoint holds ---------------------
+    def sync_member(self, r: int) -> ReplayLearner:
+        """Run r's separate learner with the batch's run-r parameters, target and optimiser state."""
+        member = self.members[r]
+        batch_sd, member_sd = self.batch.loss.state_dict(), member.loss.state_dict()
+        for key, batch_key in self._key_map().items():
+            member_sd[key].copy_(batch_sd[batch_key][r])
+        member.loss.load_state_dict(member_sd)
+        opt = self.batch.optimiser.state_dict()
+        state = {i: {k: (v if k == "step" else v[r]).clone() for k, v in s.items()} for i, s in opt["state"].items()}
+        member.optimiser.load_state_dict({"state": state, "param_groups": opt["param_groups"]})
+        member.slots_seen = self.slots_seen
+        return member
+
+    def _key_map(self) -> dict[str, str]:
+        """A separate run's loss state-dict key -> the batch loss's (the stacked modules hold
+        their parameters under ``inner``)."""
+        if not hasattr(self, "_keys"):
+            # only the stacked parameters (online and target); the loss's other entries
+            # (its value estimator's constants) are the same in every run
+            batch = {k.replace(".inner.", "."): k for k in self.batch.loss.state_dict() if ".inner." in k}
+            self._keys = {k: batch[k] for k in self.members[0].loss.state_dict() if k in batch}
+        return self._keys
+
+    def run_state_dict(self, r: int) -> dict:
+        return self.sync_member(r).state_dict()
+
+    def load_run_state_dict(self, r: int, state: dict) -> None:
+        member = self.members[r]
+        member.load_state_dict(state)
+        batch_sd = self.batch.loss.state_dict()
+        member_sd = member.loss.state_dict()
+        for key, batch_key in self._key_map().items():
+            batch_sd[batch_key][r].copy_(member_sd[key])
+        opt = self.batch.optimiser.state_dict()
+        own = member.optimiser.state_dict()["state"]
+        for i, s in own.items():
+            target = opt["state"].setdefault(i, {})
+            for k, v in s.items():
+                if k == "step":
+                    target[k] = v.clone()
+                else:
+                    if k not in target:
+                        target[k] = torch.zeros((self.runs, *v.shape), dtype=v.dtype)
+                    target[k][r].copy_(v)
+        self.batch.optimiser.load_state_dict(opt)
+        self.slots_seen = member.slots_seen
+
+    def global_rng_state(self, r: int) -> dict[str, torch.Tensor]:
+        """Run r's process-wide RNG state: what its separate job's checkpoint holds."""
+        return {"torch": self.rng_states[r].clone()}
+
+    def load_global_rng_state(self, r: int, state: dict[str, torch.Tensor]) -> None:
+        self.rng_states[r] = state["torch"].clone()
+
+
+def clip_grad_norm_per_run(params: list[torch.Tensor], max_norm: float, runs: int) -> torch.Tensor:
+    """``torch.nn.utils.clip_grad_norm_`` run by run over stacked parameters ``[R, ...]``:
+    each run's total norm over its own slices, each run's gradients scaled by its own
+    coefficient. Returns the R norms (before clipping)."""
+    grads = [p.grad for p in params if p.grad is not None]
+    norms = torch.stack([torch.linalg.vector_norm(g.reshape(runs, -1), dim=1) for g in grads])  # [P, R]
+    total = torch.linalg.vector_norm(norms, dim=0)
+    coef = (max_norm / (total + 1e-6)).clamp(max=1.0)
+    for g in grads:
+        g.mul_(coef.view(-1, *[1] * (g.dim() - 1)))
+    return total
+
+
+class RunsPolicy(TensorDictModuleBase):
+    """``ReplayRuns.act`` as a TensorDict module (for the collector)."""
+
+    def __init__(self, runs: ReplayRuns, explore: bool):
+        super().__init__()
+        self.runs, self.explore = runs, explore
+        module = runs.batch.as_module(explore)
+        self.in_keys, self.out_keys = list(module.in_keys), list(module.out_keys)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        return self.runs.act(tensordict, self.explore)
