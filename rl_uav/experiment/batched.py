@@ -4,7 +4,7 @@
 and ``scenario.seed`` (what ``hydra/launcher=batched`` groups) and trains them in this
 process: the jobs at the same episode (after a resume) form one batch, R runs stepped as
 the ``[R * B]`` rows of one env (``RunsGraphEnv`` for one scenario, ``StackedRunsEnv`` for
-several) by one batch-of-runs learner (``IQLRuns``). Each run gets what its separate job would write
+several) by one batch-of-runs learner (``IQLRuns``; ``ReplayRuns`` for DQN and VDN). Each run gets what its separate job would write
 while training: its TensorBoard scalars in its own run dir, its own checkpoint
 (``checkpoints/last.pt``, the separate job's format: a separate ``train.resume`` can
 continue it) at the same episodes. Each run's final state is then handed over
@@ -12,12 +12,14 @@ continue it) at the same episodes. Each run's final state is then handed over
 process: it finds its training done, evaluates, and writes results.json and its
 figures exactly as the separate job (``rl_uav.train``) does.
 
-Run r is bit-identical to the separate job: the arithmetic is batched, the random draws
+A tabular run is bit-identical to the separate job: the arithmetic is batched, the random draws
 are made run by run from generators seeded as the separate job's (see
-``rl_uav.envs.runs`` and ``rl_uav.learners.iql_runs``). Scenario seeds stack into the same
+``rl_uav.envs.runs`` and ``rl_uav.learners.iql_runs``); a replay learner's run follows its
+separate job's arithmetic up to the order of the batched matmuls' sums
+(``rl_uav.learners.replay_runs``). Scenario seeds stack into the same
 batch (``StackedRunsEnv``: each scenario's physics on its own users and graph, the graphs
-padded to the largest) when their scenarios have as many users; else each such group is a
-batch of its own, in the same process.
+padded to the largest) when their scenarios have as many users and the learner sees no
+user features; else each such group is a batch of its own, in the same process.
 ``train_seconds`` of a batched run is its share (1 / R) of the batch's training time.
 """
 
@@ -198,13 +200,16 @@ def train_batch(learner: IQLRuns | ReplayRuns, env: RunsGraphEnv | StackedRunsEn
             stats = learner.update(batch)
             t_episode += time.perf_counter() - t0
             nxt = batch.get("next")
-            reward, total, priority = nxt.get(("agents", "reward")), nxt.get("total_mbps"), nxt.get("priority_mbps")
-            for r in range(runs):  # each run's scalars from its own rows, as the separate loop takes them
-                own = slice(r * rows, (r + 1) * rows)
-                sums[r]["reward"] += float(reward[own].mean(-2).sum(1).mean())
-                sums[r]["total_mbps"] += float(total[own].sum(1).mean())
-                sums[r]["priority_mbps"] += float(priority[own].sum(1).mean())
-                for k, v in stats.items():
+            # each run's scalars from its own rows [B, slots, ...], reduced as the separate loop
+            # reduces them, for all runs at once
+            per_run = {"reward": nxt.get(("agents", "reward")).mean(-2), "total_mbps": nxt.get("total_mbps"),
+                       "priority_mbps": nxt.get("priority_mbps")}
+            for k, v in per_run.items():
+                values = v.reshape(runs, rows, *v.shape[1:]).sum(2).flatten(1).mean(1).tolist()
+                for r in range(runs):
+                    sums[r][k] += values[r]
+            for k, v in stats.items():
+                for r in range(runs):
                     sums[r][k] += v[r] * slots
             slot_in_episode += slots
             if slot_in_episode < horizon:
