@@ -110,6 +110,8 @@ class JointObservation(nn.Module):
 class DuelingHead(nn.Module):
     """Q(s, a) = V(s) + A(s, a) - mean of A(s, .) over the legal actions (a shared MLP trunk)."""
 
+    leading_dims_are_batch = True  # (its ops act on the last dim: runs stack as its rows, ``replay_runs``)
+
     def __init__(self, n_features: int, n_actions: int, hidden: int, layers: int):
         super().__init__()
         from torchrl.modules import MLP

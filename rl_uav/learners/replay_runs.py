@@ -43,17 +43,55 @@ from rl_uav.learners.base import EnvInfo
 from rl_uav.learners.replay import ReplayLearner
 
 
+class RunsLinear(nn.Module):
+    """R ``nn.Linear`` layers as one: ``weight [R, out, in]``, ``bias [R, out]``, inputs
+    ``[R, ..., in]``: one ``baddbmm`` (``torch.vmap`` of ``F.linear`` over stacked weights took
+    1.4-1.7x as long at JUTAP's and VDN's layer sizes on this project's 2-core machine)."""
+
+    def __init__(self, layers: list[nn.Linear]):
+        super().__init__()
+        self.weight = nn.Parameter(torch.stack([layer.weight.detach() for layer in layers]).clone())
+        self.bias = nn.Parameter(torch.stack([layer.bias.detach() for layer in layers]).clone()) if layers[0].bias is not None else None
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        flat = x.reshape(x.shape[0], -1, x.shape[-1])
+        w = self.weight.transpose(1, 2)
+        out = torch.bmm(flat, w) if self.bias is None else torch.baddbmm(self.bias.unsqueeze(1), flat, w)
+        return out.reshape(*x.shape[:-1], out.shape[-1])
+
+
+def batches_leading_dims(module: nn.Module) -> bool:
+    """Whether every op of ``module`` but its linear layers acts on the last dims only, so R
+    stacked copies run as the module itself on ``[R, ...]`` inputs (with ``RunsLinear``
+    layers): an MLP (linear layers and activations), or a module that says so
+    (``leading_dims_are_batch = True``, e.g. DQN's dueling head)."""
+    if getattr(type(module), "leading_dims_are_batch", False):
+        return True
+    return isinstance(module, nn.Sequential) and all(
+        isinstance(m, nn.Linear) or type(m).__module__ == "torch.nn.modules.activation" for m in module)
+
+
 class StackedModule(nn.Module):
-    """R copies of one module as one: the parameters stacked on a leading run dimension, the
-    forward mapped over dim 0 of every input (``torch.vmap``). ``inner`` holds the stacked
-    parameters under the original names (so TorchRL's ``to_module`` swaps them as it swaps
-    any module's)."""
+    """R copies of one module as one, the parameters stacked on a leading run dimension.
+    ``inner`` holds them under the original names (so TorchRL's ``to_module`` swaps them as
+    it swaps any module's). Modules whose ops act on the last dims run as themselves with
+    their linear layers made ``RunsLinear``; any other module is mapped over dim 0 of every
+    input (``torch.func.functional_call`` under ``torch.vmap``)."""
 
     def __init__(self, modules: list[nn.Module]):
         super().__init__()
+        self.inner = copy.deepcopy(modules[0])
+        self.direct = batches_leading_dims(modules[0])
+        if self.direct:
+            for name, layer in list(self.inner.named_modules()):
+                if isinstance(layer, nn.Linear):
+                    owner, leaf = self.owner(name)
+                    setattr(owner, leaf, RunsLinear([m.get_submodule(name) for m in modules]))
+            if any(not isinstance(m, RunsLinear) for m in self.inner.modules() if any(True for _ in m.parameters(recurse=False))):
+                raise ValueError(f"StackedModule: {type(modules[0]).__name__} has parameters outside its linear layers")
+            return
         params, _ = torch.func.stack_module_state(modules)
         self.names = list(params)
-        self.inner = copy.deepcopy(modules[0])
         # what the forward calls, with the parameters of the moment: not a submodule (its own
         # parameters are never read or trained)
         object.__setattr__(self, "template", copy.deepcopy(modules[0]).requires_grad_(False))
@@ -67,12 +105,11 @@ class StackedModule(nn.Module):
         return reduce(getattr, path, self.inner), leaf
 
     def forward(self, *inputs):
+        if self.direct:
+            return self.inner(*inputs)
         # read the current tensors (the loss swaps target parameters in by setattr)
         params = {name: getattr(*self.owner(name)) for name in self.names}
         return torch.vmap(lambda p, *x: torch.func.functional_call(self.template, p, x))(params, *inputs)
-
-    def run_parameters(self, r: int) -> dict[str, torch.Tensor]:
-        return {name: getattr(*self.owner(name))[r] for name in self.names}
 
 
 @contextmanager
