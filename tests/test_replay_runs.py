@@ -11,6 +11,8 @@ to the last bit; and a run's checkpoint from the batch is the separate learner's
 
 from __future__ import annotations
 
+import io
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -88,6 +90,14 @@ def batched(cls, cfg, seeds, steps, users, perturb=None):
     return runs, moves
 
 
+def on_disk(state: dict) -> dict:
+    """``state`` written and read back, as a checkpoint is (a state dict holds live tensors)."""
+    buffer = io.BytesIO()
+    torch.save(state, buffer)
+    buffer.seek(0)
+    return torch.load(buffer, weights_only=False)
+
+
 def parameters(state: dict) -> dict[str, torch.Tensor]:
     return {k: v for k, v in state["loss"].items() if torch.is_tensor(v) and v.is_floating_point()}
 
@@ -132,3 +142,31 @@ def test_a_run_in_the_batch_never_depends_on_another_runs_data(scheme):
         mine, theirs = states[r]
         for k in mine:
             assert torch.equal(mine[k], theirs[k]), (r, k)
+
+
+@pytest.mark.parametrize("scheme", ["dqn", "qmix"])
+def test_a_batch_restored_from_its_runs_checkpoints_goes_on_as_the_uninterrupted_batch(scheme):
+    """Each run's checkpoint (``run_state_dict``, the separate job's format, and its process
+    RNG state) restores the batch: it learns on to the same parameters, to the last bit."""
+    cls, make = SCHEMES[scheme]
+    seeds = [4, 5]
+    data = [torch.Generator().manual_seed(100 + r) for r in range(2)]
+    runs = ReplayRuns(cls, make(), INFO, seeds)
+    run_steps(runs.as_module(explore=True), runs.update, runs.set_progress, data, 30, users=cls is DQN)
+    saved = [(on_disk(runs.run_state_dict(r)), runs.global_rng_state(r)) for r in range(2)]
+    data_state = [g.get_state() for g in data]
+    go_on = run_steps(runs.as_module(explore=True), runs.update, runs.set_progress, data, 20, users=cls is DQN)
+
+    restored = ReplayRuns(cls, make(), INFO, seeds)
+    for r, (state, rng) in enumerate(saved):
+        restored.load_run_state_dict(r, state)
+        restored.load_global_rng_state(r, rng)
+    for g, s in zip(data, data_state):
+        g.set_state(s)
+    again = run_steps(restored.as_module(explore=True), restored.update, restored.set_progress, data, 20, users=cls is DQN)
+    assert torch.equal(go_on, again)
+    for r in range(2):
+        a, b = runs.run_state_dict(r), restored.run_state_dict(r)
+        assert a["optimiser"]["state"].keys() == b["optimiser"]["state"].keys() != set()
+        for k, v in parameters(a).items():
+            assert torch.equal(v, parameters(b)[k]), (r, k)
