@@ -38,6 +38,13 @@ SLOW = (
     "test_yardsticks_run_as_named_schemes_and_report_beside_the_learners",
     "test_the_cloning_probe_lowers_the_teachers_cross_entropy_on_its_training_states",
     "test_the_deployment_probe_learns_the_teachers_deployments_and_flies_them",
+    # the rebuilds of every committed table, docs region and leaderboard from the records
+    # (minutes each: the bootstraps of every row); CI also runs them as commands
+    # (report --check, leaderboard --check, docs tables --check)
+    "test_the_committed_leaderboard_regenerates_from_its_runs_without_a_difference",
+    "test_every_generated_region_of_the_readme_and_the_docs_is_current",
+    "test_every_committed_table_equals_its_rebuild_from_the_committed_records",
+    "test_the_readme_region_gets_the_generated_aggregate_table_and_the_rest_is_kept",
 )
 
 

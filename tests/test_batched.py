@@ -121,10 +121,23 @@ def job_in_process(cfg, out: Path, resume_state=None) -> dict:
     return train_and_evaluate(cfg, Task(scenario, channel, graph), learner, out, resume_state, log=lambda *_: None)
 
 
+def assert_runs_equal_their_separate_jobs(cfgs, outs: list[Path], alone: list[Path]) -> None:
+    """Each batched run's final state, handed over to its job, gives the separate job's
+    results.json, checkpoint and TensorBoard scalars (40 episodes)."""
+    from rl_uav.experiment.training import resume_state_for
+
+    for cfg, out, separate in zip(cfgs, outs, alone, strict=True):
+        handed = resume_state_for(cfg, out)  # the batch's final state, handed over to the job
+        assert handed is not None and int(handed["episodes"]) == 40
+        job_in_process(cfg, out, handed)
+        assert results_of(out) == results_of(separate)
+        assert_same_checkpoint(checkpoint_of(out), checkpoint_of(separate))
+        assert train_scalars(out) == train_scalars(separate) != {}
+
+
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
 def test_iql_batched_over_three_seeds_equals_the_three_separate_runs(tmp_path, monkeypatch, variant):
     from rl_uav.experiment.batched import train_jobs
-    from rl_uav.experiment.training import resume_state_for
 
     monkeypatch.chdir(tmp_path)  # the graph cache
     cfgs = [compose(["+algo=iql", *TINY, *VARIANTS[variant], "train.episodes=40", f"seed={s}"]) for s in (0, 1, 2)]
@@ -132,14 +145,7 @@ def test_iql_batched_over_three_seeds_equals_the_three_separate_runs(tmp_path, m
         job_in_process(cfg, tmp_path / f"alone{s}")
     outs = [tmp_path / f"batched{s}" for s in range(3)]
     assert train_jobs(cfgs, outs, log=lambda *_: None) == 3  # one batch of three runs
-    for s, (cfg, out) in enumerate(zip(cfgs, outs)):
-        handed = resume_state_for(cfg, out)  # the batch's final state, handed over to the job
-        assert handed is not None and int(handed["episodes"]) == 40
-        job_in_process(cfg, out, handed)
-        alone = tmp_path / f"alone{s}"
-        assert results_of(out) == results_of(alone)
-        assert_same_checkpoint(checkpoint_of(out), checkpoint_of(alone))
-        assert train_scalars(out) == train_scalars(alone) != {}
+    assert_runs_equal_their_separate_jobs(cfgs, outs, [tmp_path / f"alone{s}" for s in range(3)])
     # the seeds did learn different tables: the equality above is run by run, not one run thrice
     assert not torch.equal(checkpoint_of(outs[0])["learner"]["q"], checkpoint_of(outs[1])["learner"]["q"])
 
@@ -149,7 +155,7 @@ def test_iql_stacked_over_scenario_seeds_equals_the_separate_runs(tmp_path, monk
     """Two scenario seeds x two learning seeds as one batch (``StackedRunsEnv``), on graphs of
     different sizes: every run is its separate job, to the last bit."""
     from rl_uav.experiment.batched import train_jobs
-    from rl_uav.experiment.training import Task, resume_state_for
+    from rl_uav.experiment.training import Task
 
     monkeypatch.chdir(tmp_path)  # the graph cache
     pairs = [(sc, s) for sc in (0, 3) for s in (0, 1)]
@@ -162,14 +168,7 @@ def test_iql_stacked_over_scenario_seeds_equals_the_separate_runs(tmp_path, monk
     notes: list[str] = []
     assert train_jobs(cfgs, outs, log=notes.append) == 4
     assert [n for n in notes if n.startswith("batched:")] == ["batched: 4 runs of iql (scenario seeds [0, 3], seeds [0, 1]) in one batch"]
-    for i, (cfg, out) in enumerate(zip(cfgs, outs)):
-        handed = resume_state_for(cfg, out)
-        assert handed is not None and int(handed["episodes"]) == 40
-        job_in_process(cfg, out, handed)
-        alone = tmp_path / f"alone{i}"
-        assert results_of(out) == results_of(alone)
-        assert_same_checkpoint(checkpoint_of(out), checkpoint_of(alone))
-        assert train_scalars(out) == train_scalars(alone) != {}
+    assert_runs_equal_their_separate_jobs(cfgs, outs, [tmp_path / f"alone{i}" for i in range(4)])
 
 
 def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs():

@@ -3,6 +3,7 @@
     python experiments/bench/batched.py                                # ra_qagc, R = 1, 5, 15, the paper's 5000 episodes
     python experiments/bench/batched.py --runs 1,5,15 --scenario-seeds 5   # R = 15 as 5 scenario x 3 learning seeds
     python experiments/bench/batched.py --episodes 40 --runs 1,2       # a smoke test
+    python experiments/bench/batched.py --scheme jutap --runs 1,5 --episodes 200   # a replay learner, a short budget
 
 For each R, side by side in one invocation: a multirun of R jobs (learning seeds 0..R/S-1
 on each of S scenario seeds) with ``hydra/launcher=batched``, timed as a whole process
@@ -44,7 +45,7 @@ def multirun(scheme: str, seeds: int, scenario_seeds: int, episodes: int, out: P
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--scheme", default="ra_qagc", help="+experiment=<scheme> (batched: the IQL schemes; others run job by job)")
+    p.add_argument("--scheme", default="ra_qagc", help="+experiment=<scheme> (batched: the IQL schemes, jutap, vdn and QMIX; others run job by job)")
     p.add_argument("--runs", default="1,5,15", help="comma-separated R (1, the separate job, or multiples of --scenario-seeds)")
     p.add_argument("--scenario-seeds", type=int, default=1, help="S: R runs = S scenario seeds x R/S learning seeds")
     p.add_argument("--episodes", type=int, default=5000)

@@ -63,14 +63,13 @@ class IQLRuns(IQL):
             return slot * m + s
         return (slot * self.cfg.phases // self.info.horizon).clamp_max(self.cfg.phases - 1) * m + s
 
-    def row_cells(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """(the flat index of move 0 of every agent's state ``s`` ``[R * B, N]``, each row's D)."""
+    def row_cells(self, s: torch.Tensor) -> torch.Tensor:
+        """The flat index of move 0 of every agent's state ``s`` ``[R * B, N]``."""
         run = self.run_of_rows(s.shape[0])
-        d = self.degree_of_run[run]
-        return self.offsets[run] + (self._agents * self.states_of_run[run] + s) * d, d
+        return self.offsets[run] + (self._agents * self.states_of_run[run] + s) * self.degree_of_run[run]
 
     def q_values(self, agents_td: TensorDictBase) -> torch.Tensor:
-        base, _ = self.row_cells(self.state_index(agents_td))
+        base = self.row_cells(self.state_index(agents_td))
         # padded moves read a neighbouring cell (clamped into the table): never legal, so masked
         cells = (base.unsqueeze(-1) + torch.arange(self.max_degree)).clamp_max(self.q.numel() - 1)
         return self.q[cells]
@@ -113,7 +112,7 @@ class IQLRuns(IQL):
         """Flat cells of the runs' tables, ``[R * B * N]`` run-major: a run's cells are its
         separate run's plus its offset, so the runs' cells are disjoint, and within a run the
         cells and their order (so the order of their sums in ``IQL.td_update``) are the separate run's."""
-        base, _ = self.row_cells(s)
+        base = self.row_cells(s)
         return (base + a).reshape(-1)
 
     def step_fractions(self, cells: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
