@@ -76,9 +76,37 @@ def checkpoint_of(d: Path) -> dict:
 def assert_same_checkpoint(a: dict, b: dict) -> None:
     assert a["episodes"] == b["episodes"] and a["fingerprint"] == b["fingerprint"]
     assert torch.equal(a["env_rng"], b["env_rng"]) and torch.equal(a["global_rng"]["torch"], b["global_rng"]["torch"])
-    assert a["learner"].keys() == b["learner"].keys()
-    for k in a["learner"]:
-        assert torch.equal(a["learner"][k], b["learner"][k]), k
+    assert_same_state(filled(a["learner"]), filled(b["learner"]), "learner")
+
+
+def filled(state: dict) -> dict:
+    """A learner's state with its replay storage cut to the rows written (the rest of a
+    ``LazyTensorStorage`` is allocated, never written: whatever memory held)."""
+    if "buffer" not in state:
+        return state
+    n = int(state["buffer"]["_writer"]["_write_count"])  # (a full storage: every row, n past its end)
+
+    def cut(x):
+        return {k: cut(v) for k, v in x.items()} if isinstance(x, dict) else x[:n] if torch.is_tensor(x) and x.dim() else x
+
+    storage = {**state["buffer"]["_storage"], "_storage": cut(state["buffer"]["_storage"]["_storage"])}
+    return {**state, "buffer": {**state["buffer"], "_storage": storage}}
+
+
+def assert_same_state(a, b, where: str) -> None:
+    """Two (nested) state dicts equal to the last bit: tensors, numbers, the dicts' keys."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for k in a:
+            assert_same_state(a[k], b[k], f"{where}.{k}")
+    elif torch.is_tensor(a):
+        assert torch.is_tensor(b) and torch.equal(a, b), where
+    elif isinstance(a, (list, tuple)):
+        assert type(a) is type(b) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same_state(x, y, f"{where}[{i}]")
+    else:
+        assert a == b, where
 
 
 def train_scalars(d: Path) -> dict[str, list[tuple[int, float]]]:
@@ -278,11 +306,17 @@ def wait_for_checkpoints(paths: list[Path], after_episode: int, timeout: float =
 
 
 @pytest.mark.slow
-def test_sigkill_mid_batch_then_resume_auto_equals_uninterrupted(tmp_path, run):
-    episodes = 400
-    args = ["+algo=iql", *TINY, f"train.episodes={episodes}", "train.checkpoint_every=8", "seed=0,1,2", "train.resume=auto",
-            "hydra.sweep.subdir=${hydra.job.num}"]  # (the override names make too long a folder name)
-    reference = job_dirs(multirun(run, tmp_path, "reference", *args))  # separate jobs, uninterrupted
+@pytest.mark.parametrize("algo", ["iql", "vdn"])
+def test_sigkill_mid_batch_then_resume_auto_equals_uninterrupted(tmp_path, run, algo):
+    """IQL: the resumed batch equals the separate jobs. VDN (a replay learner, whose batched
+    matmuls sum in another order than a separate job's): the resumed batch, whose runs may
+    resume as batches of other sizes, equals the uninterrupted batch."""
+    episodes = 400 if algo == "iql" else 120
+    learner = ["algo.hidden=16", "algo.batch_size=16", "algo.warmup_slots=4"] if algo == "vdn" else []
+    args = [f"+algo={algo}", *TINY, *learner, f"train.episodes={episodes}", "train.checkpoint_every=8", "seed=0,1,2",
+            "train.resume=auto", "hydra.sweep.subdir=${hydra.job.num}"]  # (the override names make too long a folder name)
+    # uninterrupted: the separate jobs (IQL), the batch (VDN)
+    reference = job_dirs(multirun(run, tmp_path, "reference", *args, *(["hydra/launcher=batched"] if algo == "vdn" else [])))
     sweep = tmp_path / "killed"
     cmd = [sys.executable, "-m", "rl_uav.train", "-m", "hydra/launcher=batched", *args, f"hydra.sweep.dir={sweep}"]
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=dict(os.environ, PYTHONWARNINGS="ignore"), stdout=subprocess.DEVNULL,
