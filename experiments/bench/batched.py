@@ -4,6 +4,7 @@
     python experiments/bench/batched.py --runs 1,5,15 --scenario-seeds 5   # R = 15 as 5 scenario x 3 learning seeds
     python experiments/bench/batched.py --episodes 40 --runs 1,2       # a smoke test
     python experiments/bench/batched.py --scheme jutap --runs 1,5 --episodes 200   # a replay learner, a short budget
+    bash experiments/reproduce/batched_runs.sh                          # the committed record (docs/batched_runs.md)
 
 For each R, side by side in one invocation: a multirun of R jobs (learning seeds 0..R/S-1
 on each of S scenario seeds) with ``hydra/launcher=batched``, timed as a whole process
@@ -49,6 +50,8 @@ def main() -> None:
     p.add_argument("--runs", default="1,5,15", help="comma-separated R (1, the separate job, or multiples of --scenario-seeds)")
     p.add_argument("--scenario-seeds", type=int, default=1, help="S: R runs = S scenario seeds x R/S learning seeds")
     p.add_argument("--episodes", type=int, default=5000)
+    p.add_argument("--json", type=Path, help="also append one JSON line per R to this file (a committed record)")
+    p.add_argument("--label", default=None, help="the scheme's name in the JSON lines (default: --scheme and the overrides)")
     p.add_argument("overrides", nargs="*", help="more Hydra overrides for every job, e.g. train.num_envs=20")
     args = p.parse_args()
     try:
@@ -64,6 +67,7 @@ def main() -> None:
     if 1 not in runs:
         runs = [1, *runs]  # the separate job: what the speed-up is measured against
     rows = []
+    load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench_batched_") as tmp:
         for r in runs:
             s = args.scenario_seeds if r > 1 else 1
@@ -75,6 +79,15 @@ def main() -> None:
     print(f"{'R':>4} {'wall s':>9} {'wall s / run':>13} {'speed-up':>9} {'train s / run':>14}")
     for r, wall, train in rows:
         print(f"{r:>4} {wall:>9.1f} {wall / r:>13.2f} {r * one / wall:>8.2f}x {train:>14.2f}")
+    if args.json is not None:
+        label = args.label or " ".join([args.scheme, *args.overrides])
+        with args.json.open("a") as f:
+            for r, wall, train in rows:
+                s = args.scenario_seeds if r > 1 else 1
+                f.write(json.dumps({"scheme": label, "episodes": args.episodes, "runs": r, "scenario_seeds": s,
+                                    "wall_s": round(wall, 1), "wall_s_per_run": round(wall / r, 2),
+                                    "over_one_run": round(wall / one, 2), "speed_up": round(r * one / wall, 2),
+                                    "train_s_per_run": round(train, 2), "load_before": round(load_before, 2)}) + "\n")
 
 
 if __name__ == "__main__":

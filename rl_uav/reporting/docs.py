@@ -433,6 +433,9 @@ BAD_INPUT = (("what", "mistake"), ("command", "command"), ("cache", "schema cach
              ("exit", "exit"), ("lines", "lines"), ("first_line", "the answer"))
 SMOKE_BENCH = (("scheme", "scheme"), ("suite", "suite"), ("tasks", "tasks"), ("launch", "sweeps run in"), ("seconds", "wall [s]"),
                ("aggregate_iqm", "aggregate IQM (smoke)"), ("load_before", "load before"))
+BATCHED_RUNS = (("scheme", "scheme"), ("episodes", "episodes a run"), ("runs", "R runs"), ("scenario_seeds", "scenario seeds"),
+                ("wall_s", "wall [s]"), ("wall_s_per_run", "wall per run [s]"), ("over_one_run", "wall / one run's"),
+                ("speed_up", "speed-up over R separate jobs"), ("train_s_per_run", "training per run [s]"), ("load_before", "load before"))
 FLEET = (("scheme", "scheme"), ("N", "N"), ("K", "K"), ("M", "M"), ("stage1_s", "stage 1 [s]"),
          ("train_s_per_episode", "train [s/episode]"), ("setup_s", "setup [s]"), ("eval_steps_per_s", "eval [env-steps/s]"),
          ("peak_rss_mb", "peak RSS [MB]"))
@@ -510,6 +513,12 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                      "any earlier run wrote it), then `--cold` (an empty cache each time: the first command after "
                                      "an install or an edit), from the same script.",
                                      more=(f"{RESULTS}/busy_laptop/bad_input_cold.jsonl",)),
+    "batched-runs": JsonLinesTable(f"{RESULTS}/batched_runs/batched.jsonl", BATCHED_RUNS,
+                                   "`bash experiments/reproduce/batched_runs.sh` (`python experiments/bench/batched.py` per scheme; "
+                                   "each R a whole `hydra/launcher=batched` multirun process: start-up, stage 1 from the cache, "
+                                   "training, evaluation, writing; R = 1 is the separate job), with `OMP_NUM_THREADS=1` on the "
+                                   "project's 2-core CPU machine, nothing else running (the load column: the 1-min load average "
+                                   "as each command started). Rows of one scheme ran side by side; compare those only."),
     "benchmark-smoke": JsonLinesTable(f"{RESULTS}/benchmark_smoke/smoke.jsonl", SMOKE_BENCH,
                                       "`bash experiments/reproduce/benchmark_smoke.sh` (`python experiments/bench/smoke.py --schemes mappo static_best`, then `--schemes ra_qagc "
                                       "--per-sweep`; each command into a fresh store, the stage-1 graphs cached), on the project's "
