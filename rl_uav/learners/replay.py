@@ -88,15 +88,18 @@ class ReplayLearner(ModuleLearner):
         first.set("next", nxt)
         return first
 
+    def store(self, transitions: TensorDictBase) -> None:
+        """Into the replay buffer: one-step transitions, or the n-step ones once ready."""
+        if self.cfg.n_step > 1:
+            transitions = self.n_step_transition(transitions)
+        if transitions is not None:
+            self.buffer.extend(transitions)
+
     def update(self, batch: TensorDictBase) -> dict[str, float]:
         c = self.cfg
-        stored = self.transitions(batch)
-        if c.n_step > 1:
-            stored = self.n_step_transition(stored)
-        if stored is not None:
-            self.buffer.extend(stored)
+        self.store(self.transitions(batch))
         self.slots_seen += 1
-        if self.slots_seen <= c.warmup_slots or c.updates_per_round == 0 or self.slots_seen % c.update_every:
+        if not updates_due(c, self.slots_seen):
             return {}
         stats = {"loss": 0.0, "grad_norm": 0.0}
         for _ in range(c.updates_per_round):
@@ -135,6 +138,12 @@ class ReplayLearner(ModuleLearner):
         self.egreedy.eps.fill_(self.epsilon)
         pending = state.get("pending") or {}
         self.pending = list(TensorDict().load_state_dict(pending, strict=False).clone().unbind(0)) if pending else []
+
+
+def updates_due(cfg, slots_seen: int) -> bool:
+    """Whether slot ``slots_seen`` (counted from 1) is followed by a round of gradient steps:
+    past the warm-up, every ``update_every`` slots."""
+    return not (slots_seen <= cfg.warmup_slots or cfg.updates_per_round == 0 or slots_seen % cfg.update_every)
 
 
 def check_replay_fields(cfg, prefix: str) -> None:

@@ -40,7 +40,7 @@ from tensordict.nn import TensorDictModuleBase
 from torch import nn
 
 from rl_uav.learners.base import EnvInfo
-from rl_uav.learners.replay import ReplayLearner
+from rl_uav.learners.replay import ReplayLearner, updates_due
 
 
 class RunsLinear(nn.Module):
@@ -206,13 +206,9 @@ class ReplayRuns:
         stored = self.batch.transitions(batch)  # [R * B]: the features of the runs' rows, computed at once
         rows = stored.shape[0] // self.runs
         for r, member in enumerate(self.members):
-            own = stored[r * rows:(r + 1) * rows]
-            if c.n_step > 1:
-                own = member.n_step_transition(own)
-            if own is not None:
-                member.buffer.extend(own)
+            member.store(stored[r * rows:(r + 1) * rows])
         self.slots_seen += 1
-        if self.slots_seen <= c.warmup_slots or c.updates_per_round == 0 or self.slots_seen % c.update_every:
+        if not updates_due(c, self.slots_seen):
             return {}
         loss_sum, norm_sum = torch.zeros(self.runs, dtype=torch.float64), torch.zeros(self.runs, dtype=torch.float64)
         params = [p for p in self.batch.loss.parameters()]
