@@ -70,6 +70,8 @@ def not_batched_because(cfg: DictConfig) -> str | None:
     algo = OmegaConf.select(cfg, "algo.name")
     if algo not in BATCHED:
         return f"algo {algo} has no batch-of-runs learner (batched: {', '.join(BATCHED)})"
+    if OmegaConf.select(cfg, "algo.device", default="cpu") != "cpu":
+        return f"algo.device={OmegaConf.select(cfg, 'algo.device')} (a batch of runs trains on the CPU)"
     if OmegaConf.select(cfg, "scenario.resample") == "episode":
         return "scenario.resample=episode draws a layout per episode from each env's stream"
     resume = OmegaConf.select(cfg, "train.resume")
