@@ -139,13 +139,13 @@ def job_in_process(cfg, out: Path, resume_state=None) -> dict:
     from rl_uav.experiment.cli import typed
     from rl_uav.experiment.stage1 import graph_for
     from rl_uav.experiment.training import Task, train_and_evaluate
-    from rl_uav.learners import IQL
+    from rl_uav.learners import LEARNERS
     from rl_uav.physics import make_scenario
 
     scenario = make_scenario(typed(cfg.scenario, "scenario"))
     channel = typed(cfg.channel, "channel")
     graph = graph_for(scenario, channel, typed(cfg.graph, "graph", num_uavs=scenario.cfg.num_uavs), log=lambda *_: None)
-    learner = IQL(typed(cfg.algo, "algo"), Task(scenario, channel, graph).env_info(), int(cfg.seed))
+    learner = LEARNERS[cfg.algo.name](typed(cfg.algo, "algo"), Task(scenario, channel, graph).env_info(), int(cfg.seed))
     return train_and_evaluate(cfg, Task(scenario, channel, graph), learner, out, resume_state, log=lambda *_: None)
 
 
@@ -199,10 +199,40 @@ def test_iql_stacked_over_scenario_seeds_equals_the_separate_runs(tmp_path, monk
     assert_runs_equal_their_separate_jobs(cfgs, outs, [tmp_path / f"alone{i}" for i in range(4)])
 
 
-def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs():
-    """Runs of two scenarios with graphs of different sizes against their separate GraphEnvs,
-    the same moves: every key equal to the last bit; the graph's per-move keys padded to the
-    larger graph with moves that are never legal."""
+def test_a_replay_learner_stacks_scenario_seeds_on_graphs_of_as_many_moves(tmp_path, monkeypatch):
+    """VDN over 2 scenario seeds x 2 learning seeds: one batch on the grid (the same moves per
+    waypoint in every scenario), one batch per scenario on condensed graphs with other numbers
+    of moves (scenario seeds 0 and 3: D = 12 and 10); every job gets its results.json, and a
+    run's process stream is its separate job's."""
+    from rl_uav.experiment.batched import train_jobs
+    from rl_uav.experiment.training import resume_state_for
+
+    monkeypatch.chdir(tmp_path)  # the graph cache
+    small = ["algo.hidden=16", "algo.batch_size=16", "algo.warmup_slots=4", "train.episodes=8"]
+    grid = [a for a in TINY if not a.startswith("graph.")] + ["graph=grid", "graph.grid_spacing_m=200"]
+    for graph, batches in ((grid, 1), ([*TINY, "graph=ra_qagc"], 2)):
+        cfgs = [compose(["+algo=vdn", *graph, *small, f"scenario.seed={sc}", f"seed={s}"]) for sc in (0, 3) for s in (0, 1)]
+        outs = [tmp_path / f"{batches}_{i}" for i in range(4)]
+        notes: list[str] = []
+        assert train_jobs(cfgs, outs, log=notes.append) == 4
+        assert len([n for n in notes if n.startswith("batched:")]) == batches
+        states = [resume_state_for(c, o) for c, o in zip(cfgs, outs)]
+        assert all(st is not None and int(st["episodes"]) == 8 for st in states)
+        for cfg, out, st in zip(cfgs, outs, states):
+            job_in_process(cfg, out, st)
+            assert (out / "results.json").is_file()
+    # a run's process stream is its separate job's: the same draws (exploration, replay samples)
+    job_in_process(cfgs[3], tmp_path / "alone")
+    assert torch.equal(checkpoint_of(tmp_path / "alone")["global_rng"]["torch"], states[3]["global_rng"]["torch"])
+    assert not torch.equal(states[0]["global_rng"]["torch"], states[1]["global_rng"]["torch"])
+
+
+@pytest.mark.parametrize("users_seen", [False, True])
+def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs(users_seen):
+    """Runs of two scenarios against their separate GraphEnvs, the same moves: every key equal
+    to the last bit. Without user features, on graphs of different sizes: the graph's per-move
+    keys padded to the larger graph with moves that are never legal. With them (the replay
+    learners' observations: each scenario's users and gains), on grids of as many moves."""
     from rl_uav.condensation import GraphConfig, condense
     from rl_uav.envs import GraphEnv
     from rl_uav.envs.runs import RunsGraphEnv, StackedRunsEnv
@@ -212,13 +242,13 @@ def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs():
     ch, rows = ChannelConfig(), 4
     torch.set_num_threads(1)
     setups = []
-    for scenario_seed, spacing, seeds in ((2, 100.0, [0, 5]), (7, 150.0, [3])):
+    for scenario_seed, spacing, seeds in ((2, 100.0, [0, 5]), (7, 100.0 if users_seen else 150.0, [3])):
         sc = make_scenario(ScenarioConfig(num_users=30, seed=scenario_seed, horizon=10))
         graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=spacing, cache_dir=None))
         setups.append((sc, graph, seeds))
-    assert setups[0][1].neighbours.shape != setups[1][1].neighbours.shape
-    env = StackedRunsEnv([RunsGraphEnv(g, sc, ch, rows, seeds, reward="difference") for sc, g, seeds in setups])
-    alone = [GraphEnv(g, sc, ch, rows, s, reward="difference") for sc, g, seeds in setups for s in seeds]
+    assert (setups[0][1].neighbours.shape == setups[1][1].neighbours.shape) == users_seen
+    env = StackedRunsEnv([RunsGraphEnv(g, sc, ch, rows, seeds, reward="difference", user_features=users_seen) for sc, g, seeds in setups])
+    alone = [GraphEnv(g, sc, ch, rows, s, reward="difference", user_features=users_seen) for sc, g, seeds in setups for s in seeds]
     d = env.observation_spec["agents", "action_mask"].shape[-1]
     td, tds = env.reset(), [e.reset() for e in alone]
     moves = RandomLegalPolicy(3)
@@ -228,6 +258,8 @@ def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs():
             t.set(("agents", "action"), action[r * rows:(r + 1) * rows])
         td = env.step(td).get("next")
         tds = [e.step(t).get("next") for e, t in zip(alone, tds)]
+        assert (("agents", "neighbour_gain_db") in tds[0].keys(include_nested=True)) == users_seen
+        assert set(td.keys(include_nested=True, leaves_only=True)) == set(tds[0].keys(include_nested=True, leaves_only=True))
         for key in tds[0].keys(include_nested=True, leaves_only=True):
             parts = [t.get(key) for t in tds]
             if key in (("agents", "neighbours"), ("agents", "action_mask"), ("agents", "observation")):

@@ -317,18 +317,29 @@ class GraphEnv(EnvBase):
             batch_size=(b, n),
         )
         if self.user_features:
-            snapshot = self.snapshot(self._slot)  # [B]
-            users = (self._users if self.resample else self.scenario.users[snapshot]) / self.scenario.cfg.area_m  # [B, K, 2]
-            # gathered straight from the [S, M, K] table: the [B, M, K] slice of every waypoint
-            # would copy B x M x K floats per step (72 MB at N = 10) to read B x N x (1 + D) x K
-            snap = snapshot.view(b, 1)
-            agents["user_gain_db"] = -self.model_table.loss_db[snap, wp]  # [B, N, K]
-            nb = self.graph.neighbours[wp]  # [B, N, D]
-            agents["neighbour_position"] = self.norm_xy[nb]
-            agents["neighbour_gain_db"] = -self.model_table.loss_db[snap.unsqueeze(-1), nb]  # [B, N, D, K]
-            tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
-            info = {**info, "users": torch.cat([users, tier], -1)}
+            seen, users = self.user_observation(wp, self._slot)
+            agents.update(seen)
+            info = {**info, "users": users}
         return TensorDict({"agents": agents, **info}, batch_size=(b,))
+
+    def user_observation(self, wp: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """What a learner that sees the users observes at waypoints ``wp`` ``[B, N]`` in slots
+        ``slot`` ``[B]``: the agents' keys (each UAV's and each of its moves' mean-channel gain to
+        every user, the moves' positions) and the users ``[B, K, 3]`` (position, tier)."""
+        b = wp.shape[0]
+        snapshot = self.snapshot(slot)  # [B]
+        users = (self._users if self.resample else self.scenario.users[snapshot]) / self.scenario.cfg.area_m  # [B, K, 2]
+        # gathered straight from the [S, M, K] table: the [B, M, K] slice of every waypoint
+        # would copy B x M x K floats per step (72 MB at N = 10) to read B x N x (1 + D) x K
+        snap = snapshot.view(b, 1)
+        nb = self.graph.neighbours[wp]  # [B, N, D]
+        seen = {
+            "user_gain_db": -self.model_table.loss_db[snap, wp],  # [B, N, K]
+            "neighbour_position": self.norm_xy[nb],
+            "neighbour_gain_db": -self.model_table.loss_db[snap.unsqueeze(-1), nb],  # [B, N, D, K]
+        }
+        tier = self.scenario.priority.to(users.dtype).expand(b, -1).unsqueeze(-1)
+        return seen, torch.cat([users, tier], -1)
 
 
 def flat_observation(position: torch.Tensor, slot: torch.Tensor, horizon: int, mask: torch.Tensor) -> torch.Tensor:

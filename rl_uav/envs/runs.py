@@ -88,20 +88,24 @@ class StackedRunsEnv(GraphEnv):
     masks, the moves, the positions) is gathered from every row's own graph, padded to the
     largest (``M`` waypoints, ``D`` moves: padded moves are never legal, padded waypoints
     never reached); the physics of a slot, the start waypoints and the fading draws are each
-    part's own (one batched computation per scenario: its users, its gains, its generators).
-    Every run therefore steps exactly as its separate job's env does."""
+    part's own (one batched computation per scenario: its users, its gains, its generators),
+    and so are the users' features of a learner that sees them (``user_observation``; the
+    parts' graphs then have as many moves per waypoint). Every run therefore steps exactly as
+    its separate job's env does."""
 
     def __init__(self, parts: list[RunsGraphEnv]):
         first = parts[0]
         for key in ("num_agents", "horizon", "runs_batch", "reward_mode", "reward_channel", "illegal_action"):
             if len({getattr(p, key) for p in parts}) > 1:
                 raise ValueError(f"StackedRunsEnv: the parts differ in {key}; stack runs of one setting only")
-        if len({p.scenario.num_users for p in parts}) > 1 or any(p.user_features or p.fixed_start is not None for p in parts):
-            raise ValueError("StackedRunsEnv: the parts need the same number of users, and no user features or fixed start")
+        if len({p.scenario.num_users for p in parts}) > 1 or any(p.fixed_start is not None for p in parts):
+            raise ValueError("StackedRunsEnv: the parts need the same number of users, and no fixed start")
+        if len({p.user_features for p in parts}) > 1 or (first.user_features and len({p.graph.max_degree for p in parts}) > 1):
+            raise ValueError("StackedRunsEnv: with user features, every part needs them and graphs of as many moves per waypoint")
         self.parts, self.runs_batch = list(parts), first.runs_batch
         self.runs = sum(p.runs for p in parts)
         super().__init__(first.graph, first.scenario, first.channel, self.runs * self.runs_batch, 0, reward=first.reward_mode,
-                         reward_channel=first.reward_channel, illegal_action=first.illegal_action)
+                         reward_channel=first.reward_channel, illegal_action=first.illegal_action, user_features=first.user_features)
         m = max(p.graph.num_waypoints for p in parts)
         d = max(p.graph.max_degree for p in parts)
         self.declare_specs(self.runs * self.runs_batch, m, d, first.scenario.num_users)
@@ -131,3 +135,9 @@ class StackedRunsEnv(GraphEnv):
 
     def start_waypoints(self, which: torch.Tensor) -> torch.Tensor:
         return torch.cat([p.start_waypoints(which[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)])
+
+    def user_observation(self, wp: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """Each part's users, gains and moves for its own rows (its graphs' moves per waypoint
+        are as many: checked at construction)."""
+        parts = [p.user_observation(wp[a:b], slot[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)]
+        return {k: torch.cat([seen[k] for seen, _ in parts]) for k in parts[0][0]}, torch.cat([users for _, users in parts])

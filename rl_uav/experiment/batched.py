@@ -18,8 +18,9 @@ are made run by run from generators seeded as the separate job's (see
 separate job's arithmetic up to the order of the batched matmuls' sums
 (``rl_uav.learners.replay_runs``). Scenario seeds stack into the same
 batch (``StackedRunsEnv``: each scenario's physics on its own users and graph, the graphs
-padded to the largest) when their scenarios have as many users and the learner sees no
-user features; else each such group is a batch of its own, in the same process.
+padded to the largest) when their scenarios have as many users (and, for a learner that sees
+the users' features, graphs of as many moves per waypoint); else each such group is a
+batch of its own, in the same process.
 ``train_seconds`` of a batched run is its share (1 / R) of the batch's training time.
 """
 
@@ -121,12 +122,12 @@ def train_jobs(cfgs: list[DictConfig], outs: list[Path], log=log_.info) -> int:
         for member in members:
             by_scenario[int(member[0].scenario.seed)].append(member)
         stacks: dict[int, list] = defaultdict(list)  # scenarios with as many users stack into one batch
-        # learners that see the users (user_features) batch one scenario's runs: the stacked
-        # env gathers the graph per row, not the users' features
-        stacking = not BATCHED[members[0][0].algo.name].sees_users
-        for scenario_seed, part in sorted(by_scenario.items()):
+        # a learner that sees the users' features also needs as many moves per waypoint in
+        # every scenario of its batch (the size of its network's input)
+        sees_users = BATCHED[members[0][0].algo.name].sees_users
+        for _, part in sorted(by_scenario.items()):
             task = Task.from_config(part[0][0], log=log)
-            stacks[task.scenario.num_users if stacking else -1 - scenario_seed].append((task, part))
+            stacks[(task.scenario.num_users, task.graph.max_degree if sees_users else None)].append((task, part))
         for stack in stacks.values():
             trained += train_stack(stack, log)
     return trained

@@ -127,8 +127,8 @@ def global_rng(states: list[torch.Tensor], r: int):
 class ReplayRuns:
     """R runs of ``learner_class`` (a ``ReplayLearner``: DQN or VDN) as one batch."""
 
-    #: these learners see the users' features, so a batch holds one scenario's runs (see
-    #: ``rl_uav.experiment.batched``)
+    #: these learners see the users' features: runs of several scenarios share a batch when
+    #: their graphs have as many moves per waypoint (``rl_uav.experiment.batched``)
     sees_users = True
 
     def __init__(self, learner_class: type[ReplayLearner], cfg, info: EnvInfo | list[EnvInfo], seeds: list[int]):
