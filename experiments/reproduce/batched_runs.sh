@@ -10,6 +10,6 @@ mkdir -p "$(dirname "$OUT")"
 export OMP_NUM_THREADS=1
 python experiments/bench/batched.py --scheme ra_qagc --runs 1,5 --json "$OUT"
 python experiments/bench/batched.py --scheme ra_qagc --runs 1,15 --scenario-seeds 5 --json "$OUT"
-python experiments/bench/batched.py --scheme jutap --runs 1,5 --episodes 400 --json "$OUT"
+python experiments/bench/batched.py --scheme jutap --runs 1,5,15 --scenario-seeds 5 --episodes 200 --json "$OUT"
 python experiments/bench/batched.py --scheme vdn --runs 1,5 --episodes 400 --json "$OUT"
 python experiments/bench/batched.py --scheme qmix --runs 1,5 --episodes 400 --json "$OUT"
