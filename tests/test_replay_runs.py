@@ -5,8 +5,8 @@ process's), R runs in one batch against the R separate learners, each trained al
 its own process-wide RNG stream as its separate job is: in float64 the batch follows the
 separate runs within 1e-9 after 100 updates (the same moves at every slot, the same
 parameters); perturbing one run's data leaves the other runs' moves and parameters equal
-to the last bit; and a run's checkpoint from the batch is the separate learner's
-(loaded into a separate learner, it acts and learns on as the batch's run does).
+to the last bit; and a batch restored from its runs' checkpoints (the separate learner's
+format: a separate learner loads one) goes on as the uninterrupted batch.
 """
 
 from __future__ import annotations
@@ -170,3 +170,9 @@ def test_a_batch_restored_from_its_runs_checkpoints_goes_on_as_the_uninterrupted
         assert a["optimiser"]["state"].keys() == b["optimiser"]["state"].keys() != set()
         for k, v in parameters(a).items():
             assert torch.equal(v, parameters(b)[k]), (r, k)
+        # the separate job's format: a separate learner loads it, parameters and Adam's state
+        alone = cls(make(), INFO, seeds[r])
+        alone.load_state_dict(on_disk(a))
+        assert all(torch.equal(v, parameters(alone.state_dict())[k]) for k, v in parameters(a).items())
+        for i, s in alone.optimiser.state_dict()["state"].items():
+            assert all(torch.equal(v, a["optimiser"]["state"][i][key]) for key, v in s.items())

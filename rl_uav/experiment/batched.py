@@ -44,21 +44,8 @@ from rl_uav.experiment.cli import typed
 from rl_uav.experiment.configs import LoggerConfig, TrainConfig
 from rl_uav.experiment.loop import Interrupted, StopRequest
 from rl_uav.experiment.training import Task, finished_results, resume_state_for
-from rl_uav.learners.dqn import DQN
 from rl_uav.learners.iql_runs import IQLRuns
-from rl_uav.learners.replay_runs import ReplayRuns
-from rl_uav.learners.vdn import VDN
-
-
-
-class DQNRuns(ReplayRuns):
-    def __init__(self, cfg, info, seeds):
-        super().__init__(DQN, cfg, info, seeds)
-
-
-class VDNRuns(ReplayRuns):
-    def __init__(self, cfg, info, seeds):
-        super().__init__(VDN, cfg, info, seeds)
+from rl_uav.learners.replay_runs import DQNRuns, ReplayRuns, VDNRuns
 
 
 #: the learners that train as a batch of runs: ``algo.name`` -> the batch-of-runs class
@@ -121,13 +108,13 @@ def train_jobs(cfgs: list[DictConfig], outs: list[Path], log=log_.info) -> int:
         by_scenario: dict[int, list] = defaultdict(list)
         for member in members:
             by_scenario[int(member[0].scenario.seed)].append(member)
-        stacks: dict[int, list] = defaultdict(list)  # scenarios with as many users stack into one batch
-        # a learner that sees the users' features also needs as many moves per waypoint in
-        # every scenario of its batch (the size of its network's input)
-        sees_users = BATCHED[members[0][0].algo.name].sees_users
+        stacks: dict[tuple, list] = defaultdict(list)  # scenarios with as many users stack into one batch
+        # a learner whose network reads every move also needs as many moves per waypoint in
+        # every scenario of its batch (its input size)
+        by_moves = BATCHED[members[0][0].algo.name].stacks_by_moves
         for _, part in sorted(by_scenario.items()):
             task = Task.from_config(part[0][0], log=log)
-            stacks[(task.scenario.num_users, task.graph.max_degree if sees_users else None)].append((task, part))
+            stacks[(task.scenario.num_users, task.graph.max_degree if by_moves else None)].append((task, part))
         for stack in stacks.values():
             trained += train_stack(stack, log)
     return trained

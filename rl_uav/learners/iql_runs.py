@@ -27,7 +27,7 @@ from rl_uav.learners.iql import IQL, IQLConfig
 
 
 class IQLRuns(IQL):
-    sees_users = False  # (runs of several scenarios stack into one batch, whatever their graphs)
+    stacks_by_moves = False  # (runs of several scenarios stack into one batch, whatever their graphs)
 
     def __init__(self, cfg: IQLConfig, info: EnvInfo | list[EnvInfo], seeds: list[int]):
         infos = list(info) if isinstance(info, (list, tuple)) else [info] * len(seeds)

@@ -5,8 +5,11 @@ features computed once, the team reward at the root, the horizon terminal; with
 ``n_step`` > 1 as n-step transitions, ``n_step_transition``); every
 ``update_every`` slots, after ``warmup_slots``, ``updates_per_round`` gradient steps on
 ``batch_size`` samples, each followed by the soft target update; epsilon falls linearly
-per episode. Subclasses build ``features``, ``loss``, ``target_update``, ``optimiser``,
-``buffer`` and ``egreedy``, and name ``state_keys`` and ``action_key``.
+per episode. Subclasses build ``features``, ``buffer`` and ``egreedy``, name
+``state_keys`` and ``action_key``, list their ``trained_modules`` (the TensorDictModules
+that hold parameters) and build ``loss``, ``target_update`` and ``optimiser`` over them in
+``make_loss()``: a batch of runs (``rl_uav.learners.replay_runs``) stacks those modules and
+calls ``make_loss()`` again.
 """
 
 from __future__ import annotations
@@ -48,6 +51,15 @@ class ReplayLearner(ModuleLearner):
     features: object
     state_keys: list
     action_key: object
+
+    @property
+    def trained_modules(self) -> list:
+        """The TensorDictModules whose inner modules hold the trained parameters."""
+        raise NotImplementedError
+
+    def make_loss(self) -> None:
+        """Build ``loss``, ``target_update`` and ``optimiser`` over ``trained_modules``."""
+        raise NotImplementedError
 
     def transitions(self, batch: TensorDictBase) -> TensorDictBase:
         """What the replay buffer stores of a batch ``[B, 1]``, flattened: the state's features

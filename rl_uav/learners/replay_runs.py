@@ -6,8 +6,9 @@ batched, what is random or stateful is each run's own:
 
 * **networks**: each trained module (DQN's value head; VDN's agent network and QMIX's
   mixer) is the R runs' modules with their parameters stacked on a leading run dimension
-  (``StackedModule``: ``torch.func.stack_module_state`` + ``functional_call`` under
-  ``torch.vmap``, so one batched matmul per layer instead of R). TorchRL's own loss
+  (``StackedModule``: an MLP or the dueling head runs as itself with ``RunsLinear`` layers,
+  one ``baddbmm`` per layer for the R runs; another module, QMIX's mixer, is mapped over the
+  runs by ``torch.vmap`` of ``functional_call``). TorchRL's own loss
   (``DQNLoss``, ``QMixerLoss``) runs on a sample ``[R, batch_size]``, its per-sample loss
   reduced to the sum over runs of each run's mean: run r's gradient is the gradient of its
   own mean, as in its separate job;
@@ -32,7 +33,7 @@ from __future__ import annotations
 
 import copy
 from contextlib import contextmanager
-from functools import reduce
+from functools import cached_property, reduce
 
 import torch
 from tensordict import TensorDictBase
@@ -67,8 +68,11 @@ def batches_leading_dims(module: nn.Module) -> bool:
     (``leading_dims_are_batch = True``, e.g. DQN's dueling head)."""
     if getattr(type(module), "leading_dims_are_batch", False):
         return True
-    return isinstance(module, nn.Sequential) and all(
-        isinstance(m, nn.Linear) or type(m).__module__ == "torch.nn.modules.activation" for m in module)
+    return isinstance(module, nn.Sequential) and all(isinstance(m, (nn.Linear, *ELEMENTWISE)) for m in module)
+
+
+#: activations that act elementwise (so on any leading dims); not Softmax and its kin, which take a dim
+ELEMENTWISE = (nn.ReLU, nn.LeakyReLU, nn.ELU, nn.GELU, nn.SiLU, nn.Tanh, nn.Sigmoid, nn.Identity, nn.Softplus, nn.Mish)
 
 
 class StackedModule(nn.Module):
@@ -90,7 +94,9 @@ class StackedModule(nn.Module):
             if any(not isinstance(m, RunsLinear) for m in self.inner.modules() if any(True for _ in m.parameters(recurse=False))):
                 raise ValueError(f"StackedModule: {type(modules[0]).__name__} has parameters outside its linear layers")
             return
-        params, _ = torch.func.stack_module_state(modules)
+        params, buffers = torch.func.stack_module_state(modules)
+        if buffers:  # (the template's would be shared by every run)
+            raise ValueError(f"StackedModule: {type(modules[0]).__name__} has buffers; only parameters are stacked")
         self.names = list(params)
         # what the forward calls, with the parameters of the moment: not a submodule (its own
         # parameters are never read or trained)
@@ -127,15 +133,16 @@ def global_rng(states: list[torch.Tensor], r: int):
 class ReplayRuns:
     """R runs of ``learner_class`` (a ``ReplayLearner``: DQN or VDN) as one batch."""
 
-    #: these learners see the users' features: runs of several scenarios share a batch when
-    #: their graphs have as many moves per waypoint (``rl_uav.experiment.batched``)
-    sees_users = True
+    #: their networks read every move of every UAV (their input size is the graph's moves per
+    #: waypoint): runs of several scenarios share a batch when their graphs have as many
+    #: (``rl_uav.experiment.batched``)
+    stacks_by_moves = True
 
     def __init__(self, learner_class: type[ReplayLearner], cfg, info: EnvInfo | list[EnvInfo], seeds: list[int]):
         infos = list(info) if isinstance(info, (list, tuple)) else [info] * len(seeds)
         if len(infos) != len(seeds):
             raise ValueError("ReplayRuns: one EnvInfo per run")
-        self.cfg, self.info, self.runs = cfg, infos[0], len(seeds)
+        self.cfg, self.runs = cfg, len(seeds)
         self.members: list[ReplayLearner] = []
         self.rng_states: list[torch.Tensor] = []
         for i, seed in zip(infos, seeds):  # each run's learner, built as its separate job builds it
@@ -149,20 +156,22 @@ class ReplayRuns:
         # with TorchRL's loss, target and optimiser built over them
         with torch.random.fork_rng(devices=[]):
             self.batch = learner_class(cfg, infos[0], int(seeds[0]))
-        self.stacked: list[StackedModule | None] = []
         for k, module in enumerate(self.batch.trained_modules):
             inner = [m.trained_modules[k].module for m in self.members]
-            has_params = any(True for _ in inner[0].parameters())
-            self.stacked.append(StackedModule(inner) if has_params else None)
-            if has_params:
-                module.module = self.stacked[-1]
+            if any(True for _ in inner[0].parameters()):  # (VDN's sum has none: it is the runs' already)
+                module.module = StackedModule(inner)
         self.batch.make_loss()
         self.batch.loss._reduce_loss = self.reduce_per_run  # (an instance attribute: this loss only)
         self.slots_seen = 0
         self.run_loss: torch.Tensor | None = None
 
     # -- the loss: each run's mean, summed --------------------------------------------
-    def reduce_per_run(self, loss: torch.Tensor, *args, **kwargs) -> torch.Tensor:
+    def reduce_per_run(self, loss: torch.Tensor, tensordict: TensorDictBase | None = None, *, mask=None, reduction=None,
+                       weights=None) -> torch.Tensor:
+        """Replaces the loss's ``_reduce_loss``: each run's mean over its sample, summed."""
+        masked = tensordict is not None and any(tensordict.get(k, None) is not None for k in self.batch.loss._loss_mask_keys())
+        if mask is not None or weights is not None or masked:
+            raise ValueError("ReplayRuns: a masked or weighted loss (prioritised replay) is not batched over runs; run these jobs one by one")
         per_run = loss.reshape(self.runs, -1).mean(-1)
         self.run_loss = per_run.detach()
         return per_run.sum()
@@ -232,7 +241,7 @@ class ReplayRuns:
         """Run r's separate learner with the batch's run-r parameters, target and optimiser state."""
         member = self.members[r]
         batch_sd, member_sd = self.batch.loss.state_dict(), member.loss.state_dict()
-        for key, batch_key in self._key_map().items():
+        for key, batch_key in self.key_map.items():
             member_sd[key].copy_(batch_sd[batch_key][r])
         member.loss.load_state_dict(member_sd)
         opt = self.batch.optimiser.state_dict()
@@ -241,15 +250,16 @@ class ReplayRuns:
         member.slots_seen = self.slots_seen
         return member
 
-    def _key_map(self) -> dict[str, str]:
-        """A separate run's loss state-dict key -> the batch loss's (the stacked modules hold
-        their parameters under ``inner``)."""
-        if not hasattr(self, "_keys"):
-            # only the stacked parameters (online and target); the loss's other entries
-            # (its value estimator's constants) are the same in every run
-            batch = {k.replace(".inner.", "."): k for k in self.batch.loss.state_dict() if ".inner." in k}
-            self._keys = {k: batch[k] for k in self.members[0].loss.state_dict() if k in batch}
-        return self._keys
+    @cached_property
+    def key_map(self) -> dict[str, str]:
+        """A separate run's loss state-dict key -> the batch loss's, for every stacked parameter
+        (online and target: the stacked modules hold them under ``inner``); the loss's other
+        entries (its value estimator's constants) are the same in every run."""
+        batch = {k.replace(".inner.", "."): k for k in self.batch.loss.state_dict() if ".inner." in k}
+        keys = {k: batch[k] for k in self.members[0].loss.state_dict() if k in batch}
+        if len(keys) != len(batch):
+            raise RuntimeError(f"ReplayRuns: stacked parameters without a separate run's key: {sorted(set(batch) - set(keys))}")
+        return keys
 
     def run_state_dict(self, r: int) -> dict:
         return self.sync_member(r).state_dict()
@@ -259,7 +269,7 @@ class ReplayRuns:
         member.load_state_dict(state)
         batch_sd = self.batch.loss.state_dict()
         member_sd = member.loss.state_dict()
-        for key, batch_key in self._key_map().items():
+        for key, batch_key in self.key_map.items():
             batch_sd[batch_key][r].copy_(member_sd[key])
         opt = self.batch.optimiser.state_dict()
         own = member.optimiser.state_dict()["state"]
@@ -299,11 +309,29 @@ def clip_grad_norm_per_run(params: list[torch.Tensor], max_norm: float, runs: in
 class RunsPolicy(TensorDictModuleBase):
     """``ReplayRuns.act`` as a TensorDict module (for the collector)."""
 
-    def __init__(self, runs: ReplayRuns, explore: bool):
+    def __init__(self, batch_of_runs: ReplayRuns, explore: bool):
         super().__init__()
-        self.runs, self.explore = runs, explore
-        module = runs.batch.as_module(explore)
+        self.batch_of_runs, self.explore = batch_of_runs, explore
+        module = batch_of_runs.batch.as_module(explore)
         self.in_keys, self.out_keys = list(module.in_keys), list(module.out_keys)
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        return self.runs.act(tensordict, self.explore)
+        return self.batch_of_runs.act(tensordict, self.explore)
+
+
+class DQNRuns(ReplayRuns):
+    """``+algo=dqn`` (JUTAP) over R runs."""
+
+    def __init__(self, cfg, info, seeds):
+        from rl_uav.learners.dqn import DQN
+
+        super().__init__(DQN, cfg, info, seeds)
+
+
+class VDNRuns(ReplayRuns):
+    """``+algo=vdn`` (VDN, QMIX) over R runs."""
+
+    def __init__(self, cfg, info, seeds):
+        from rl_uav.learners.vdn import VDN
+
+        super().__init__(VDN, cfg, info, seeds)
