@@ -416,3 +416,36 @@ def test_a_reports_archive_brings_its_jobs_back_after_their_folders_are_gone(tmp
     capsys.readouterr()
     assert report.main([str(archive)]) == 2  # the first argument is where the report goes
     assert "the first argument is the folder the report goes to" in capsys.readouterr().err
+
+
+def test_a_report_reuses_the_picked_records_of_another_reports_archive(tmp_path, capsys):
+    """``experiments/reproduce/pick_records.py`` keeps the archive's records that match every
+    filter, unchanged: a report given the pick holds exactly those runs, and a filter that
+    matches nothing is a one-line error, not an empty pick."""
+    import gzip
+
+    from rl_uav import report
+    from tests.test_comparison import experiment_script
+
+    pick = experiment_script("pick_records")
+    jobs = [([f"+experiment={s}", f"seed={seed}", f"scenario.seed={t}", f"channel.alpha_ol={a}"], results_of(s, seed, t, 50.0 + seed + t + 10 * a))
+            for s in ("ra_qagc", "gc_kmeans") for seed in (0, 1) for t in range(3) for a in (0.8, 0.9)]
+    make_multirun(tmp_path / "old", jobs, ["+experiment=ra_qagc,gc_kmeans", "seed=0,1", "scenario.seed=0,1,2", "channel.alpha_ol=0.8,0.9"], curves=False)
+    assert report.main([str(tmp_path / "first"), str(tmp_path / "old")]) == 0
+    archive = tmp_path / "first" / "runs.jsonl.gz"
+    picked = tmp_path / "picked.jsonl.gz"
+    capsys.readouterr()
+    assert pick.main([str(picked), str(archive), "--scenario-seeds", "0-1", "--where", "channel.alpha_ol=0.8", "--schemes", "ra_qagc"]) == 0
+    assert capsys.readouterr().out.strip() == f"4 of 24 records -> {picked}"
+    lines = gzip.open(picked, "rt").read().splitlines()
+    assert set(lines) <= set(gzip.open(archive, "rt").read().splitlines())  # the records as the archive holds them
+    assert report.main([str(tmp_path / "new"), str(picked)]) == 0
+    with open(tmp_path / "new" / "results.csv") as f:
+        rows = {(r["scheme"], r["setting"], r["runs"], r["tasks"]) for r in csv.DictReader(f) if r["metric"] == "time_avg.total_mbps"}
+    assert rows == {("ra_qagc", "", "4", "2")}  # 2 learning seeds x scenario seeds 0 and 1, one setting
+    assert pick.main([str(tmp_path / "none.jsonl.gz"), str(archive), "--where", "channel.alpha_ol=0.7"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: no record of 24 in {archive} matches the filters"] and not (tmp_path / "none.jsonl.gz").exists()
+    with pytest.raises(SystemExit):
+        pick.main([str(picked), str(archive), "--scenario-seeds", "3-1"])
+    assert "--scenario-seeds: must be A-B or A,B,C (whole numbers), got '3-1'" in capsys.readouterr().err

@@ -1,6 +1,6 @@
 """The paper's comparison end to end: every scheme over seeds, the robustness sweeps, the report.
 
-    python experiments/reproduce/paper_comparison.py --out experiments/results/paper
+    python experiments/reproduce/paper_comparison.py --out runs/paper10 --launcher batched
     python experiments/reproduce/paper_comparison.py --out /tmp/smoke --smoke           # minutes: tiny budgets
     python experiments/reproduce/paper_comparison.py --out D --parts main deep --launcher submitit_slurm
 

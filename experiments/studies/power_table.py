@@ -1,6 +1,6 @@
 """How many scenario seeds and learning seeds a comparison needs: the report's verdict rule, simulated.
 
-    python experiments/studies/power_table.py experiments/results/paper/main
+    python experiments/studies/power_table.py runs/paper10/main
     python experiments/studies/power_table.py DIR --schemes ra_qagc gc_kmeans --sims 300
 
 From the finished jobs under DIR it measures, on the time-averaged total, the two spreads

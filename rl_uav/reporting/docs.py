@@ -469,10 +469,6 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                       "launcher, a batch per scheme and scenario seed), with another job queue on the other core "
                                       "of the project's 2-core CPU machine, torch 2.13.0: a measure of cost under that load, not "
                                       "of speed alone."),
-    "paper-first": ResultsTable("paper", THROUGHPUT, schemes=None,
-                                note="The first comparison: 3 scenario seeds x 5 learning seeds, intervals resampling runs "
-                                     "within fixed scenario seeds."),
-    # deep learners
     "deep17-yardsticks": ReportSection("deep17", "Against the yardsticks"),
     "deep17-claims": ReportSection("deep17", "The paper's conclusions under each setting"),
     "deep-scenario0": ResultsTable("deep_scenario0", THROUGHPUT + COST,
