@@ -129,15 +129,25 @@ class StackedRunsEnv(GraphEnv):
     def at_waypoints(self, table: str, waypoint: torch.Tensor) -> torch.Tensor:
         return self.waypoint_tables[table][self.row_base + waypoint]
 
+    def per_part(self, method: str, *rows: torch.Tensor):
+        """``method`` of every part on its own rows of ``rows``, the outputs concatenated in row
+        order (a tensor, or a tuple of tensors and ``{name: tensor}`` dicts, as the part returns)."""
+        outs = [getattr(p, method)(*(x[a:b] for x in rows)) for p, (a, b) in zip(self.parts, self.part_rows)]
+
+        def joined(pieces):
+            if isinstance(pieces[0], dict):
+                return {k: torch.cat([piece[k] for piece in pieces]) for k in pieces[0]}
+            return torch.cat(pieces)
+
+        return tuple(map(joined, zip(*outs))) if isinstance(outs[0], tuple) else joined(outs)
+
     def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
-        parts = [p.slot_metrics(waypoint[a:b], slot[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)]
-        return {k: torch.cat([m[k] for m, _ in parts]) for k in parts[0][0]}, torch.cat([reward for _, reward in parts])
+        return self.per_part("slot_metrics", waypoint, slot)
 
     def start_waypoints(self, which: torch.Tensor) -> torch.Tensor:
-        return torch.cat([p.start_waypoints(which[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)])
+        return self.per_part("start_waypoints", which)
 
     def user_observation(self, wp: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         """Each part's users, gains and moves for its own rows (its graphs' moves per waypoint
         are as many: checked at construction)."""
-        parts = [p.user_observation(wp[a:b], slot[a:b]) for p, (a, b) in zip(self.parts, self.part_rows)]
-        return {k: torch.cat([seen[k] for seen, _ in parts]) for k in parts[0][0]}, torch.cat([users for _, users in parts])
+        return self.per_part("user_observation", wp, slot)
