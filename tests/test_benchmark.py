@@ -41,6 +41,24 @@ def card_of(recs: list[dict], task_hashes: dict, runs: int, focus=None) -> dict:
     return scorecard.build(recs, tasks, "test", focus=focus)
 
 
+def test_a_planner_given_the_city_owes_runs_on_the_city_tasks_only():
+    """A reference that plans on the true city exists on a task with a city map only: complete
+    there, it is no longer provisional, while a scheme missing a task's runs still is."""
+    hashes = {"paper": "h1", "city": "h2"}
+    recs = matrix_records({"x": np.full((15, 2), 0.5), "y": np.full((15, 2), 0.4), "tracker+city_map": np.full((15, 2), 0.9)}, hashes)
+    recs = [dict(r, scheme="static_best+city_map") if r["task"] == "city" and r["scheme"] == "static_best" else r for r in recs
+            if not (r["task"] == "paper" and r["scheme"] == "tracker+city_map") and not (r["task"] == "city" and r["scheme"] == "y")]
+    tasks = [{"name": "paper", "hash": "h1", "reference_graph": "ref", "runs_expected": 15},
+             {"name": "city", "hash": "h2", "reference_graph": "ref", "runs_expected": 15, "unit": "static_best+city_map"}]
+    card = scorecard.build(recs, tasks, "test")
+    rows = card["rows"]
+    assert not rows["tracker+city_map"]["provisional"] and rows["tracker+city_map"]["runs_expected"] == 15
+    assert rows["y"]["provisional"] and rows["y"]["runs_expected"] == 30 and not rows["x"]["provisional"]
+    table = scorecard.leaderboard_table(card)
+    assert "| 15 | - | 0.90 |" in table and "| 15/30 provisional | 0.40 | - |" in table
+    assert "| paper | h1 | - | none asked (no city map) | - |" in scorecard.scheme_markdown(card, "tracker+city_map")
+
+
 def test_random_moves_scores_zero_and_static_best_one_by_construction():
     hashes = {"a": "h1", "b": "h2"}
     card = card_of(matrix_records({"x": np.full((6, 2), 0.5)}, hashes), hashes, 6)

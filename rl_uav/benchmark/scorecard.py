@@ -13,6 +13,9 @@ from rl_uav.benchmark import score
 from rl_uav.benchmark.records import check_poolable
 from rl_uav.reporting.schemes import SCHEMES
 
+#: the suffix of a planner that plans on the true city (``rl_uav.experiment.training.scheme_of``)
+CITY_MAP = "+city_map"
+
 #: the reference lines' labels: what each knows (the unit knows the whole cycle's users)
 REFERENCE_LABELS = {
     "random_moves": "reference: random legal moves (the score's 0)",
@@ -48,6 +51,12 @@ def label(scheme: str) -> str:
     return scheme
 
 
+def applies(scheme: str, task: dict) -> bool:
+    """Whether ``task`` asks for runs of ``scheme``: a planner given the true city exists only
+    on a task with a city map (whose unit is planned on it), so outside a city it owes none."""
+    return CITY_MAP not in scheme or CITY_MAP in task.get("unit", score.UNIT)
+
+
 def build(records: list[dict], tasks: list[dict], version: str, smoke: bool = False, focus=None) -> dict:
     """The scorecard of every scheme in ``records`` on ``tasks`` (dicts: name, hash,
     reference_graph, runs_expected); ``focus``: the scheme (a list, or "*": every row) whose PoI
@@ -66,10 +75,11 @@ def build(records: list[dict], tasks: list[dict], version: str, smoke: bool = Fa
     for scheme, per_task in scored.items():
         cells = {t: {**score.task_iqm(per_task[t]), "expected": expected[t], "wall_seconds": float(np.mean(wall[scheme][t]))}
                  for t in expected if t in per_task}
-        complete = all(t in cells and cells[t]["n"] >= expected[t] for t in expected)
+        owed = {t["name"]: t["runs_expected"] for t in tasks if applies(scheme, t)}
+        complete = all(t in cells and cells[t]["n"] >= n for t, n in owed.items())
         rows[scheme] = {"label": label(scheme), "reference": scheme in score.REFERENCES, "tasks": cells,
                         "aggregate": score.aggregate_iqm(per_task), "provisional": not complete,
-                        "profile": score.profile(per_task).tolist()}
+                        "runs_expected": sum(owed.values()), "profile": score.profile(per_task).tolist()}
     order = sorted(rows, key=lambda s: (-rows[s]["aggregate"]["iqm"], s))
     card = {"suite": version, "smoke": smoke, "comparable": not smoke, "tasks": tasks, "order": order, "rows": rows,
             "taus": score.TAUS.tolist(), "unscored_runs": len(records) - sum(c["n"] for r in rows.values() for c in r["tasks"].values())}
@@ -94,14 +104,13 @@ def _n(cell: dict, expected: int) -> str:
 def leaderboard_table(card: dict) -> str:
     """One row per scheme: aggregate IQM score [interval], n, and the per-task IQMs."""
     names = [t["name"] for t in card["tasks"]]
-    expected_all = sum(t["runs_expected"] for t in card["tasks"])
     head = "| scheme | aggregate IQM [95% CI] | runs | " + " | ".join(names) + " |\n"
     head += "|---|---|---|" + "---|" * len(names) + "\n"
     lines = []
     for s in card["order"]:
         row = card["rows"][s]
         n = row["aggregate"]["n"]
-        runs = f"{n}" if not row["provisional"] else f"{n}/{expected_all} provisional"
+        runs = f"{n}" if not row["provisional"] else f"{n}/{row['runs_expected']} provisional"
         per = [(_num(row["tasks"][t]["iqm"]) if t in row["tasks"] else "-") for t in names]
         lines.append(f"| {row['label']} | {_ci(row['aggregate'])} | {runs} | " + " | ".join(per) + " |")
     return head + "\n".join(lines) + "\n"
@@ -117,7 +126,9 @@ def scheme_markdown(card: dict, scheme: str) -> str:
             "| task | task hash | IQM score [95% CI] | runs | wall s/run |", "|---|---|---|---|---|"]
     for t in card["tasks"]:
         cell = row["tasks"].get(t["name"])
-        if cell is None:
+        if cell is None and not applies(scheme, t):
+            out.append(f"| {t['name']} | {t['hash']} | - | none asked (no city map) | - |")
+        elif cell is None:
             out.append(f"| {t['name']} | {t['hash']} | - | 0/{t['runs_expected']} provisional | - |")
         else:
             out.append(f"| {t['name']} | {t['hash']} | {_ci(cell)} | {_n(cell, t['runs_expected'])} | {cell['wall_seconds']:.1f} |")
