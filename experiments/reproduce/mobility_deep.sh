@@ -7,9 +7,7 @@ cd "$(dirname "$0")/../.."
 W="${1:-runs/mobility_deep}"
 export OMP_NUM_THREADS=1
 python -m rl_uav.train -m +experiment=igcvis,vdn,jutap scenario=paper_mobile,migration scenario.seed=0,1,2 seed=0 train.resume=auto hydra/launcher=batched hydra.sweep.dir="$W"/deep
-python -m rl_uav.train -m +experiment=igcvis,vdn scenario=paper_mobile,migration scenario.seed=0,1,2 seed=1,2 train.resume=auto hydra/launcher=batched hydra.sweep.dir="$W"/deep_seeds
 python experiments/reproduce/rescore.py "$W"/deep "$W"/deep_behaviour eval.policy=behaviour
-python experiments/reproduce/rescore.py "$W"/deep_seeds "$W"/deep_seeds_behaviour eval.policy=behaviour
 python -m rl_uav.train -m +experiment=static_best,static_best_hold,tracker,oracle scenario=paper_mobile,migration scenario.seed=0,1,2 seed=0 \
     train.resume=auto hydra/launcher=batched hydra.sweep.dir="$W"/yardsticks
 python -m rl_uav.train -m +experiment=static_best,static_best_hold,tracker graph=grid_coarse scenario=paper_mobile,migration scenario.seed=0,1,2 seed=0 \
@@ -18,5 +16,5 @@ python -m rl_uav.train -m +experiment=ra_qagc algo.reward_channel=mean scenario=
     train.resume=auto hydra/launcher=batched hydra.sweep.dir="$W"/iql_mean
 python -m rl_uav.train -m +experiment=ra_qagc algo.state=waypoint_time scenario=paper_mobile,migration scenario.seed=0,1,2 seed=0 \
     train.resume=auto hydra/launcher=batched hydra.sweep.dir="$W"/iql_time
-python -m rl_uav.report experiments/results/mobility_deep "$W"/deep "$W"/deep_behaviour "$W"/deep_seeds "$W"/deep_seeds_behaviour \
+python -m rl_uav.report experiments/results/mobility_deep "$W"/deep "$W"/deep_behaviour \
     "$W"/yardsticks "$W"/yardsticks_grid "$W"/iql_mean "$W"/iql_time

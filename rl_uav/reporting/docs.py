@@ -415,6 +415,21 @@ def _city_table(root: Path, study: str) -> str:
     return (los_table if study == "city_los" else mismatch_table)(records).rstrip("\n")
 
 
+def _deep_health(root: Path, *folders: str) -> str:
+    """Collapsed deep runs, per report, from each report's committed records."""
+    from rl_uav.reporting.health import archive_runs, health_rows, health_table
+
+    rows = {}
+    for folder in folders:
+        archive = root / RESULTS / folder / "runs.jsonl.gz"
+        if not archive.is_file():
+            raise DocsError(f"{RESULTS}/{folder}/runs.jsonl.gz: no such committed archive")
+        rows[f"`{folder}`"] = health_rows(archive_runs(archive))
+    return health_table(rows).rstrip("\n") + ("\n\nFrom each report's committed records (`runs.jsonl.gz`, every run's training curve) "
+                                             "by `python -m rl_uav.reporting.docs tables`; `python experiments/studies/deep_health.py` "
+                                             "prints the same for any run folders.")
+
+
 # ---- the registry ------------------------------------------------------------------------------
 
 PAPER_METRICS = ("time_avg.total_mbps", "time_avg.priority_mbps")  # the paper prints total and priority throughput
@@ -471,8 +486,7 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                       "of speed alone."),
     "deep17-yardsticks": ReportSection("deep17", "Against the yardsticks"),
     "deep17-claims": ReportSection("deep17", "The paper's conclusions under each setting"),
-    "deep-scenario0": ResultsTable("deep_scenario0", THROUGHPUT + COST,
-                                   note="Scenario seed 0, 3 learning seeds; training times with 1 to 3 other jobs on the 2 cores."),
+    "deep-health": lambda root: _deep_health(root, "deep17", "deep_co_channel", "deep_alpha", "mobility_deep"),
     "deep-co-channel": ReportSection("deep_co_channel", "Against the yardsticks"),
     "deep-alpha": ReportSection("deep_alpha", "Against the yardsticks"),
     "sweep-dqn": ResultsTable("sweep_dqn", (("time_avg.total_mbps", "total, time-avg [Mbps]"), ("final.total_mbps", "total, final [Mbps]")),
