@@ -449,3 +449,25 @@ def test_a_report_reuses_the_picked_records_of_another_reports_archive(tmp_path,
     with pytest.raises(SystemExit):
         pick.main([str(picked), str(archive), "--scenario-seeds", "3-1"])
     assert "--scenario-seeds: must be A-B or A,B,C (whole numbers), got '3-1'" in capsys.readouterr().err
+
+
+def test_a_deep_run_whose_best_batch_never_beats_its_first_by_a_fifth_is_collapsed(tmp_path):
+    """``rl_uav.reporting.health`` from a report's archive: per scheme the runs, the collapsed
+    ones and the smallest best/first ratio; a behaviour-policy rescore (the same training) and
+    a tabular run are left out."""
+    import gzip
+
+    from rl_uav.reporting.health import archive_runs, health_rows, health_table
+
+    def record(scheme, algo, curve, policy="greedy", total=50.0):
+        results = dict(results_of(scheme, 0, 0, total), algo=algo, eval_policy=policy)
+        return {"status": "ok", "results": results, "curve": [[20 * (i + 1), v] for i, v in enumerate(curve)]}
+
+    archive = tmp_path / "runs.jsonl.gz"
+    records = [record("vdn", "vdn", [10.0, 11.0, 11.5]), record("vdn", "vdn", [10.0, 30.0, 25.0], total=70.0),
+               record("vdn", "vdn", [10.0, 5.0, 5.0], policy="behaviour"), record("ra_qagc", "iql", [10.0, 10.0])]
+    with gzip.open(archive, "wt") as f:
+        f.writelines(json.dumps(r) + "\n" for r in records)
+    rows = health_rows(archive_runs(archive))
+    assert [(r["scheme"], r["runs"], r["collapsed"], round(r["smallest"], 3)) for r in rows] == [("vdn", 2, 1, 1.15)]
+    assert "| `x` | vdn | 2 | 1 | 1.15 |" in health_table({"`x`": rows})
