@@ -163,6 +163,33 @@ def assert_runs_equal_their_separate_jobs(cfgs, outs: list[Path], alone: list[Pa
         assert train_scalars(out) == train_scalars(separate) != {}
 
 
+def test_a_batch_refuses_a_job_that_another_process_is_running_and_trains_nothing(tmp_path, monkeypatch):
+    """The batched launcher takes each job's folder lock as the separate job does: a job
+    another live process holds (a second multirun over the same folders) is refused in one
+    line naming the holder, before any run of the batch trains or writes."""
+    import subprocess
+    import sys
+
+    from rl_uav.experiment import runlock
+    from rl_uav.experiment.batched import train_jobs
+
+    monkeypatch.chdir(tmp_path)
+    cfgs = [compose(["+algo=iql", *TINY, "train.episodes=40", f"seed={s}"]) for s in (0, 1)]
+    outs = [tmp_path / f"job{s}" for s in range(2)]
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from pathlib import Path; from rl_uav.experiment import runlock\n"
+                               "runlock.acquire(Path(sys.argv[1])); print('held', flush=True); time.sleep(60)", str(outs[1])],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(runlock.FolderBusy, match=f"{outs[1]} is in use by another run \\(pid {holder.pid} "):
+            train_jobs(cfgs, outs, log=lambda *_: None)
+    finally:
+        holder.kill()
+        holder.wait()
+        runlock.release(outs[0])
+    assert not (outs[0] / "checkpoints").exists() and not (outs[1] / "checkpoints").exists()
+
+
 @pytest.mark.parametrize("variant", sorted(VARIANTS))
 def test_iql_batched_over_three_seeds_equals_the_three_separate_runs(tmp_path, monkeypatch, variant):
     from rl_uav.experiment.batched import train_jobs

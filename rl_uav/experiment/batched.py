@@ -39,6 +39,7 @@ from tqdm import tqdm
 
 from rl_uav import progress as progress_bars  # quiet where stderr is no terminal (logs, CI, pipes)
 from rl_uav.envs.runs import RunsGraphEnv, StackedRunsEnv
+from rl_uav.experiment import runlock
 from rl_uav.experiment.checkpoints import CHECKPOINT, fingerprint, hand_over, save_checkpoint
 from rl_uav.experiment.cli import typed
 from rl_uav.experiment.configs import LoggerConfig, TrainConfig
@@ -99,6 +100,10 @@ def train_jobs(cfgs: list[DictConfig], outs: list[Path], log=log_.info) -> int:
         if reason is not None:
             raise ValueError(f"train_jobs: {reason}")
         check_seed(cfg.seed)
+        # the job's folder lock, as its separate job takes it: a live run there (another
+        # process training the same job) is refused in one line, not trained twice
+        if runlock.acquire(out) and not OmegaConf.select(cfg, "train.resume"):
+            runlock.refuse_stale(out)  # only a resume continues what a killed run left
         if finished_results(cfg, out) is not None:
             continue
         state = resume_state_for(cfg, out, log=log)
