@@ -6,8 +6,7 @@ For every deep job under the dirs (a folder with ``results.json`` and ``tb/``), 
 report's archive (``runs.jsonl.gz``, each record with its curve), reads the TensorBoard
 scalar ``train/total_mbps`` (the mean total throughput of each training batch, exploration
 included) and prints per scheme: runs, collapsed runs (``rl_uav.reporting.health``: the best
-batch never 20 % above the first, a random policy's), the smallest best/first ratio, and the
-IQM of the greedy evaluation's time-averaged total.
+batch never 20 % above the first, a random policy's) and the smallest best/first ratio.
 """
 
 from __future__ import annotations

@@ -17,10 +17,6 @@ from collections import defaultdict
 from collections.abc import Iterable
 from pathlib import Path
 
-import numpy as np
-
-from rl_uav.reporting import stats
-
 COLLAPSE = 1.2  # best batch / first batch below this: the run never learnt
 DEEP_ALGOS = ("gnn_ac", "dqn", "vdn")
 
@@ -39,18 +35,17 @@ def archive_runs(path: Path) -> list[tuple[dict, list[float]]]:
 
 def health_rows(runs: Iterable[tuple[dict, list[float]]]) -> list[dict]:
     """Per scheme (a behaviour-policy rescore is the same training: left out): runs, collapsed
-    runs, the smallest best/first ratio, and the IQM of the time-averaged total."""
+    runs and the smallest best/first ratio (the scores are the reports' own tables: a report
+    may hold several settings, whose runs this pools)."""
     by_scheme = defaultdict(list)
     for results, curve in runs:
         if curve and results.get("eval_policy", "greedy") == "greedy":
-            by_scheme[results["scheme"]].append((max(curve) / curve[0], results["time_avg"]["total_mbps"]))
-    return [{"scheme": s, "runs": len(v), "collapsed": sum(x < COLLAPSE for x, _ in v), "smallest": min(x for x, _ in v),
-             "iqm_total": float(stats.iqm(np.array([t for _, t in v])))} for s, v in sorted(by_scheme.items())]
+            by_scheme[results["scheme"]].append(max(curve) / curve[0])
+    return [{"scheme": s, "runs": len(v), "collapsed": sum(x < COLLAPSE for x in v), "smallest": min(v)} for s, v in sorted(by_scheme.items())]
 
 
 def health_table(rows_by_report: dict[str, list[dict]]) -> str:
-    lines = [f"| report | scheme | runs | collapsed (best batch < {COLLAPSE} x the first) | smallest best / first | IQM time-avg total [Mbps] |",
-             "|---|---|---|---|---|---|"]
+    lines = [f"| report | scheme | runs | collapsed (best batch < {COLLAPSE} x the first) | smallest best / first |", "|---|---|---|---|---|"]
     for report, rows in rows_by_report.items():
-        lines += [f"| {report} | {r['scheme']} | {r['runs']} | {r['collapsed']} | {r['smallest']:.2f} | {r['iqm_total']:.1f} |" for r in rows]
+        lines += [f"| {report} | {r['scheme']} | {r['runs']} | {r['collapsed']} | {r['smallest']:.2f} |" for r in rows]
     return "\n".join(lines) + "\n"
