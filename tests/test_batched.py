@@ -205,8 +205,9 @@ def test_iql_batched_over_three_seeds_equals_the_three_separate_runs(tmp_path, m
     assert not torch.equal(checkpoint_of(outs[0])["learner"]["q"], checkpoint_of(outs[1])["learner"]["q"])
 
 
-@pytest.mark.parametrize("variant", sorted(VARIANTS))
-def test_iql_stacked_over_scenario_seeds_equals_the_separate_runs(tmp_path, monkeypatch, variant):
+# 4 envs x 32 users: each run's block aligned to the vector width, one physics computation for the stack
+@pytest.mark.parametrize("variant, users", [("paper", 30), ("variants", 30), ("paper", 32)])
+def test_iql_stacked_over_scenario_seeds_equals_the_separate_runs(tmp_path, monkeypatch, variant, users):
     """Two scenario seeds x two learning seeds as one batch (``StackedRunsEnv``), on graphs of
     different sizes: every run is its separate job, to the last bit."""
     from rl_uav.experiment.batched import train_jobs
@@ -214,7 +215,8 @@ def test_iql_stacked_over_scenario_seeds_equals_the_separate_runs(tmp_path, monk
 
     monkeypatch.chdir(tmp_path)  # the graph cache
     pairs = [(sc, s) for sc in (0, 3) for s in (0, 1)]
-    cfgs = [compose(["+algo=iql", *TINY, *VARIANTS[variant], "train.episodes=40", f"scenario.seed={sc}", f"seed={s}"]) for sc, s in pairs]
+    cfgs = [compose(["+algo=iql", *TINY, *VARIANTS[variant], "train.episodes=40", f"scenario.num_users={users}", f"scenario.seed={sc}",
+                     f"seed={s}"]) for sc, s in pairs]
     graphs = [Task.from_config(cfgs[i]).graph for i in (0, 2)]
     assert graphs[0].neighbours.shape != graphs[1].neighbours.shape  # the padding is exercised
     for i, cfg in enumerate(cfgs):
@@ -254,15 +256,16 @@ def test_a_replay_learner_stacks_scenario_seeds_on_graphs_of_as_many_moves(tmp_p
     assert not torch.equal(states[0]["global_rng"]["torch"], states[1]["global_rng"]["torch"])
 
 
+@pytest.mark.parametrize("users", [30, 32])  # 4 rows x 32 users: one physics computation over both scenarios' rows
 @pytest.mark.parametrize("users_seen", [False, True])
-def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs(users_seen):
+def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs(users_seen, users):
     """Runs of two scenarios against their separate GraphEnvs, the same moves: every key equal
     to the last bit. Without user features, on graphs of different sizes: the graph's per-move
     keys padded to the larger graph with moves that are never legal. With them (the replay
     learners' observations: each scenario's users and gains), on grids of as many moves."""
     from rl_uav.condensation import GraphConfig, condense
     from rl_uav.envs import GraphEnv
-    from rl_uav.envs.runs import RunsGraphEnv, StackedRunsEnv
+    from rl_uav.envs.runs import SIMD_BLOCK, RunsGraphEnv, StackedRunsEnv
     from rl_uav.learners import RandomLegalPolicy
     from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
 
@@ -270,11 +273,12 @@ def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs(users_
     torch.set_num_threads(1)
     setups = []
     for scenario_seed, spacing, seeds in ((2, 100.0, [0, 5]), (7, 100.0 if users_seen else 150.0, [3])):
-        sc = make_scenario(ScenarioConfig(num_users=30, seed=scenario_seed, horizon=10))
+        sc = make_scenario(ScenarioConfig(num_users=users, seed=scenario_seed, horizon=10))
         graph, _ = condense(sc, ch, GraphConfig(name="grid", grid_spacing_m=spacing, cache_dir=None))
         setups.append((sc, graph, seeds))
     assert (setups[0][1].neighbours.shape == setups[1][1].neighbours.shape) == users_seen
     env = StackedRunsEnv([RunsGraphEnv(g, sc, ch, rows, seeds, reward="difference", user_features=users_seen) for sc, g, seeds in setups])
+    assert env.parts[0].batched_physics == (rows * users % SIMD_BLOCK == 0)
     alone = [GraphEnv(g, sc, ch, rows, s, reward="difference", user_features=users_seen) for sc, g, seeds in setups for s in seeds]
     d = env.observation_spec["agents", "action_mask"].shape[-1]
     td, tds = env.reset(), [e.reset() for e in alone]
@@ -324,6 +328,42 @@ def test_the_batched_launcher_writes_the_same_four_job_folders_as_the_basic_laun
             assert (a / ".hydra" / f).read_text() == (b / ".hydra" / f).read_text()
         assert (b / ".hydra" / "hydra.yaml").is_file()
         assert train_scalars(a) == train_scalars(b) != {}
+
+
+def test_the_launcher_composes_a_group_once_and_its_copies_equal_hydras_composition():
+    """Each job of a group but its first is a copy of the first's config with the seeds set:
+    key for key Hydra's own composition (the bookkeeping of the overrides included)."""
+    from hydra._internal.config_loader_impl import ConfigLoaderImpl
+    from hydra._internal.utils import create_config_search_path
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf
+
+    from hydra_plugins.rl_uav_batched.batched_launcher import GroupComposer
+    from rl_uav.experiment.configs import register
+    from rl_uav.experiment.launchers import expose_launcher_plugin
+
+    register()
+    expose_launcher_plugin()
+    loader = ConfigLoaderImpl(config_search_path=create_config_search_path("pkg://rl_uav.conf"))
+    master = loader.load_configuration("train", overrides=["hydra/launcher=batched", "hydra.sweep.dir=sweep"], run_mode=RunMode.MULTIRUN)
+    calls = []
+
+    def hydras(master_config, overrides):
+        calls.append(overrides)
+        return loader.load_sweep_config(master_config, overrides)
+
+    composer = GroupComposer(hydras)
+    jobs = [[f"+experiment={e}", f"scenario.seed={s}", f"seed={l}", "train.episodes=40"] for e in ("ra_qagc", "gc_kmeans")
+            for s in (0, 3) for l in (0, 12)]
+    jobs.append(["+experiment=ra_qagc", "scenario.seed=0", "seed=+1", "train.episodes=40"])  # not a plain integer: composed
+    copies = [composer(master, j) for j in jobs]
+    assert calls == [jobs[0], jobs[4], jobs[8]]  # one composition per group, and the one it could not copy
+    assert composer(master, jobs[1]) is not composer(master, jobs[1])  # every caller gets its own
+    for job, config in zip(jobs, copies):
+        hydra_own = loader.load_sweep_config(master, job)
+        assert OmegaConf.to_yaml(config) == OmegaConf.to_yaml(hydra_own), job
+    assert copies[5].seed == 12 and copies[5].scenario.seed == 0 and copies[5].hydra.job.override_dirname == \
+        "+experiment=gc_kmeans,scenario.seed=0,seed=12,train.episodes=40"
 
 
 def test_a_scheme_that_cannot_be_batched_runs_job_by_job_with_a_note(tmp_path, run):

@@ -319,3 +319,23 @@ def test_a_valid_sweep_is_not_refused_with_the_schemas_cached(overrides, tmp_pat
     assert group_choice_error("train", args) is None
     bad = [a.replace("0.9", "2").replace("=5", "=0") for a in args]  # the same sweep out of range is still refused
     assert group_choice_error("train", bad).startswith("error: algo.")
+
+
+def test_a_seed_sweep_is_judged_by_its_extremes_and_still_refuses_a_bad_seed(monkeypatch, tmp_path):
+    """A sweep of plain integer seeds composes its smallest and largest values only (a seed's
+    bounds are a range), so a bad seed anywhere in it is still refused in one line."""
+    from rl_uav.experiment import preflight
+    from rl_uav.experiment.configs import register
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    register()
+    preflight.remember_schemas()  # as the first run on a machine leaves them: every override is judged
+    assert preflight.cached_schemas() is not None
+
+    assert preflight.group_choice_error("train", ["+algo=iql", "seed=0,7,-1,3"]) == \
+        "error: seed must be in [0, 9223372036854775807], got -1"
+    own, trials = preflight._compose_each, []
+    monkeypatch.setattr(preflight, "_compose_each", lambda name, t, schemas=None: trials.extend(t) or own(name, t, schemas))
+    assert preflight.group_choice_error("train", ["+algo=iql", "seed=4,0,9,2", "scenario.seed=1,2,3"]) is None
+    seeds = sorted({o for t in trials for o in t if o.startswith(("seed=", "scenario.seed="))})
+    assert seeds == ["scenario.seed=1", "scenario.seed=3", "seed=0", "seed=9"]

@@ -15,6 +15,7 @@ scheme that cannot be batched runs job by job, with one line saying why. With
 import copy
 import logging
 import os
+import re
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,10 @@ class BatchedLauncherConf:
 ConfigStore.instance().store(group="hydra/launcher", name="batched", node=BatchedLauncherConf, provider="rl_uav")
 
 
+#: a seed override the launcher can apply to a copy of its group's composed config
+PLAIN_SEED = re.compile(r"^(seed|scenario\.seed)=(-?[0-9]+)$")
+
+
 def override_key(override: str) -> str:
     """``seed`` of ``seed=3``, ``+seed=3`` or ``++seed=3``."""
     return override.split("=", 1)[0].lstrip("+~")
@@ -48,6 +53,61 @@ def override_key(override: str) -> str:
 
 def group_key(overrides: Sequence[str]) -> Tuple[str, ...]:
     return tuple(sorted(o for o in overrides if override_key(o) not in SEED_KEYS))
+
+
+class GroupComposer:
+    """Hydra's ``load_sweep_config`` for a sweep's jobs, composed once per group.
+
+    The jobs of a group differ only in ``seed=<int>`` and ``scenario.seed=<int>``: plain values,
+    no config-group choice, so their composed configs differ in those two values and in the
+    overrides' bookkeeping (``hydra.overrides.task``, ``hydra.job.override_dirname``). The first
+    job of a group is composed by Hydra; every other is a copy of it with those fields set as
+    Hydra sets them (a test checks the copy equals Hydra's own composition, key for key). Hydra's
+    sweeper composes every job once to validate the batch and the launcher again to run it, 0.4 s
+    a composition: a batch of R jobs cost 2R of them, and now one per group."""
+
+    def __init__(self, compose) -> None:
+        self.compose = compose  # the config loader's own load_sweep_config
+        self.composed: Dict[tuple, DictConfig] = {}  # (master config, overrides) -> its config
+        self.firsts: Dict[tuple, Tuple[str, ...]] = {}  # (master config, group key) -> its first job's overrides
+
+    def __call__(self, master_config: DictConfig, sweep_overrides: List[str]) -> DictConfig:
+        overrides = tuple(sweep_overrides)
+        key = (id(master_config), overrides)
+        if key not in self.composed:
+            first = self.firsts.setdefault((id(master_config), group_key(overrides)), overrides)
+            copied = None if first == overrides else self.seeded_copy(self.composed[(id(master_config), first)], first, overrides)
+            self.composed[key] = copied if copied is not None else self.compose(master_config, list(overrides))
+        return copy.deepcopy(self.composed[key])  # the caller may change it
+
+    @staticmethod
+    def seeded_copy(config: DictConfig, first: Tuple[str, ...], overrides: Tuple[str, ...]) -> Optional[DictConfig]:
+        """``config`` (composed for ``first``) as Hydra composes it for ``overrides``, or None
+        unless the two differ only in plain integer seed overrides at the same places."""
+        from hydra._internal.config_loader_impl import get_overrides_dirname
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        if len(first) != len(overrides):
+            return None
+        values, replaced = {}, {}
+        for was, now in zip(first, overrides):
+            if was == now:
+                continue
+            a, b = PLAIN_SEED.match(was), PLAIN_SEED.match(now)
+            if a is None or b is None or a.group(1) != b.group(1):
+                return None
+            values[b.group(1)], replaced[was] = int(b.group(2)), now
+        out = copy.deepcopy(config)
+        with read_write(out), open_dict(out):
+            for key, value in values.items():
+                OmegaConf.update(out, key, value, merge=True)
+            task = [replaced.get(o, o) for o in OmegaConf.to_container(out.hydra.overrides.task)]
+            out.hydra.overrides.task = task
+            names = out.hydra.job.config.override_dirname
+            out.hydra.job.override_dirname = get_overrides_dirname(
+                overrides=OverridesParser.create().parse_overrides(task), kv_sep=names.kv_sep,
+                item_sep=names.item_sep, exclude_keys=list(names.exclude_keys))
+        return out
 
 
 class BatchedLauncher(Launcher):
@@ -59,6 +119,10 @@ class BatchedLauncher(Launcher):
 
     def setup(self, *, hydra_context: HydraContext, task_function: TaskFunction, config: DictConfig) -> None:
         self.config, self.hydra_context, self.task_function = config, hydra_context, task_function
+        # the sweeper validates the batch through the same config loader: it composes once per group too
+        loader = hydra_context.config_loader
+        if not isinstance(loader.load_sweep_config, GroupComposer):
+            loader.load_sweep_config = GroupComposer(loader.load_sweep_config)
 
     def sweep_config(self, overrides: Sequence[str], idx: int) -> DictConfig:
         """The job's full config, as the basic launcher makes it."""

@@ -268,34 +268,43 @@ class GraphEnv(EnvBase):
     def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         """(metrics, per-agent reward ``[B, N]``) of UAVs at ``waypoint`` ``[B, N]`` during
         ``slot`` ``[B]``; the fading is drawn here, once per link."""
+        gains = self.slot_gains(waypoint, slot)
+        fading = self.draw_fading(gains.shape) if self.channel.fading != "none" else None
+        return self.metrics_of_links(gains, fading, self.scenario.priority, self.weights)
+
+    def slot_gains(self, waypoint: torch.Tensor, slot: torch.Tensor) -> torch.Tensor:
+        """The mean link gains ``[B, N, K]`` of UAVs at ``waypoint`` during ``slot``."""
         snapshot = self.snapshot(slot)
-        gains = self.table.gains(waypoint, snapshot if self.table.num_snapshots > 1 else 0)  # [B, N, K]
-        fading = None
-        if self.channel.fading != "none":
-            fading = self.draw_fading(gains.shape)
+        return self.table.gains(waypoint, snapshot if self.table.num_snapshots > 1 else 0)
+
+    def metrics_of_links(self, gains: torch.Tensor, fading: torch.Tensor | None, priority: torch.Tensor,
+                         weights: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        """(metrics, per-agent reward ``[B, N]``) of one slot's links: ``gains`` and ``fading``
+        ``[B, N, K]``, the users' ``priority`` and utility ``weights`` ``[K]`` (or each row's
+        own, ``[B, K]``: a stack of scenarios, ``rl_uav.envs.runs``)."""
         up = uplink_from_gains(gains, self.channel, fading)
-        metrics = uplink_metrics(up.rate_bps, up.outage, self.scenario.priority, self.weights, with_jain=False)
+        metrics = uplink_metrics(up.rate_bps, up.outage, priority, weights, with_jain=False)
         utility = metrics["utility"]
         if self.reward_channel == "mean" and fading is not None:  # the reward on the mean channel
             fading = None
-            utility = weighted_utility_mbps(uplink_from_gains(gains, self.channel).rate_bps, self.weights)
+            utility = weighted_utility_mbps(uplink_from_gains(gains, self.channel).rate_bps, weights)
         if self.reward_mode == "global":
             return metrics, utility.unsqueeze(-1).expand(-1, self.num_agents).clone()
-        return metrics, utility.unsqueeze(-1) - self.utility_without_each(gains, fading)
+        return metrics, utility.unsqueeze(-1) - self.utility_without_each(gains, fading, weights)
 
     def draw_fading(self, shape: torch.Size) -> torch.Tensor:
         """One slot's fading draw ``shape`` (``[B, ...]``) from the env's stream (a batch of
         independent runs, ``rl_uav.envs.runs``, draws each run's rows from its own)."""
         return rayleigh_fading(shape, self.rng)
 
-    def utility_without_each(self, gains: torch.Tensor, fading: torch.Tensor | None) -> torch.Tensor:
+    def utility_without_each(self, gains: torch.Tensor, fading: torch.Tensor | None, weights: torch.Tensor) -> torch.Tensor:
         """T of the deployment without UAV n, for every n, ``[B, N]`` (same links, same fading)."""
         if self.num_agents == 1:  # nobody left to serve anyone
             return gains.new_zeros(gains.shape[0], 1)
         others = gains[:, self._others]  # [B, N, N-1, K]
         fading = None if fading is None else fading[:, self._others]
         up = uplink_from_gains(others, self.channel, fading)
-        return weighted_utility_mbps(up.rate_bps, self.weights)
+        return weighted_utility_mbps(up.rate_bps, weights if weights.dim() == 1 else weights.unsqueeze(-2))
 
     def _observation(self, info: dict) -> TensorDict:
         b, n = self._waypoint.shape

@@ -87,11 +87,13 @@ class StackedRunsEnv(GraphEnv):
     Rows are part-major, then run-major as in each part. What a step reads of the graph (the
     masks, the moves, the positions) is gathered from every row's own graph, padded to the
     largest (``M`` waypoints, ``D`` moves: padded moves are never legal, padded waypoints
-    never reached); the physics of a slot, the start waypoints and the fading draws are each
-    part's own (one batched computation per scenario: its users, its gains, its generators),
-    and so are the users' features of a learner that sees them (``user_observation``; the
-    parts' graphs then have as many moves per waypoint). Every run therefore steps exactly as
-    its separate job's env does."""
+    never reached); the links' gains, the start waypoints and the fading draws are each part's
+    own (its users, its gain table, its generators), and so are the users' features of a
+    learner that sees them (``user_observation``; the parts' graphs then have as many moves per
+    waypoint). The physics of a slot is one computation over every part's rows, each row with
+    its scenario's priorities and weights, where every run's block is aligned to the vector
+    width (see the module's note); else each part computes its own. Every run therefore steps
+    exactly as its separate job's env does."""
 
     def __init__(self, parts: list[RunsGraphEnv]):
         first = parts[0]
@@ -120,6 +122,9 @@ class StackedRunsEnv(GraphEnv):
         self.part_of_row = torch.repeat_interleave(torch.arange(len(parts)), torch.tensor(sizes))  # [R * B]
         self.row_base = (self.part_of_row * m).unsqueeze(-1)  # [R * B, 1]
         self.part_rows = list(zip(torch.tensor([0, *sizes]).cumsum(0)[:-1].tolist(), torch.tensor(sizes).cumsum(0).tolist()))
+        # each row's users' priorities and utility weights [R * B, K]: its scenario's
+        self.row_priority = torch.cat([p.scenario.priority.expand(n, -1) for p, n in zip(parts, sizes)])
+        self.row_weights = torch.cat([p.weights.expand(n, -1) for p, n in zip(parts, sizes)])
 
     @property
     def generators(self) -> list[torch.Generator]:
@@ -142,7 +147,17 @@ class StackedRunsEnv(GraphEnv):
         return tuple(map(joined, zip(*outs))) if isinstance(outs[0], tuple) else joined(outs)
 
     def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
-        return self.per_part("slot_metrics", waypoint, slot)
+        """One batched computation over every scenario's rows when each run's block is one of
+        vector code alone (``RunsGraphEnv.batched_physics``, the same for every part: as many
+        users and rows per run): each part's gains and fading draws, stacked, with each row's
+        priorities and weights. Otherwise each part computes its own rows."""
+        if not self.parts[0].batched_physics:
+            return self.per_part("slot_metrics", waypoint, slot)
+        gains = self.per_part("slot_gains", waypoint, slot)
+        fading = None
+        if self.channel.fading != "none":
+            fading = torch.cat([p.draw_fading(torch.Size((b - a, *gains.shape[1:]))) for p, (a, b) in zip(self.parts, self.part_rows)])
+        return self.metrics_of_links(gains, fading, self.row_priority, self.row_weights)
 
     def start_waypoints(self, which: torch.Tensor) -> torch.Tensor:
         return self.per_part("start_waypoints", which)

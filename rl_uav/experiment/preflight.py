@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import os
+import re
 import sys
 from pathlib import Path
 
@@ -58,11 +59,12 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
         return None
     groups = _groups()
     for ov in parsed:
-        if ov.key_or_group == "seed" and not ov.is_sweep_override() and not ov.is_delete():
+        if ov.key_or_group == "seed" and not ov.is_delete() and (not ov.is_sweep_override() or ov.is_choice_sweep()):
             from rl_uav.errors import ConfigError, check_seed
 
-            try:
-                check_seed(ov.value())
+            try:  # every seed of a sweep: no trial below composes them all
+                for value in (ov.sweep_iterator() if ov.is_sweep_override() else [ov.value()]):
+                    check_seed(value)
             except ConfigError as e:
                 return f"error: {e}"
     if any(ov.key_or_group == "hydra.searchpath" for ov in parsed):
@@ -79,7 +81,12 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
             if not ov.is_choice_sweep():
                 return None  # a range or glob: only the full composition expands it
             prefix = "+" if ov.is_add() else "++" if ov.is_force_add() else ""
-            swept.append([f"{prefix}{ov.key_or_group}={v}" for v in ov.sweep_string_iterator()])
+            values = list(ov.sweep_string_iterator())
+            if ov.key_or_group in ("seed", "scenario.seed") and all(re.fullmatch(r"-?[0-9]+", v) for v in values):
+                # a seed's bounds are a range: its smallest and largest values judge every one
+                # (a sweep of 15 seeds composes 2 trials, not 15: 0.4 s each)
+                values = sorted({min(values, key=int), max(values, key=int)}, key=int)
+            swept.append([f"{prefix}{ov.key_or_group}={v}" for v in values])
     # each option of each swept override, beside the fixed choices and the first option of every
     # other swept one: a job of the sweep (never the fixed choices alone, which can lack a swept
     # group that a fixed key needs: -m +algo=iql,vdn algo.gamma=0.9)
