@@ -527,8 +527,9 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                    "`bash experiments/reproduce/batched_runs.sh` (`python experiments/bench/batched.py` per scheme; "
                                    "each R a whole `hydra/launcher=batched` multirun process: start-up, stage 1 from the cache, "
                                    "training, evaluation, writing; R = 1 is the separate job), with `OMP_NUM_THREADS=1` on the "
-                                   "project's 2-core CPU machine with no other job (the load column: the 1-min load average as "
-                                   "each command started, which still counts the bench's previous command). Each R = 1 row and "
+                                   "project's 2-core CPU machine, one core taken by another job (a training queue) throughout (the "
+                                   "load column: the 1-min load average as each command started, which also counts the bench's "
+                                   "previous command). Each R = 1 row and "
                                    "the rows below it are one command, run side by side: compare those only."),
     "benchmark-smoke": JsonLinesTable(f"{RESULTS}/benchmark_smoke/smoke.jsonl", SMOKE_BENCH,
                                       "`bash experiments/reproduce/benchmark_smoke.sh` (`python experiments/bench/smoke.py --schemes mappo static_best`, then `--schemes ra_qagc "
