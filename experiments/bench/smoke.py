@@ -1,15 +1,21 @@
-"""How long ``python -m rl_uav.benchmark +experiment=NAME budget=smoke`` takes, per scheme.
+"""How long ``python -m rl_uav.benchmark +experiment=NAME budget=smoke|full`` takes, per scheme.
 
     python experiments/bench/smoke.py                                # ra_qagc, static_best, iql_grid, mappo on suite v2
     python experiments/bench/smoke.py --schemes ra_qagc --per-sweep  # also with one process per sweep (the old way)
+    python experiments/bench/smoke.py --schemes ra_qagc --suite v1 --budget full --batched   # the whole suite, batched
     python experiments/bench/smoke.py --out experiments/results/bench/smoke.jsonl   # append the JSON lines there
 
-The goal: a smoke run of any built-in scheme in under 3 minutes on 2 cores. Each scheme runs
-into a fresh store (nothing reused) with the stage-1 graphs cached (a machine that has run
-the task once); ``--per-sweep`` times the same command with every ``train -m`` sweep in its
-own process, as the benchmark launched them before ``rl_uav.benchmark.sweeps``, side by side
-in the same run. The 1-min load average before each command is recorded: compare rows of
-one run only.
+The goals: a smoke run of any built-in scheme in under 3 minutes on 2 cores; the full suite
+v1 of ``+experiment=ra_qagc`` in under 8 minutes with batched runs. Each scheme runs into a
+fresh store (nothing reused: no committed leaderboard either) with the stage-1 graphs cached
+(a machine that has run the task once), so the normalisers (random moves, static_best) run
+too, as for a user's first score; ``--per-sweep`` times the same command with every ``train
+-m`` sweep in its own process, as the benchmark launched them before
+``rl_uav.benchmark.sweeps``, side by side in the same run; ``--batched`` runs every sweep on
+``hydra/launcher=batched`` (each task's runs as one batch); ``--reuse-leaderboard`` gives the
+benchmark the committed leaderboards' runs less the scheme's own, as a user scoring a new scheme
+has them (the normalisers and reference lines are not run again: only the scheme's jobs). The
+1-min load average before each command is recorded: compare rows of one run only.
 """
 
 from __future__ import annotations
@@ -47,17 +53,30 @@ runpy.run_module("rl_uav.benchmark", run_name="__main__")
 """
 
 
-def one(scheme: str, suite: str, per_sweep: bool) -> dict:
-    store = Path(tempfile.mkdtemp(prefix="smoke_store_"))
-    args = [f"+experiment={scheme}", f"suite={suite}", "budget=smoke", f"store={store}", "progress=false", f"out={store / 'card'}",
-            f"leaderboard={store / 'no_leaderboard'}"]
+def leaderboard_without(scheme: str, folder: Path) -> Path:
+    """The committed leaderboards' runs less ``scheme``'s, as leaderboards under ``folder``."""
+    from rl_uav.benchmark.records import read_jsonl_gz, write_jsonl_gz
+
+    for runs in sorted((ROOT / "experiments" / "leaderboard").glob("*/runs.jsonl.gz")):
+        (folder / runs.parent.name).mkdir(parents=True, exist_ok=True)
+        write_jsonl_gz(folder / runs.parent.name / "runs.jsonl.gz", [r for r in read_jsonl_gz(runs) if r["scheme"] != scheme])
+    return folder
+
+
+def one(scheme: str, suite: str, per_sweep: bool, budget: str = "smoke", batched: bool = False, reuse: bool = False) -> dict:
+    store = Path(tempfile.mkdtemp(prefix=f"{budget}_store_"))
+    board = leaderboard_without(scheme, store / "leaderboard") if reuse else store / "no_leaderboard"
+    args = [f"+experiment={scheme}", f"suite={suite}", f"budget={budget}", f"store={store}", "progress=false", f"out={store / 'card'}",
+            f"leaderboard={board}", *(['launcher=["hydra/launcher=batched"]'] if batched else [])]
     cmd = [sys.executable, "-c", PER_SWEEP, *args] if per_sweep else [sys.executable, "-m", "rl_uav.benchmark", *args]
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     seconds = time.perf_counter() - t0
     line = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else {}
-    return {"scheme": scheme, "suite": suite, "launch": "a process per sweep" if per_sweep else "one process",
+    launch = "a process per sweep" if per_sweep else "one process, batched launcher" if batched else "one process"
+    return {"scheme": scheme, "suite": suite, "budget": budget, "launch": launch,
+            "reused": "the leaderboard's other runs" if reuse else "nothing",
             "seconds": round(seconds, 1), "exit": r.returncode, "tasks": len(line.get("tasks", {})),
             "aggregate_iqm": line.get("aggregate_iqm"), "load_before": round(load, 2), "error": r.stderr.strip().splitlines()[-1:] if r.returncode else []}
 
@@ -67,14 +86,17 @@ def main(argv=None) -> int:
     p.add_argument("--schemes", nargs="*", default=["ra_qagc", "static_best", "iql_grid", "mappo"])
     p.add_argument("--suite", default="v2")
     p.add_argument("--per-sweep", action="store_true", help="also time each scheme with a process per sweep")
+    p.add_argument("--budget", choices=("smoke", "full"), default="smoke")
+    p.add_argument("--batched", action="store_true", help="every sweep on hydra/launcher=batched (with --per-sweep: that one too)")
+    p.add_argument("--reuse-leaderboard", action="store_true", help="the committed leaderboards' runs less the scheme's own are reused")
     p.add_argument("--out", type=Path, default=None, help="append the JSON lines to this file")
     args = p.parse_args(argv)
     rows = []
     for scheme in args.schemes:
         for per_sweep in ([False, True] if args.per_sweep else [False]):
-            rows.append(one(scheme, args.suite, per_sweep))
+            rows.append(one(scheme, args.suite, per_sweep, args.budget, args.batched, args.reuse_leaderboard))
             print(json.dumps(rows[-1]), flush=True)
-    print("\n| scheme | launch | tasks | seconds | aggregate IQM (smoke) | load before |\n|---|---|---|---|---|---|")
+    print(f"\n| scheme | launch | tasks | seconds | aggregate IQM ({args.budget}) | load before |\n|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['scheme']} | {r['launch']} | {r['tasks']} | {r['seconds']} | {r['aggregate_iqm']} | {r['load_before']} |")
     if args.out:
