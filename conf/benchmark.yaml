@@ -19,6 +19,7 @@ leaderboard: experiments/leaderboard   # committed leaderboards: their runs are 
 publish: false        # true: merge this suite's runs into <leaderboard>/<suite>/runs.jsonl.gz and regenerate it
 imports: []           # folders of finished runs (e.g. a multirun of the same settings) imported by task hash
 launcher: []          # extra overrides of every train -m, e.g. [hydra/launcher=local, hydra.launcher.n_jobs=1]
+workers: 1            # processes running the tasks' sweeps side by side (a task's sweeps stay in one); 2 on 2 cores
 progress: true        # a progress bar over the jobs
 
 hydra:

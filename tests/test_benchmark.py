@@ -325,6 +325,35 @@ def test_smoke_on_the_tiny_suite_end_to_end_and_resumed_after_sigkill_to_the_sam
 
 
 @pytest.mark.slow
+def test_two_workers_run_each_tasks_sweeps_in_a_process_of_their_own_to_the_same_scorecard(tmp_path):
+    """workers=2: the tiny suite's two tasks side by side, each task's sweeps in one process
+    with its own log; the scores are those of one worker. A failing sweep is reported in one
+    line naming its log, after the other task's sweeps ran to the end."""
+    from rl_uav.benchmark import jobs
+
+    common = ["+experiment=static_best", "suite=tiny", "budget=smoke", f"leaderboard={tmp_path / 'none'}", "progress=false"]
+    cards = {}
+    for workers in (1, 2):
+        bench = run_benchmark(*common, f"store={tmp_path / str(workers)}", f"workers={workers}")
+        out, err = bench.communicate(timeout=600)
+        assert bench.returncode == 0, err[-3000:]
+        cards[workers] = json.loads((tmp_path / str(workers) / "scorecards" / "tiny-smoke" / "static_best" / "scorecard.json").read_text())
+    assert scores_only(cards[2]) == scores_only(cards[1])
+    task_logs = sorted(p.parent.name for p in (tmp_path / "2").glob("*/benchmark.log"))
+    assert len(task_logs) == 2 and not list((tmp_path / "1").glob("*/benchmark.log"))
+    assert (tmp_path / "2" / "benchmark.log").read_text().count("sweeps of one task; its log: ") == 2
+
+    bad = ["-m", "+algo=no_such_learner", f"hydra.sweep.dir={tmp_path / 'x' / 'a'}"]
+    good = ["-m", "+algo=iql", "scenario.num_users=30", "scenario.horizon=4", "graph=grid", "graph.grid_spacing_m=250",
+            "graph.cache_dir=null", "eval.fading_draws=2", "train.episodes=2", "train.num_envs=2", "logger.figures=false",
+            "train.progress=false", f"hydra.sweep.dir={tmp_path / 'x' / 'b'}"]
+    with pytest.raises(jobs.JobFailed) as e:
+        jobs.launch([bad, good], tmp_path / "x" / "benchmark.log", workers=2)
+    assert "no_such_learner" in str(e.value) and str(tmp_path / "x" / "a" / "benchmark.log") in str(e.value)
+    assert list((tmp_path / "x" / "b").rglob("results.json"))  # the other task's sweep ran to its end
+
+
+@pytest.mark.slow
 def test_a_signal_to_the_benchmark_alone_stops_its_jobs_at_their_checkpoints_and_the_same_command_continues(tmp_path):
     """SIGINT to the benchmark's process only (``kill -INT``, not a terminal's Ctrl-C to the
     group): it passes the signal on to its jobs, waits for them, says so in one line and exits

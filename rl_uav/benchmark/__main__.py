@@ -25,7 +25,7 @@ from rl_uav.benchmark import jobs, records, scorecard
 from rl_uav.benchmark.imports import import_runs
 from rl_uav.benchmark.score import scheme_id as scheme_row
 from rl_uav.benchmark.suite import CITY_MAP, NORMALISERS, YARDSTICKS, Suite, allowed_graph, compose_train, parse_suite, task_hash, task_row
-from rl_uav.errors import ConfigError, check_choice
+from rl_uav.errors import ConfigError, check_choice, check_range
 from rl_uav.experiment.cli import hydra_app
 
 #: what the command line's scheme arguments become (the benchmark composes no scheme itself:
@@ -101,7 +101,7 @@ def batches(groups: list[dict], known: set) -> list[tuple[list[dict], list]]:
     return out
 
 
-def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str], progress: bool) -> None:
+def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str], progress: bool, workers: int = 1) -> None:
     from tqdm import tqdm
 
     todo = batches(groups, known)
@@ -120,7 +120,7 @@ def run_groups(groups: list[dict], known: set, store: Path, launcher: list[str],
     def poll():
         bar.update(sum(p.is_file() for p in expected) - bar.n)
 
-    jobs.launch(sweeps, store / "benchmark.log", on_poll=poll)
+    jobs.launch(sweeps, store / "benchmark.log", on_poll=poll, workers=workers)
     bar.close()
 
 
@@ -144,6 +144,10 @@ def leaderboard_records(root: Path) -> list[dict]:
 @hydra_app("benchmark")
 def main(cfg: DictConfig) -> None:
     check_choice("budget", cfg.budget, ["full", "smoke"])
+    workers = cfg.workers
+    if isinstance(workers, bool) or not isinstance(workers, int):
+        raise ConfigError("workers", "must be a whole number in [1, 64]", workers)
+    check_range("workers", workers, 1, 64)
     smoke = cfg.budget == "smoke"
     scheme = chosen_scheme(cfg)
     suite = parse_suite(OmegaConf.to_container(cfg.suite, resolve=True), smoke)
@@ -158,7 +162,7 @@ def main(cfg: DictConfig) -> None:
     known = {(r["task_hash"], scheme_row(r, ref), r["scenario_seed"], r["seed"]) for r in known_records}
     try:
         if cfg.run:
-            run_groups(groups, known, store, list(cfg.launcher), bool(cfg.progress))
+            run_groups(groups, known, store, list(cfg.launcher), bool(cfg.progress), workers)
     except jobs.JobFailed as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(1)

@@ -33,18 +33,20 @@ class Stopped(RuntimeError):
 
 
 class SignalsPassedOn(StopRequest):
-    """While in the block, SIGINT and SIGTERM to this process are passed on to ``proc`` (the
-    jobs' process, in a session of its own), which stops at its next checkpoint; a second
-    signal is passed on too (the jobs then leave at once, their last checkpoint intact)."""
+    """While in the block, SIGINT and SIGTERM to this process are passed on to every running
+    process of ``procs`` (the jobs' processes, each in a session of its own), which stop at
+    their next checkpoint; a second signal is passed on too (the jobs then leave at once, their
+    last checkpoint intact). ``procs`` may grow while in the block."""
 
-    def __init__(self, proc: subprocess.Popen):
+    def __init__(self, procs: list[subprocess.Popen]):
         super().__init__()
-        self.proc = proc
+        self.procs = procs
 
     def _handler(self, signum, frame):
         self.signal = signum
-        if self.proc.poll() is None:
-            self.proc.send_signal(signum)
+        for proc in self.procs:
+            if proc.poll() is None:
+                proc.send_signal(signum)
 
 
 def die_with_parent() -> None:
@@ -128,11 +130,28 @@ def sweep_argv(overrides: list[str], sweep_dir: Path, subdir: str, scenario_seed
             "train.resume=auto", "train.progress=false", f"hydra.sweep.dir={sweep_dir}", f"hydra.sweep.subdir={subdir}", *launcher]
 
 
-def launch(sweeps: list[list[str]], log: Path, on_poll=None) -> None:
-    """Run the sweeps (``sweep_argv`` lists) in order in one process (``rl_uav.benchmark.sweeps``:
-    the imports paid once); ``on_poll()`` is called every second while it runs (the progress
-    bar counts finished jobs). Its output is appended to ``log``; a failure raises ``JobFailed``
-    with the first error line this launch wrote."""
+def sweep_dir(argv: list[str]) -> str:
+    """The ``hydra.sweep.dir`` of a sweep's arguments (its task's folder in the store)."""
+    return next((a.split("=", 1)[1] for a in argv if a.startswith("hydra.sweep.dir=")), "")
+
+
+def by_task(sweeps: list[list[str]]) -> list[list[list[str]]]:
+    """The sweeps grouped by their task's folder, in order of first appearance."""
+    groups: dict[str, list[list[str]]] = {}
+    for argv in sweeps:
+        groups.setdefault(sweep_dir(argv), []).append(argv)
+    return list(groups.values())
+
+
+def launch(sweeps: list[list[str]], log: Path, on_poll=None, workers: int = 1) -> None:
+    """Run the sweeps (``sweep_argv`` lists) in ``rl_uav.benchmark.sweeps`` processes (the imports
+    paid once a process): with one worker all in order in one process; with more, each task's
+    sweeps in a process of their own (its stage-1 graphs built once, its planners' searches
+    shared), up to ``workers`` at once, the next task starting as one ends. ``on_poll()`` is
+    called every second while they run (the progress bar counts finished jobs). The output goes
+    to ``log`` (with several workers, each task's to ``benchmark.log`` in its task folder, and
+    ``log`` names them); a failure raises ``JobFailed`` with the first error line of the
+    failing launch, after the other running launches finished."""
     import json
 
     if not sweeps:
@@ -142,32 +161,56 @@ def launch(sweeps: list[list[str]], log: Path, on_poll=None) -> None:
     env = dict(os.environ)
     env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: the launcher fans jobs out over the cores
     env.setdefault("MKL_NUM_THREADS", "1")
-    with open(log, "a") as out:
-        start = out.tell()
-        out.write(f"$ {' '.join(cmd)}  ({len(sweeps)} sweeps on standard input)\n")
+    queue = [sweeps] if workers <= 1 else by_task(sweeps)
+    running: list[tuple[subprocess.Popen, Path, int, object]] = []  # (process, its log, where its output starts, file)
+    procs: list[subprocess.Popen] = []
+    failed: tuple[Path, int, int] | None = None
+
+    def start(group: list[list[str]]) -> None:
+        own = log if workers <= 1 else Path(sweep_dir(group[0])) / "benchmark.log"
+        own.parent.mkdir(parents=True, exist_ok=True)
+        if own != log:
+            with open(log, "a") as main_log:
+                main_log.write(f"$ {' '.join(cmd)}  ({len(group)} sweeps of one task; its log: {own})\n")
+        out = open(own, "a")
+        begin = out.tell()
+        out.write(f"$ {' '.join(cmd)}  ({len(group)} sweeps on standard input)\n")
         out.flush()
         # a session of its own: a Ctrl-C (or a scheduler's SIGTERM) reaches the jobs once, through
         # this process, which passes it on and waits while they checkpoint at the next episode; and
         # if this process dies (SIGKILL, a crash), so do they, never left running beside a rerun
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=out, stderr=subprocess.STDOUT, env=env, text=True,
                                 start_new_session=True, preexec_fn=die_with_parent)
-        proc.stdin.write(json.dumps(sweeps))
+        proc.stdin.write(json.dumps(group))
         proc.stdin.close()
-        with SignalsPassedOn(proc) as passed:
-            while proc.poll() is None:
-                time.sleep(1.0)
-                if on_poll:
-                    on_poll()
+        procs.append(proc)
+        running.append((proc, own, begin, out))
+
+    with SignalsPassedOn(procs) as passed:
+        while queue or running:
+            while queue and len(running) < max(1, workers) and failed is None and passed.signal is None:
+                start(queue.pop(0))
+            if not running:
+                break
+            time.sleep(1.0)
+            for item in [r for r in running if r[0].poll() is not None]:
+                running.remove(item)
+                item[3].close()
+                if item[0].returncode != 0 and failed is None:
+                    failed = (item[1], item[2], item[0].returncode)
+            if on_poll:
+                on_poll()
     if on_poll:
         on_poll()
     if passed.signal is not None:
         raise Stopped(f"stopped by signal {passed.signal}: every job stopped at its checkpoint; the same command continues them "
                       f"(train.resume=auto; log: {log})", 128 + passed.signal)
-    if proc.returncode != 0:
-        with open(log) as f:
-            f.seek(start)
+    if failed is not None:
+        own, begin, code = failed
+        with open(own) as f:
+            f.seek(begin)
             mine = f.read().splitlines()
-        failed = next((line[2:] for line in reversed(mine) if line.startswith("$ python -m rl_uav.train ")), "")
+        sweep = next((line[2:] for line in reversed(mine) if line.startswith("$ python -m rl_uav.train ")), "")
         errors = [line for line in mine if line.startswith("error:")]
         why = f": {errors[-1]}" if errors else ""
-        raise JobFailed(f"training jobs exited {proc.returncode}{why} (sweep: {failed[:300]}; log: {log})")
+        raise JobFailed(f"training jobs exited {code}{why} (sweep: {sweep[:300]}; log: {own})")
