@@ -2,7 +2,7 @@
 
     python experiments/bench/smoke.py                                # ra_qagc, static_best, iql_grid, mappo on suite v2
     python experiments/bench/smoke.py --schemes ra_qagc --per-sweep  # also with one process per sweep (the old way)
-    python experiments/bench/smoke.py --schemes ra_qagc --suite v1 --budget full --batched   # the whole suite, batched
+    python experiments/bench/smoke.py --schemes ra_qagc --suite v1 --budget full --batched --workers 2 --reuse-leaderboard
     python experiments/bench/smoke.py --out experiments/results/bench/smoke.jsonl   # append the JSON lines there
 
 The goals: a smoke run of any built-in scheme in under 3 minutes on 2 cores; the full suite
@@ -12,7 +12,8 @@ fresh store (nothing reused: no committed leaderboard either) with the stage-1 g
 too, as for a user's first score; ``--per-sweep`` times the same command with every ``train
 -m`` sweep in its own process, as the benchmark launched them before
 ``rl_uav.benchmark.sweeps``, side by side in the same run; ``--batched`` runs every sweep on
-``hydra/launcher=batched`` (each task's runs as one batch); ``--reuse-leaderboard`` gives the
+``hydra/launcher=batched`` (each task's runs as one batch); ``--workers 2`` runs two tasks side
+by side (the benchmark's ``workers=2``); ``--reuse-leaderboard`` gives the
 benchmark the committed leaderboards' runs less the scheme's own, as a user scoring a new scheme
 has them (the normalisers and reference lines are not run again: only the scheme's jobs). The
 1-min load average before each command is recorded: compare rows of one run only.
@@ -63,18 +64,20 @@ def leaderboard_without(scheme: str, folder: Path) -> Path:
     return folder
 
 
-def one(scheme: str, suite: str, per_sweep: bool, budget: str = "smoke", batched: bool = False, reuse: bool = False) -> dict:
+def one(scheme: str, suite: str, per_sweep: bool, budget: str = "smoke", batched: bool = False, reuse: bool = False,
+        workers: int = 1) -> dict:
     store = Path(tempfile.mkdtemp(prefix=f"{budget}_store_"))
     board = leaderboard_without(scheme, store / "leaderboard") if reuse else store / "no_leaderboard"
     args = [f"+experiment={scheme}", f"suite={suite}", f"budget={budget}", f"store={store}", "progress=false", f"out={store / 'card'}",
-            f"leaderboard={board}", *(['launcher=["hydra/launcher=batched"]'] if batched else [])]
+            f"leaderboard={board}", f"workers={workers}", *(['launcher=["hydra/launcher=batched"]'] if batched else [])]
     cmd = [sys.executable, "-c", PER_SWEEP, *args] if per_sweep else [sys.executable, "-m", "rl_uav.benchmark", *args]
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
     r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
     seconds = time.perf_counter() - t0
     line = json.loads(r.stdout.strip().splitlines()[-1]) if r.returncode == 0 else {}
-    launch = "a process per sweep" if per_sweep else "one process, batched launcher" if batched else "one process"
+    launch = "a process per sweep" if per_sweep else f"{workers} processes side by side" if workers > 1 else "one process"
+    launch += ", batched launcher" if batched else ""
     return {"scheme": scheme, "suite": suite, "budget": budget, "launch": launch,
             "reused": "the leaderboard's other runs" if reuse else "nothing",
             "seconds": round(seconds, 1), "exit": r.returncode, "tasks": len(line.get("tasks", {})),
@@ -88,13 +91,14 @@ def main(argv=None) -> int:
     p.add_argument("--per-sweep", action="store_true", help="also time each scheme with a process per sweep")
     p.add_argument("--budget", choices=("smoke", "full"), default="smoke")
     p.add_argument("--batched", action="store_true", help="every sweep on hydra/launcher=batched (with --per-sweep: that one too)")
+    p.add_argument("--workers", type=int, default=1, help="the benchmark's workers=N: tasks side by side")
     p.add_argument("--reuse-leaderboard", action="store_true", help="the committed leaderboards' runs less the scheme's own are reused")
     p.add_argument("--out", type=Path, default=None, help="append the JSON lines to this file")
     args = p.parse_args(argv)
     rows = []
     for scheme in args.schemes:
         for per_sweep in ([False, True] if args.per_sweep else [False]):
-            rows.append(one(scheme, args.suite, per_sweep, args.budget, args.batched, args.reuse_leaderboard))
+            rows.append(one(scheme, args.suite, per_sweep, args.budget, args.batched, args.reuse_leaderboard, args.workers))
             print(json.dumps(rows[-1]), flush=True)
     print(f"\n| scheme | launch | tasks | seconds | aggregate IQM ({args.budget}) | load before |\n|---|---|---|---|---|---|")
     for r in rows:

@@ -448,6 +448,8 @@ BAD_INPUT = (("what", "mistake"), ("command", "command"), ("cache", "schema cach
              ("exit", "exit"), ("lines", "lines"), ("first_line", "the answer"))
 SMOKE_BENCH = (("scheme", "scheme"), ("suite", "suite"), ("tasks", "tasks"), ("launch", "sweeps run in"), ("seconds", "wall [s]"),
                ("aggregate_iqm", "aggregate IQM (smoke)"), ("load_before", "load before"))
+SMOKE_BENCH_FULL = (("scheme", "scheme"), ("suite", "suite"), ("budget", "budget"), ("tasks", "tasks"), ("launch", "sweeps run in"),
+                    ("reused", "runs reused"), ("seconds", "wall [s]"), ("aggregate_iqm", "aggregate IQM"), ("load_before", "load before"))
 BATCHED_RUNS = (("scheme", "scheme"), ("episodes", "episodes a run"), ("runs", "R runs"), ("scenario_seeds", "scenario seeds"),
                 ("wall_s", "wall [s]"), ("wall_s_per_run", "wall per run [s]"), ("over_one_run", "wall / one run's"),
                 ("speed_up", "speed-up over R separate jobs"), ("train_s_per_run", "training per run [s]"), ("load_before", "load before"))
@@ -531,6 +533,12 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                    "load column: the 1-min load average as each command started, which also counts the bench's "
                                    "previous command). Each R = 1 row and "
                                    "the rows below it are one command, run side by side: compare those only."),
+    "benchmark-full": JsonLinesTable(f"{RESULTS}/benchmark_full/full.jsonl", SMOKE_BENCH_FULL,
+                                     "`bash experiments/reproduce/benchmark_full.sh` (`python experiments/bench/smoke.py --schemes ra_qagc --suite v1 "
+                                     "--budget full --batched --workers 2 --reuse-leaderboard`: into a fresh store, the leaderboards' other runs "
+                                     "reused, the stage-1 graphs cached), on the project's 2-core CPU machine with nothing else running "
+                                     "(the load column). Its runs are the leaderboard's RA-QAGC runs to the digit: the aggregate is the "
+                                     "leaderboard's."),
     "benchmark-smoke": JsonLinesTable(f"{RESULTS}/benchmark_smoke/smoke.jsonl", SMOKE_BENCH,
                                       "`bash experiments/reproduce/benchmark_smoke.sh` (`python experiments/bench/smoke.py --schemes mappo static_best`, then `--schemes ra_qagc "
                                       "--per-sweep`; each command into a fresh store, the stage-1 graphs cached), on the project's "
