@@ -31,14 +31,36 @@ VARIANTS = {
 }
 
 
+@pytest.mark.parametrize("lengths", [[2000] * 5, [21] * 7, [64] * 3, [5, 37, 64, 0, 100, 31]])
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_pow_by_blocks_gives_every_block_the_bits_it_gets_alone(lengths, dtype):
+    """Stacked blocks of lengths with and without SIMD tails: ``pow`` of the stack equals each
+    block's own ``pow`` bit for bit, where a plain ``pow`` of the float32 stack (the reason for
+    the module) does not when a block before the last has a tail."""
+    from rl_uav.simd import exact_by_blocks, pow_by_blocks, pow_by_segments, simd_block
+
+    torch.set_num_threads(1)
+    if not exact_by_blocks():
+        pytest.skip("this CPU's vector width is unknown to rl_uav.simd")
+    x = torch.rand(sum(lengths), generator=torch.Generator().manual_seed(3), dtype=dtype) * 1e-6 + 1e-9
+    alone = torch.cat([part.clone().pow(-0.7) for part in x.split(lengths)])
+    assert torch.equal(pow_by_segments(x, -0.7, torch.tensor(lengths)), alone)
+    if len(set(lengths)) == 1:
+        assert torch.equal(pow_by_blocks(x.view(len(lengths), -1), -0.7, len(lengths)).view(-1), alone)
+    if dtype == torch.float32 and any(n % simd_block(dtype) for n in lengths[:-1]):  # (float64's two codes agree more often)
+        assert not torch.equal(x.pow(-0.7), alone)
+
+
+@pytest.mark.parametrize("batched", [True, False])
 @pytest.mark.parametrize("users", [30, 32])
-def test_the_runs_env_steps_each_run_as_its_separate_env(users):
+def test_the_runs_env_steps_each_run_as_its_separate_env(users, batched, monkeypatch):
     """R = 3 runs of B = 4 rows against three separate GraphEnvs, the same moves: every key of
-    every slot equal to the last bit, with the physics batched (B x K = 128, whole SIMD blocks
-    on any CPU) and run by run (B x K = 120)."""
+    every slot equal to the last bit, with the physics batched and run by run, for B x K = 128
+    (whole SIMD steps on any CPU) and 120 (a tail: ``pow`` taken block by block)."""
     from rl_uav.condensation import GraphConfig, condense
     from rl_uav.envs import GraphEnv
-    from rl_uav.envs.runs import SIMD_BLOCK, RunsGraphEnv
+    from rl_uav.envs.runs import RunsGraphEnv
+    from rl_uav.simd import SIMD_BLOCK, exact_by_blocks
     from rl_uav.learners import RandomLegalPolicy
     from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
 
@@ -48,7 +70,10 @@ def test_the_runs_env_steps_each_run_as_its_separate_env(users):
     seeds, rows = [0, 5, 9], 4
     torch.set_num_threads(1)
     runs = RunsGraphEnv(graph, sc, ch, rows, seeds, reward="difference")
-    assert runs.batched_physics == ((rows * users) % SIMD_BLOCK == 0) and runs.batched_physics == (users == 32)
+    if batched and not exact_by_blocks():
+        pytest.skip("this CPU's vector width is unknown to rl_uav.simd: the runs' physics is computed run by run")
+    assert runs.batched_physics == exact_by_blocks() and ((rows * users) % SIMD_BLOCK == 0) == (users == 32)
+    monkeypatch.setattr(RunsGraphEnv, "batched_physics", property(lambda self: batched))
     alone = [GraphEnv(graph, sc, ch, rows, s, reward="difference") for s in seeds]
     td, tds = runs.reset(), [e.reset() for e in alone]
     moves = RandomLegalPolicy(3)
@@ -256,7 +281,7 @@ def test_a_replay_learner_stacks_scenario_seeds_on_graphs_of_as_many_moves(tmp_p
     assert not torch.equal(states[0]["global_rng"]["torch"], states[1]["global_rng"]["torch"])
 
 
-@pytest.mark.parametrize("users", [30, 32])  # 4 rows x 32 users: one physics computation over both scenarios' rows
+@pytest.mark.parametrize("users", [30, 32])  # 4 rows x 30 users: each run's block has a SIMD tail
 @pytest.mark.parametrize("users_seen", [False, True])
 def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs(users_seen, users):
     """Runs of two scenarios against their separate GraphEnvs, the same moves: every key equal
@@ -265,7 +290,8 @@ def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs(users_
     learners' observations: each scenario's users and gains), on grids of as many moves."""
     from rl_uav.condensation import GraphConfig, condense
     from rl_uav.envs import GraphEnv
-    from rl_uav.envs.runs import SIMD_BLOCK, RunsGraphEnv, StackedRunsEnv
+    from rl_uav.envs.runs import RunsGraphEnv, StackedRunsEnv
+    from rl_uav.simd import exact_by_blocks
     from rl_uav.learners import RandomLegalPolicy
     from rl_uav.physics import ChannelConfig, ScenarioConfig, make_scenario
 
@@ -278,7 +304,7 @@ def test_the_stacked_env_steps_each_scenarios_runs_as_their_separate_envs(users_
         setups.append((sc, graph, seeds))
     assert (setups[0][1].neighbours.shape == setups[1][1].neighbours.shape) == users_seen
     env = StackedRunsEnv([RunsGraphEnv(g, sc, ch, rows, seeds, reward="difference", user_features=users_seen) for sc, g, seeds in setups])
-    assert env.parts[0].batched_physics == (rows * users % SIMD_BLOCK == 0)
+    assert env.parts[0].batched_physics == exact_by_blocks() and env.physics_blocks == 3
     alone = [GraphEnv(g, sc, ch, rows, s, reward="difference", user_features=users_seen) for sc, g, seeds in setups for s in seeds]
     d = env.observation_spec["agents", "action_mask"].shape[-1]
     td, tds = env.reset(), [e.reset() for e in alone]

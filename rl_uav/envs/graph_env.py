@@ -81,6 +81,8 @@ GROUP = "agents"
 
 class GraphEnv(EnvBase):
     batch_locked = True
+    #: the rows are this many independent runs (``rl_uav.envs.runs``), each run's physics its own bits
+    physics_blocks = 1
 
     def __init__(
         self,
@@ -282,12 +284,12 @@ class GraphEnv(EnvBase):
         """(metrics, per-agent reward ``[B, N]``) of one slot's links: ``gains`` and ``fading``
         ``[B, N, K]``, the users' ``priority`` and utility ``weights`` ``[K]`` (or each row's
         own, ``[B, K]``: a stack of scenarios, ``rl_uav.envs.runs``)."""
-        up = uplink_from_gains(gains, self.channel, fading)
+        up = uplink_from_gains(gains, self.channel, fading, self.physics_blocks)
         metrics = uplink_metrics(up.rate_bps, up.outage, priority, weights, with_jain=False)
         utility = metrics["utility"]
         if self.reward_channel == "mean" and fading is not None:  # the reward on the mean channel
             fading = None
-            utility = weighted_utility_mbps(uplink_from_gains(gains, self.channel).rate_bps, weights)
+            utility = weighted_utility_mbps(uplink_from_gains(gains, self.channel, blocks=self.physics_blocks).rate_bps, weights)
         if self.reward_mode == "global":
             return metrics, utility.unsqueeze(-1).expand(-1, self.num_agents).clone()
         return metrics, utility.unsqueeze(-1) - self.utility_without_each(gains, fading, weights)
@@ -303,7 +305,7 @@ class GraphEnv(EnvBase):
             return gains.new_zeros(gains.shape[0], 1)
         others = gains[:, self._others]  # [B, N, N-1, K]
         fading = None if fading is None else fading[:, self._others]
-        up = uplink_from_gains(others, self.channel, fading)
+        up = uplink_from_gains(others, self.channel, fading, self.physics_blocks)
         return weighted_utility_mbps(up.rate_bps, weights if weights.dim() == 1 else weights.unsqueeze(-2))
 
     def _observation(self, info: dict) -> TensorDict:

@@ -8,16 +8,15 @@ env is (``GraphEnv(..., seed=seed_r)``), in the same shapes and the same order. 
 rows therefore see exactly the start waypoints and fading draws that the separate run
 sees: the batched run is bit-identical to the R runs made one by one.
 
-Exactness of the physics. An elementwise op on a contiguous tensor runs SIMD code on
-whole vectors and scalar code on the last ``numel mod width`` elements, and the two give
-transcendental functions (log, pow) that differ in the last bit; a multi-threaded op
-also splits the tensor at chunk boundaries, each with a tail of its own. A run's slot
-computed as rows of a bigger tensor is therefore bit-identical to the separate run's
-only when no run's block has such a tail: each run's B x K (and so B x N x K) elements a
-multiple of ``SIMD_BLOCK``, with one thread. Then the slot's physics is one batched
-computation; otherwise it is computed run by run (``slot_metrics``), exact by
-construction, and only the rest of the step (observations, masks, policy, learning,
-the collector) is batched.
+Exactness of the physics. Stacking runs changes no bit of elementwise arithmetic but one:
+``pow`` of a tensor runs vector code on whole SIMD steps and scalar code on the last
+``numel mod SIMD_BLOCK`` elements, and the two differ in the last bit. So the slot's ``pow``
+is taken block by block as each run alone takes it (``rl_uav.simd``: every run's
+whole steps together, every run's tail together by scalar code), and the slot's physics is
+one batched computation whatever B x K is. That needs one thread (a multi-threaded op splits
+a tensor at chunk boundaries of its own) and a known vector width; otherwise each run's slot
+is computed on its own rows (``slot_metrics``), exact by construction, and only the rest of
+the step (observations, masks, policy, learning, the collector) is batched.
 """
 
 from __future__ import annotations
@@ -27,10 +26,8 @@ import torch
 from rl_uav.condensation import WaypointGraph
 from rl_uav.envs.graph_env import GraphEnv
 from rl_uav.physics import ChannelConfig, Scenario, rayleigh_fading
+from rl_uav.simd import exact_by_blocks
 
-#: floats that torch's vectorised elementwise loop takes per step (two vectors) on this CPU:
-#: a block of a multiple of this many elements is computed by vector code alone (unknown: 64)
-SIMD_BLOCK = {"AVX512": 32, "AVX2": 16}.get(torch.backends.cpu.get_cpu_capability(), 64)
 
 
 class RunsGraphEnv(GraphEnv):
@@ -47,7 +44,12 @@ class RunsGraphEnv(GraphEnv):
     @property
     def batched_physics(self) -> bool:
         """Whether one batched slot computation is bit-identical to the runs' own (see above)."""
-        return torch.get_num_threads() == 1 and (self.runs_batch * self.scenario.num_users) % SIMD_BLOCK == 0
+        return exact_by_blocks()
+
+    @property
+    def physics_blocks(self) -> int:
+        """The independent blocks of the rows being computed: every run, or the one run alone."""
+        return self.runs if getattr(self, "_drawing", None) is None else 1
 
     def slot_metrics(self, waypoint: torch.Tensor, slot: torch.Tensor) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
         if self.batched_physics or self.runs == 1:
@@ -125,6 +127,7 @@ class StackedRunsEnv(GraphEnv):
         # each row's users' priorities and utility weights [R * B, K]: its scenario's
         self.row_priority = torch.cat([p.scenario.priority.expand(n, -1) for p, n in zip(parts, sizes)])
         self.row_weights = torch.cat([p.weights.expand(n, -1) for p, n in zip(parts, sizes)])
+        self.physics_blocks = self.runs  # every run's slot its own bits, computed together
 
     @property
     def generators(self) -> list[torch.Generator]:

@@ -53,6 +53,7 @@ from tensordict import TensorDictBase
 
 from rl_uav.errors import check_choice, check_finite_fields, check_range
 from rl_uav.learners.base import EnvInfo, Learner, masked_greedy, random_legal
+from rl_uav.simd import pow_by_segments
 
 
 @dataclass
@@ -185,12 +186,17 @@ class IQL(Learner):
     def step_fractions(self, cells: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
         """``1 - (1 - alpha)^k`` of each touched cell, its ``k`` updates of this slot; with
         ``step_size: visits`` from the cell's visit count, which advances by ``k``."""
-        alpha = self.cfg.alpha
+        alpha, runs = self.cfg.alpha, self.cells_per_run(cells)
         if self.visits is not None:  # the cell's step size at its next update, from its visit count
             seen = self.visits.view(-1)
-            alpha = (seen[cells] + 1).pow(-self.cfg.omega).clamp_min(self.cfg.alpha_min)
+            alpha = pow_by_segments(seen[cells] + 1, -self.cfg.omega, runs).clamp_min(self.cfg.alpha_min)
             seen[cells] += k
-        return 1.0 - (1.0 - alpha) ** k
+        return 1.0 - pow_by_segments(1.0 - alpha, k, runs)
+
+    def cells_per_run(self, cells: torch.Tensor) -> torch.Tensor | None:
+        """How many of the touched (sorted) ``cells`` are each independent run's, in order: a
+        batch of runs takes each run's ``pow`` as the run alone does (``rl_uav.simd``). None: one run."""
+        return None
 
     def cells(self, s: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         """Flat indices into ``self.q`` of the cells (agent n, state ``s``, action ``a``), ``[B * N]``."""

@@ -115,13 +115,9 @@ class IQLRuns(IQL):
         base = self.row_cells(s)
         return (base + a).reshape(-1)
 
-    def step_fractions(self, cells: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
-        """IQL's, run by run: ``pow`` on a tensor runs vector code on whole SIMD blocks and scalar
-        code on the tail, which differ in the last bit; on each run's own (sorted, contiguous)
-        cells it is computed exactly as the separate run computes it."""
-        per_run = torch.bincount(torch.bucketize(cells, self.offsets, right=True) - 1, minlength=self.runs).tolist()
-        parts = zip(cells.split(per_run), k.split(per_run))
-        return torch.cat([super(IQLRuns, self).step_fractions(c, n) for c, n in parts])
+    def cells_per_run(self, cells: torch.Tensor) -> torch.Tensor:
+        """Each run's touched cells: its cells are the separate run's plus its offset (sorted, so contiguous)."""
+        return torch.bincount(torch.bucketize(cells, self.offsets, right=True) - 1, minlength=self.runs)
 
     # -- one run's view: what the separate run's checkpoint holds ---------------------
     def run_state_dict(self, r: int) -> dict[str, torch.Tensor]:

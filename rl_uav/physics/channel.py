@@ -22,6 +22,7 @@ from typing import NamedTuple
 import torch
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
+from rl_uav.simd import pow_by_blocks
 from rl_uav.physics.city import City, CityConfig, city_for
 
 SPEED_OF_LIGHT = 299_792_458.0
@@ -224,6 +225,7 @@ def uplink_from_gains(
     mean_gain: torch.Tensor,
     cfg: ChannelConfig,
     fading: torch.Tensor | None = None,
+    blocks: int = 1,
 ) -> Uplink:
     """Association, power control, interference, SINR and rates from link gains.
 
@@ -231,6 +233,8 @@ def uplink_from_gains(
     ``fading`` (same shape, or None for the mean channel) multiplies it.
     Only three passes touch the ``[..., N, K]`` links (association, the fading
     product and the received-power sum per UAV); the rest is per user or per UAV.
+    ``blocks``: the leading dimension is that many independent blocks (a batch of runs),
+    each block's results the bits it gets alone (:mod:`rl_uav.simd`).
     """
     gain = mean_gain if fading is None else mean_gain * fading
     n = mean_gain.shape[-2]
@@ -246,7 +250,7 @@ def uplink_from_gains(
     # Open-loop fractional power control on the serving link's mean path loss,
     # P = min(P_max, P0 + alpha L + 10 log10 N_RB) [dBm], done in watts: one pow.
     p_open_w = dbm_to_watt(cfg.p0_dbm + 10.0 * math.log10(cfg.n_rb))
-    tx_w = torch.clamp(p_open_w * serving_mean_gain.pow(-cfg.alpha_ol), max=dbm_to_watt(cfg.p_max_dbm))  # [..., K]
+    tx_w = torch.clamp(p_open_w * pow_by_blocks(serving_mean_gain, -cfg.alpha_ol, blocks), max=dbm_to_watt(cfg.p_max_dbm))  # [..., K]
 
     signal = serving_gain * tx_w  # [..., K]
     zeros = signal.new_zeros(*signal.shape[:-1], n)
