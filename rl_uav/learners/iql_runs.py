@@ -50,14 +50,24 @@ class IQLRuns(IQL):
 
     def run_of_rows(self, rows: int) -> torch.Tensor:
         """The run of each of ``rows`` env rows (run-major), ``[rows, 1]``."""
-        return torch.arange(self.runs).repeat_interleave(rows // self.runs).unsqueeze(-1)
+        return self.rows_of(rows)["run"]
+
+    def rows_of(self, rows: int) -> dict[str, torch.Tensor]:
+        """Per row of a batch of ``rows`` (run-major), ``[rows, 1]``: its run, and its run's table
+        offset, states, moves and waypoints; made once per batch size (the step's gathers read them)."""
+        cache = self.__dict__.setdefault("_rows", {})
+        if rows not in cache:
+            run = torch.arange(self.runs).repeat_interleave(rows // self.runs).unsqueeze(-1)
+            cache[rows] = {"run": run, "offset": self.offsets[run], "states": self.states_of_run[run],
+                           "degree": self.degree_of_run[run], "waypoints": self.waypoints_of_run[run]}
+        return cache[rows]
 
     def state_index(self, agents_td: TensorDictBase) -> torch.Tensor:
         """IQL's, with each row's own number of waypoints."""
         s = agents_td.get("waypoint")
         if self.cfg.state == "waypoint":
             return s
-        m = self.waypoints_of_run[self.run_of_rows(s.shape[0])]  # [R * B, 1]
+        m = self.rows_of(s.shape[0])["waypoints"]  # [R * B, 1]
         slot = agents_td.get("slot").squeeze(-1)
         if self.cfg.state == "waypoint_time":
             return slot * m + s
@@ -65,8 +75,8 @@ class IQLRuns(IQL):
 
     def row_cells(self, s: torch.Tensor) -> torch.Tensor:
         """The flat index of move 0 of every agent's state ``s`` ``[R * B, N]``."""
-        run = self.run_of_rows(s.shape[0])
-        return self.offsets[run] + (self._agents * self.states_of_run[run] + s) * self.degree_of_run[run]
+        row = self.rows_of(s.shape[0])
+        return row["offset"] + (self._agents * row["states"] + s) * row["degree"]
 
     def q_values(self, agents_td: TensorDictBase) -> torch.Tensor:
         base = self.row_cells(self.state_index(agents_td))
@@ -83,11 +93,14 @@ class IQLRuns(IQL):
             # (its coins, then random_legal's Exp(1) draws), into one buffer: the rest is batched
             rows = mask.shape[0] // self.runs
             coins, q = torch.zeros(self.runs, rows, *action.shape[1:]), torch.ones(self.runs, rows, *mask.shape[1:])
-            for r, g in enumerate(self.generators):
-                if float(self.epsilon[r]) > 0:
+            for r, (g, eps) in enumerate(zip(self.generators, self.epsilon.tolist())):
+                if eps > 0:
                     coins[r].uniform_(generator=g)
                     d = self.shapes[r][2]  # the run's own moves: its draws are the separate run's
-                    q[r, ..., :d] = torch.empty(rows, *mask.shape[1:-1], d).exponential_(1, generator=g)
+                    if d == q.shape[-1]:  # contiguous: drawn in place, as into the separate run's own tensor
+                        q[r].exponential_(1, generator=g)
+                    else:
+                        q[r, ..., :d] = torch.empty(rows, *mask.shape[1:-1], d).exponential_(1, generator=g)
             # compared in float32, as IQL.policy compares its float32 coins with a Python float
             now = (coins < self.epsilon.to(coins.dtype).view(-1, 1, 1)).view(action.shape)  # eps 0: never (nothing drawn)
             if self.explorer is not None:
