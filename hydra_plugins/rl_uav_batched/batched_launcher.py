@@ -15,7 +15,6 @@ scheme that cannot be batched runs job by job, with one line saying why. With
 import copy
 import logging
 import os
-import re
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,8 @@ from hydra.core.utils import JobReturn, configure_log, filter_overrides, run_job
 from hydra.plugins.launcher import Launcher
 from hydra.types import HydraContext, TaskFunction
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
+
+from rl_uav.experiment.preflight import PLAIN_SEED  # a seed override applied to a copy of the group's composed config
 
 log = logging.getLogger(__name__)
 
@@ -42,8 +43,6 @@ class BatchedLauncherConf:
 ConfigStore.instance().store(group="hydra/launcher", name="batched", node=BatchedLauncherConf, provider="rl_uav")
 
 
-#: a seed override the launcher can apply to a copy of its group's composed config
-PLAIN_SEED = re.compile(r"^(seed|scenario\.seed)=(-?[0-9]+)$")
 
 
 def override_key(override: str) -> str:

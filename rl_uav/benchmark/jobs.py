@@ -36,15 +36,16 @@ class SignalsPassedOn(StopRequest):
     """While in the block, SIGINT and SIGTERM to this process are passed on to every running
     process of ``procs`` (the jobs' processes, each in a session of its own), which stop at
     their next checkpoint; a second signal is passed on too (the jobs then leave at once, their
-    last checkpoint intact). ``procs`` may grow while in the block."""
+    last checkpoint intact). ``procs`` (a list, or a dict keyed by process) may change while
+    in the block: a signal reaches the processes in it then."""
 
-    def __init__(self, procs: list[subprocess.Popen]):
+    def __init__(self, procs):
         super().__init__()
         self.procs = procs
 
     def _handler(self, signum, frame):
         self.signal = signum
-        for proc in self.procs:
+        for proc in list(self.procs):
             if proc.poll() is None:
                 proc.send_signal(signum)
 
@@ -162,8 +163,7 @@ def launch(sweeps: list[list[str]], log: Path, on_poll=None, workers: int = 1) -
     env.setdefault("OMP_NUM_THREADS", "1")  # one thread per job: the launcher fans jobs out over the cores
     env.setdefault("MKL_NUM_THREADS", "1")
     queue = [sweeps] if workers <= 1 else by_task(sweeps)
-    running: list[tuple[subprocess.Popen, Path, int, object]] = []  # (process, its log, where its output starts, file)
-    procs: list[subprocess.Popen] = []
+    running: dict[subprocess.Popen, tuple[Path, int, object]] = {}  # process: (its log, where its output starts, file)
     failed: tuple[Path, int, int] | None = None
 
     def start(group: list[list[str]]) -> None:
@@ -183,21 +183,20 @@ def launch(sweeps: list[list[str]], log: Path, on_poll=None, workers: int = 1) -
                                 start_new_session=True, preexec_fn=die_with_parent)
         proc.stdin.write(json.dumps(group))
         proc.stdin.close()
-        procs.append(proc)
-        running.append((proc, own, begin, out))
+        running[proc] = (own, begin, out)
 
-    with SignalsPassedOn(procs) as passed:
+    with SignalsPassedOn(running) as passed:
         while queue or running:
             while queue and len(running) < max(1, workers) and failed is None and passed.signal is None:
                 start(queue.pop(0))
             if not running:
                 break
             time.sleep(1.0)
-            for item in [r for r in running if r[0].poll() is not None]:
-                running.remove(item)
-                item[3].close()
-                if item[0].returncode != 0 and failed is None:
-                    failed = (item[1], item[2], item[0].returncode)
+            for proc in [p for p in running if p.poll() is not None]:
+                own, begin, out = running.pop(proc)
+                out.close()
+                if proc.returncode != 0 and failed is None:
+                    failed = (own, begin, proc.returncode)
             if on_poll:
                 on_poll()
     if on_poll:

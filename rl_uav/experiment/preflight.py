@@ -28,6 +28,11 @@ from pathlib import Path
 
 from rl_uav.threads import apply_thread_policy
 
+#: a plain seed override (``seed=3``, ``scenario.seed=0``): what a batch of runs varies, so what
+#: the preflight composes at its extremes only and the batched launcher sets on copies of one
+#: composed config (``hydra_plugins.rl_uav_batched``)
+PLAIN_SEED = re.compile(r"^(seed|scenario\.seed)=(-?[0-9]+)$")
+
 #: Hydra's flags after which its own handling is wanted (help, shell completion, other configs)
 _HYDRA_OWN = ("-h", "--help", "--hydra-help", "--info", "-i", "-cp", "--config-path", "-cn", "--config-name",
               "-cd", "--config-dir", "--shell-completion", "-sc", "--experimental-rerun")
@@ -82,7 +87,7 @@ def group_choice_error(config_name: str, overrides: list[str]) -> str | None:
                 return None  # a range or glob: only the full composition expands it
             prefix = "+" if ov.is_add() else "++" if ov.is_force_add() else ""
             values = list(ov.sweep_string_iterator())
-            if ov.key_or_group in ("seed", "scenario.seed") and all(re.fullmatch(r"-?[0-9]+", v) for v in values):
+            if all(PLAIN_SEED.match(f"{ov.key_or_group}={v}") for v in values):
                 # a seed's bounds are a range: its smallest and largest values judge every one
                 # (a sweep of 15 seeds composes 2 trials, not 15: 0.4 s each)
                 values = sorted({min(values, key=int), max(values, key=int)}, key=int)
