@@ -372,7 +372,7 @@ def _leaderboard(root: Path, version: str) -> str:
     from rl_uav.benchmark.leaderboard import tasks_of
 
     runs = _leaderboard_runs(root, version)
-    card = scorecard.build(runs, tasks_of(version, runs), version, focus="*")
+    card = scorecard.build(runs, tasks_of(version, runs), version)  # the table needs no PoIs (870 bootstraps)
     return scorecard.leaderboard_table(card).rstrip("\n") + (
         f"\n\nFrom `experiments/leaderboard/{version}/runs.jsonl.gz` by `python -m rl_uav.reporting.docs tables`; "
         f"the full leaderboard with every task's scorecard: `experiments/leaderboard/{version}/leaderboard.md`.")
