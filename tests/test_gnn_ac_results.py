@@ -52,10 +52,11 @@ def metrics_of(case: str, out: Path) -> dict:
 @pytest.mark.parametrize("case", list(CASES))
 def test_a_kept_gnn_ac_configuration_gives_the_results_it_gave_before_the_refactor(tmp_path, case):
     expected = json.loads(FIXTURE.read_text())[case]
-    # the machine may round a float op differently: a relative 1e-6, and the trajectories exactly
+    # another CPU's vector width rounds float32 sums differently: a relative 1e-5 (an AVX-512
+    # machine differs from the fixture's by up to 2.4e-6 in 3 of its 124 numbers)
     got = flat(metrics_of(case, tmp_path / "run"))
     assert got.keys() == flat(expected).keys()
-    assert got == pytest.approx(flat(expected), rel=1e-6, abs=1e-9), case
+    assert got == pytest.approx(flat(expected), rel=1e-5, abs=1e-9), case
 
 
 if __name__ == "__main__":  # writes the fixture (on the pre-refactor commit: see the docstring)
