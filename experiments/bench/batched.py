@@ -27,6 +27,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import torch  # (only to name the CPU's vector unit: the physics' SIMD steps depend on it)
+
 
 def multirun(scheme: str, seeds: int, scenario_seeds: int, episodes: int, out: Path, extra: list[str]) -> tuple[float, list[dict]]:
     """Wall seconds of one batched multirun and its jobs' results."""
@@ -87,7 +89,8 @@ def main() -> None:
                 f.write(json.dumps({"scheme": label, "episodes": args.episodes, "runs": r, "scenario_seeds": s,
                                     "wall_s": round(wall, 1), "wall_s_per_run": round(wall / r, 2),
                                     "over_one_run": round(wall / one, 2), "speed_up": round(r * one / wall, 2),
-                                    "train_s_per_run": round(train, 2), "load_before": round(load_before, 2)}) + "\n")
+                                    "train_s_per_run": round(train, 2), "load_before": round(load_before, 2),
+                                    "cpu": torch.backends.cpu.get_cpu_capability()}) + "\n")
 
 
 if __name__ == "__main__":

@@ -452,7 +452,8 @@ SMOKE_BENCH_FULL = (("scheme", "scheme"), ("suite", "suite"), ("budget", "budget
                     ("reused", "runs reused"), ("seconds", "wall [s]"), ("aggregate_iqm", "aggregate IQM"), ("load_before", "load before"))
 BATCHED_RUNS = (("scheme", "scheme"), ("episodes", "episodes a run"), ("runs", "R runs"), ("scenario_seeds", "scenario seeds"),
                 ("wall_s", "wall [s]"), ("wall_s_per_run", "wall per run [s]"), ("over_one_run", "wall / one run's"),
-                ("speed_up", "speed-up over R separate jobs"), ("train_s_per_run", "training per run [s]"), ("load_before", "load before"))
+                ("speed_up", "speed-up over R separate jobs"), ("train_s_per_run", "training per run [s]"), ("load_before", "load before"),
+                ("cpu", "CPU vector unit"))
 FLEET = (("scheme", "scheme"), ("N", "N"), ("K", "K"), ("M", "M"), ("stage1_s", "stage 1 [s]"),
          ("train_s_per_episode", "train [s/episode]"), ("setup_s", "setup [s]"), ("eval_steps_per_s", "eval [env-steps/s]"),
          ("peak_rss_mb", "peak RSS [MB]"))
@@ -529,9 +530,8 @@ GENERATORS: dict[str, Callable[[Path], str]] = {
                                    "`bash experiments/reproduce/batched_runs.sh` (`python experiments/bench/batched.py` per scheme; "
                                    "each R a whole `hydra/launcher=batched` multirun process: start-up, stage 1 from the cache, "
                                    "training, evaluation, writing; R = 1 is the separate job), with `OMP_NUM_THREADS=1` on the "
-                                   "project's 2-core CPU machine, one core taken by another job (a training queue) throughout (the "
-                                   "load column: the 1-min load average as each command started, which also counts the bench's "
-                                   "previous command). Each R = 1 row and "
+                                   "project's 2-core CPU machine with nothing else running (the load column: the 1-min load average "
+                                   "as each command started, which also counts the bench's previous command). Each R = 1 row and "
                                    "the rows below it are one command, run side by side: compare those only."),
     "benchmark-full": JsonLinesTable(f"{RESULTS}/benchmark_full/full.jsonl", SMOKE_BENCH_FULL,
                                      "`bash experiments/reproduce/benchmark_full.sh` (`python experiments/bench/smoke.py --schemes ra_qagc --suite v1 "
