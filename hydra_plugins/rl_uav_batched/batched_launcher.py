@@ -43,8 +43,6 @@ class BatchedLauncherConf:
 ConfigStore.instance().store(group="hydra/launcher", name="batched", node=BatchedLauncherConf, provider="rl_uav")
 
 
-
-
 def override_key(override: str) -> str:
     """``seed`` of ``seed=3``, ``+seed=3`` or ``++seed=3``."""
     return override.split("=", 1)[0].lstrip("+~")

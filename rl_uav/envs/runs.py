@@ -29,7 +29,6 @@ from rl_uav.physics import ChannelConfig, Scenario, rayleigh_fading
 from rl_uav.simd import exact_by_blocks
 
 
-
 class RunsGraphEnv(GraphEnv):
     def __init__(self, graph: WaypointGraph, scenario: Scenario, channel: ChannelConfig, runs_batch: int, seeds: list[int], **options):
         """``runs_batch``: B, each run's parallel episodes; ``seeds``: one per run (R of them);

@@ -22,8 +22,8 @@ from typing import NamedTuple
 import torch
 
 from rl_uav.errors import ConfigError, check_choice, check_finite_fields, check_range
-from rl_uav.simd import pow_by_blocks
 from rl_uav.physics.city import City, CityConfig, city_for
+from rl_uav.simd import pow_by_blocks
 
 SPEED_OF_LIGHT = 299_792_458.0
 INTERFERENCE = ("inter_cell", "co_channel", "all")
